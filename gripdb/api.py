@@ -1,0 +1,235 @@
+"""The library API behind the CLI: ingest parts, query grasps.  A notebook calls these the
+same way the command line does."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import sqlalchemy as sa
+
+from . import __version__
+from .errors import NotFoundError, SettingsError
+from .frames import contacts, grasp_frames, quaternions
+from .mesh import load_part
+from .pipeline import AnalysisSettings, RunSettings, analyse_part, compute_grasps
+from .plugins import Registry, get_registry
+from .store import repo
+from .store.db import Store
+from .store.models import AnalysisRow, GraspRow, GripperRow, PartRow, RunRow, SurfaceRow
+from .tolerances import DEFAULT
+
+
+@dataclass
+class IngestReport:
+    path: str
+    name: str
+    faces: int = 0
+    surfaces: int = 0
+    pairs: int = 0
+    potential: int = 0
+    suitable: int = 0
+    stored: int = 0
+    seconds: float = 0.0
+    clip_seconds: float = 0.0
+    clipped: int = 0
+    status: str = "computed"  # computed | already stored | replaced
+    reused_analysis: bool = False
+    warnings: list[str] = field(default_factory=list)
+
+
+def ingest(
+    store: Store,
+    path: str,
+    gripper: str,
+    run: RunSettings = RunSettings(),
+    analysis: AnalysisSettings = AnalysisSettings(),
+    backend: str = "vatti",
+    units: str = "mm",
+    force: bool = False,
+    registry: Registry | None = None,
+) -> IngestReport:
+    """Compute and store the grasp set of one part for one gripper, in one transaction."""
+    t0 = time.perf_counter()
+    reg = registry or get_registry()
+    run.validate()
+    analysis.validate()
+    grip = reg.get("gripper", gripper)
+    be = reg.get("backend", backend)
+    reason = be.unavailable_reason()
+    if reason:
+        raise SettingsError(f"backend {backend!r} is unavailable: {reason}")
+    part = load_part(path, loader=_loader_for(reg, path), units=units, tol=analysis.tolerances)
+    rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
+    with store.write() as s:
+        prow = repo.find_part(s, part.content_hash, part.units) or repo.add_part(s, part)
+        arow = repo.find_analysis(s, prow.id, analysis)
+        if arow is None:
+            geom = analyse_part(part, reg, analysis)
+            arow = repo.add_analysis(s, prow.id, analysis, geom)
+        else:
+            geom = repo.load_geometry(s, arow, prow)
+            rep.reused_analysis = True
+        grow = repo.gripper_row(s, grip)
+        rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
+        existing = repo.find_run(s, arow.id, grow.id, run, be.name)
+        if existing is not None and not force:
+            rep.status = "already stored"
+            rep.pairs, rep.potential, rep.suitable = existing.pair_count, existing.potential, existing.suitable
+            rep.stored = existing.candidate_count
+            rep.seconds = time.perf_counter() - t0
+            return rep
+        if existing is not None:
+            s.delete(existing)
+            s.flush()
+            rep.status = "replaced"
+        result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances)
+        repo.add_run(s, arow.id, grow.id, run, be.name, __version__, result)
+        rep.pairs = len(result.pairs_used)
+        rep.potential, rep.suitable = result.potential, result.suitable
+        rep.stored = len(result.candidates["x"])
+        rep.clip_seconds, rep.clipped = result.clip_seconds, result.clipped
+    rep.seconds = time.perf_counter() - t0
+    return rep
+
+
+def _loader_for(reg: Registry, path: str):
+    ext = "." + path.rsplit(".", 1)[-1].lower() if "." in path else ""
+    for entry in reg.all("loader"):
+        if ext in getattr(entry.obj, "extensions", ()):
+            return entry.obj
+    from .errors import InputError
+
+    known = sorted({e for x in reg.all("loader") for e in x.obj.extensions})
+    raise InputError(f"no loader for {ext or 'files without extension'}", path=path,
+                     hint="known: " + " ".join(known))
+
+
+GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overlap_a",
+                 "overlap_b", "min_overlap", "width")
+
+
+def query(
+    store: Store,
+    part: str | None = None,
+    gripper: str | None = None,
+    min_overlap: float = 100.0,
+    limit: int | None = None,
+    filters: dict | None = None,
+    registry: Registry | None = None,
+) -> list[dict]:
+    """Grasps from the newest run of each part × gripper, best first, as DESIGN.md's JSON
+    records.  No geometry is recomputed beyond laying out poses."""
+    reg = registry or get_registry()
+    if not (0 <= min_overlap <= 100):
+        raise SettingsError(f"--min-overlap must be within 0..100, got {min_overlap}")
+    with store.read() as s:
+        newest = (
+            sa.select(sa.func.max(RunRow.id).label("id"))
+            .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
+            .join(PartRow, AnalysisRow.part_id == PartRow.id)
+            .join(GripperRow, RunRow.gripper_id == GripperRow.id)
+            .group_by(AnalysisRow.part_id, RunRow.gripper_id)
+        )
+        if part:
+            newest = newest.where(PartRow.name == part)
+        if gripper:
+            newest = newest.where(GripperRow.name == gripper)
+        run_ids = list(s.scalars(newest))
+        if not run_ids:
+            what = " and ".join(x for x in (part and f"part {part!r}", gripper and f"gripper {gripper!r}") if x)
+            raise NotFoundError(f"no stored grasps for {what or 'any part'}",
+                                hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
+        runs = {
+            r.id: r
+            for r in s.scalars(sa.select(RunRow).where(RunRow.id.in_(run_ids)))
+        }
+        for r in runs.values():
+            if min_overlap < r.store_min_overlap - DEFAULT.overlap_eps:
+                raise SettingsError(
+                    f"--min-overlap {min_overlap:g} is below the storage floor "
+                    f"{r.store_min_overlap:g} of the stored run {r.id}",
+                    hint="re-ingest with a lower --store-min-overlap and --force",
+                )
+        rows = s.execute(
+            sa.select(GraspRow.id, GraspRow.run_id, GraspRow.pair_idx, GraspRow.reversed,
+                      GraspRow.x, GraspRow.y, GraspRow.angle_deg, GraspRow.overlap_a,
+                      GraspRow.overlap_b, GraspRow.min_overlap, GraspRow.width)
+            .where(GraspRow.run_id.in_(run_ids),
+                   GraspRow.min_overlap >= min_overlap - DEFAULT.overlap_eps)
+            .order_by(GraspRow.min_overlap.desc(), GraspRow.run_id, GraspRow.pair_idx, GraspRow.id)
+        ).all()
+        cols = {k: np.array([r[i] for r in rows]) for i, k in enumerate(GRASP_COLUMNS)}
+        if not rows:
+            return []
+        keep = np.ones(len(rows), dtype=bool)
+        for name, value in (filters or {}).items():
+            if value is None:
+                continue
+            sub = {k: v[keep] for k, v in cols.items()}
+            mask = reg.get("filter", name).apply(sub, value)
+            idx = np.flatnonzero(keep)
+            keep[idx[~mask]] = False
+        sel = np.flatnonzero(keep)
+        if limit is not None:
+            sel = sel[:limit]
+        return _records(s, runs, {k: v[sel] for k, v in cols.items()})
+
+
+def _records(s, runs, g) -> list[dict]:
+    out_index: dict[int, dict] = {}
+    by_run: dict[int, list[int]] = {}
+    for i, rid in enumerate(g["run"].tolist()):
+        by_run.setdefault(rid, []).append(i)
+    for rid, idxs in by_run.items():
+        run = runs[rid]
+        analysis = s.get(AnalysisRow, run.analysis_id)
+        prow = s.get(PartRow, analysis.part_id)
+        grow = s.get(GripperRow, run.gripper_id)
+        pairs = {p.idx: p for p in s.scalars(sa.select(repo.PairRow).where(repo.PairRow.analysis_id == analysis.id))}
+        surf_cache: dict[int, SurfaceRow] = {}
+
+        def surface(i, _aid=analysis.id, _cache=surf_cache):
+            if i not in _cache:
+                _cache[i] = s.scalar(sa.select(SurfaceRow).where(SurfaceRow.analysis_id == _aid, SurfaceRow.idx == i))
+            return _cache[i]
+
+        jaw_a = np.asarray(grow.jaw_a)
+        jaw_b = jaw_a if grow.jaw_b is None else np.asarray(grow.jaw_b)
+        idxs = np.asarray(idxs)
+        keys = np.column_stack([g["pair"][idxs], g["reversed"][idxs].astype(int)])
+        for key in np.unique(keys, axis=0):
+            sub = idxs[(keys == key).all(axis=1)]
+            pair = pairs[int(key[0])]
+            fa, fb = (pair.surface_b, pair.surface_a) if key[1] else (pair.surface_a, pair.surface_b)
+            from .contours import Frame
+
+            fra = Frame.from_dict(surface(fa).frame)
+            frb = Frame.from_dict(surface(fb).frame)
+            off_a, off_b = float(fra.normal @ fra.origin), float(frb.normal @ frb.origin)
+            placements = np.column_stack([g["x"][sub], g["y"][sub], np.radians(g["angle_deg"][sub])])
+            fr = grasp_frames(fra, frb.normal, off_b, placements)
+            ca = contacts(fr, jaw_a, fra.normal, off_a)
+            cb = contacts(fr, jaw_b, frb.normal, off_b)
+            quat = quaternions(fr["pose"][:, :3, :3])
+            for j, i in enumerate(sub.tolist()):
+                out_index[i] = {
+                    "part": prow.name, "gripper": grow.name, "pair": int(key[0]),
+                    "face_a": int(fa), "face_b": int(fb),
+                    "x": _r(g["x"][i]), "y": _r(g["y"][i]), "angle_deg": _r(g["angle_deg"][i]),
+                    "overlap_a": _r(g["overlap_a"][i]), "overlap_b": _r(g["overlap_b"][i]),
+                    "width": _r(fr["width"][j]),
+                    "pose": [[_r(v) for v in row] for row in fr["pose"][j]],
+                    "position": [_r(v) for v in fr["origin"][j]],
+                    "orientation": dict(zip("xyzw", (_r(v) for v in quat[j]), strict=True)),
+                    "contact_a": [[_r(v) for v in p] for p in ca[j]],
+                    "contact_b": [[_r(v) for v in p] for p in cb[j]],
+                }
+    return [out_index[i] for i in range(len(g["id"]))]
+
+
+def _r(v: float) -> float:
+    """Round for output: 9 decimals keeps nanometres and drops float noise (-0.0 too)."""
+    x = round(float(v), 9)
+    return 0.0 if x == 0 else x

@@ -1,0 +1,49 @@
+"""gripdb's built-in stages, registered through the same hooks as any plugin."""
+
+from __future__ import annotations
+
+from . import hookimpl
+
+
+@hookimpl
+def register_loaders(register):
+    from .mesh import MeshLoader
+
+    register(MeshLoader())
+
+
+@hookimpl
+def register_clusterers(register):
+    from .faces import Clusterer
+
+    register(Clusterer())
+
+
+@hookimpl
+def register_contour_extractors(register):
+    from .contours import ContourExtractor
+
+    register(ContourExtractor())
+
+
+@hookimpl
+def register_backends(register):
+    from .clipping.vatti import VattiBackend
+
+    register(VattiBackend())
+
+
+@hookimpl
+def register_filters(register):
+    from .filters import BUILTIN_FILTERS
+
+    for f in BUILTIN_FILTERS:
+        register(f)
+
+
+@hookimpl
+def register_grippers(register):
+    from .grippers import builtin_grippers
+
+    for g in builtin_grippers():
+        register(g)

@@ -1,0 +1,267 @@
+"""The ``gripdb`` command line: parses options, calls :mod:`gripdb.api`, prints.
+
+Errors gripdb expects (:class:`gripdb.errors.GripdbError`) become one line on stderr and a
+non-zero exit code; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+
+import click
+
+from . import __version__
+from .errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError
+
+
+class Context:
+    def __init__(self, db: str | None, debug: bool, quiet: bool):
+        self.db_url = db
+        self.debug = debug
+        self.quiet = quiet
+        self._store = None
+
+    @property
+    def store(self):
+        if self._store is None:
+            from .store import open_store
+
+            self._store = open_store(self.db_url)
+        return self._store
+
+    def close(self):
+        if self._store is not None:
+            self._store.dispose()
+
+
+def format_option(*choices: str):
+    """``--format`` with the given choices, the first being the default."""
+    return click.option("--format", "fmt", type=click.Choice(choices), default=choices[0],
+                        show_default=True, help="Output format.")
+
+
+def render_table(rows: list[dict], columns: list[str]) -> str:
+    if not rows:
+        return "(none)"
+    cells = [[_cell(r.get(c)) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    out = ["  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)).rstrip()]
+    out.append("  ".join("-" * w for w in widths))
+    for row in cells:
+        out.append("  ".join(v.rjust(w) if _numeric(v) else v.ljust(w)
+                             for v, w in zip(row, widths, strict=True)).rstrip())
+    return "\n".join(out)
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1e6 else f"{v:.4g}"
+    return "" if v is None else str(v)
+
+
+def _numeric(v: str) -> bool:
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
+
+
+def echo_json(obj) -> None:
+    click.echo(json.dumps(obj, indent=2))
+
+
+def _err(msg: str) -> None:
+    click.echo(f"error: {msg}", err=True)
+
+
+def make_cli() -> click.Group:
+    @click.group(context_settings={"help_option_names": ["-h", "--help"]})
+    @click.option("--db", envvar="GRIPDB_DATABASE", default=None, metavar="URL",
+                  help="Database URL or SQLite file [default: ./gripdb.sqlite; env GRIPDB_DATABASE].")
+    @click.option("--debug", is_flag=True, help="Show tracebacks.")
+    @click.option("--quiet", "-q", is_flag=True, help="No progress or notes on stderr.")
+    @click.version_option(__version__, prog_name="gripdb")
+    @click.pass_context
+    def cli(ctx, db, debug, quiet):
+        """Area-contact grasps for parallel-jaw grippers, computed once and queried fast."""
+        ctx.obj = Context(db, debug, quiet)
+        ctx.call_on_close(ctx.obj.close)
+
+    @cli.command()
+    @click.argument("parts", nargs=-1, required=True, type=click.Path(dir_okay=False))
+    @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
+    @click.option("--distance", type=float, default=5.0, show_default=True, help="Grid step in mm.")
+    @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
+    @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
+                  help="Keep candidates whose overlap on both faces is at least this percentage.")
+    @click.option("--backend", default="vatti", show_default=True, help="Clipping backend (see 'gripdb plugins').")
+    @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
+    @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
+    @format_option("table", "json")
+    @click.pass_obj
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, fmt):
+        """Compute and store the grasp sets of PARTS for one gripper."""
+        from . import api
+        from .pipeline import RunSettings
+
+        settings = RunSettings(distance=distance, rotations=rotations, store_min_overlap=store_min_overlap)
+        settings.validate()
+        from .plugins import get_registry
+
+        reg = get_registry()
+        reg.get("gripper", gripper)
+        reg.get("backend", backend)
+        reports, failed = [], []
+        for path in parts:
+            try:
+                rep = api.ingest(obj.store, path, gripper, run=settings, backend=backend,
+                                 units=units, force=force, registry=reg)
+            except GripdbError as exc:
+                if obj.debug:
+                    raise
+                if exc.path is None:
+                    exc.path = path
+                _err(exc.one_line())
+                failed.append(path)
+                if exc.exit_code != EXIT_INPUT:
+                    raise  # a database or settings problem stops the batch
+                continue
+            if not obj.quiet:
+                for w in rep.warnings:
+                    click.echo(f"warning: {path}: {w}", err=True)
+            reports.append(rep)
+        rows = [
+            {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
+             "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
+             "seconds": round(r.seconds, 3), "status": r.status}
+            for r in reports
+        ]
+        if fmt == "json":
+            echo_json({"parts": rows, "failed": failed})
+        else:
+            click.echo(render_table(rows, ["part", "faces", "surfaces", "pairs", "potential",
+                                           "suitable", "stored", "seconds", "status"]))
+            if failed:
+                click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
+        if failed:
+            sys.exit(EXIT_INPUT)
+
+    @cli.command()
+    @click.option("--part", "-p", default=None, help="Part name (file name without extension).")
+    @click.option("--gripper", "-g", default=None, help="Gripper name.")
+    @click.option("--min-overlap", type=float, default=100.0, show_default=True,
+                  help="Overlap on both faces, percent of the jaw.")
+    @click.option("--spacing", type=float, default=None, help="Minimum distance between grasp centres of one pair (mm).")
+    @click.option("--rotations-per-point", type=int, default=None, help="At most N grasps at one centre.")
+    @click.option("--max-points", type=int, default=None, help="At most N grasps per face pair.")
+    @click.option("--limit", type=int, default=None, help="At most N grasps in all.")
+    @format_option("table", "json", "csv")
+    @click.pass_obj
+    def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, limit, fmt):
+        """Grasps from the database, best first (no geometry is recomputed)."""
+        from . import api
+
+        grasps = api.query(
+            obj.store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
+            filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
+                     "max-points": max_points},
+        )
+        if fmt == "json":
+            echo_json({"count": len(grasps), "grasps": grasps})
+        elif fmt == "csv":
+            click.echo(grasps_csv(grasps), nl=False)
+        else:
+            click.echo(render_table(grasps, ["part", "gripper", "pair", "face_a", "face_b", "x", "y",
+                                             "angle_deg", "overlap_a", "overlap_b", "width"]))
+            if not obj.quiet:
+                click.echo(f"{len(grasps)} grasps", err=True)
+
+    @cli.command()
+    @format_option("table", "json")
+    @click.pass_obj
+    def parts(obj: Context, fmt):
+        """The stored parts, each once."""
+        from .listing import list_parts
+
+        rows = list_parts(obj.store)
+        if fmt == "json":
+            echo_json({"parts": rows})
+        else:
+            click.echo(render_table(rows, ["name", "units", "triangles", "runs", "content_hash"]))
+
+    @cli.command()
+    @format_option("table", "json")
+    def grippers(fmt):
+        """The grippers gripdb knows (built-in and from plugins)."""
+        from .listing import list_grippers
+
+        rows = list_grippers()
+        if fmt == "json":
+            echo_json({"grippers": rows})
+        else:
+            click.echo(render_table(rows, ["name", "opening_min", "opening_max", "jaw_a_area",
+                                           "symmetric", "plugin", "description"]))
+
+    @cli.command()
+    @format_option("table", "json")
+    def plugins(fmt):
+        """The stages in use and the plugins that provide them."""
+        from .listing import list_stages
+
+        rows = list_stages()
+        if fmt == "json":
+            echo_json({"stages": rows})
+        else:
+            click.echo(render_table(rows, ["kind", "name", "plugin", "available", "description"]))
+
+    return cli
+
+
+def grasps_csv(grasps: list[dict]) -> str:
+    cols = ["part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
+            "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw"]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for g in grasps:
+        px, py, pz = g["position"]
+        o = g["orientation"]
+        w.writerow([g["part"], g["gripper"], g["pair"], g["face_a"], g["face_b"], g["x"], g["y"],
+                    g["angle_deg"], g["overlap_a"], g["overlap_b"], g["width"], px, py, pz,
+                    o["x"], o["y"], o["z"], o["w"]])
+    return buf.getvalue()
+
+
+cli = make_cli()
+
+
+def main(argv=None) -> None:
+    """Entry point: run the CLI, turning expected errors into one line on stderr."""
+    debug = "--debug" in (argv if argv is not None else sys.argv[1:])
+    try:
+        cli.main(args=argv, prog_name="gripdb", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    except GripdbError as exc:
+        if debug:
+            raise
+        _err(exc.one_line())
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        click.echo("interrupted", err=True)
+        sys.exit(130)
+    except Exception as exc:  # an unexpected failure: still one line unless --debug
+        if debug:
+            raise
+        _err(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
+        sys.exit(EXIT_INTERNAL)

@@ -1,0 +1,172 @@
+"""Contour extraction: the boundary of a planar face as closed 2-D rings.
+
+As in the paper: an edge used by one triangle of the face is a boundary edge (edges shared
+by two triangles of the face cancel); the boundary edges are strung together into rings.
+Directed edges keep the triangles' winding, so with outward normals the outer ring runs
+counter-clockwise and hole rings clockwise in the face's frame, whatever their nesting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+from .geometry import Region, signed_area
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A plane's 2-D frame: ``p = origin + a·e1 + b·e2``, with ``e1 × e2 = normal``."""
+
+    origin: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    normal: np.ndarray
+
+    @classmethod
+    def from_plane(cls, normal: np.ndarray, offset: float) -> Frame:
+        """The paper's frame: the minimal rotation that turns ``normal`` onto +z, applied
+        backwards to x and y, so axis-aligned faces get axis-aligned frames."""
+        n = np.asarray(normal, dtype=np.float64)
+        n = n / np.linalg.norm(n)
+        z = np.array([0.0, 0.0, 1.0])
+        c = float(n @ z)
+        if c < -1 + 1e-12:  # n = -z: turn half a revolution about x
+            e1, e2 = np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+        else:
+            # rotation R with R n = z (Rodrigues about k = n × z); e1 = Rᵀx, e2 = Rᵀy
+            k = np.cross(n, z)
+            kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+            r = np.eye(3) + kx + kx @ kx / (1 + c)
+            e1, e2 = r.T[:, 0].copy(), r.T[:, 1].copy()
+        e1 -= (e1 @ n) * n
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n, e1)
+        return cls(origin=offset * n, e1=e1, e2=e2, normal=n)
+
+    def to_2d(self, points: np.ndarray) -> np.ndarray:
+        d = np.asarray(points, dtype=np.float64) - self.origin
+        return np.stack([d @ self.e1, d @ self.e2], axis=-1)
+
+    def to_3d(self, points2d: np.ndarray) -> np.ndarray:
+        p = np.asarray(points2d, dtype=np.float64)
+        return self.origin + p[..., :1] * self.e1 + p[..., 1:2] * self.e2
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k).tolist() for k in ("origin", "e1", "e2", "normal")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Frame:
+        return cls(**{k: np.asarray(d[k], dtype=np.float64) for k in ("origin", "e1", "e2", "normal")})
+
+
+def boundary_edges(faces: np.ndarray) -> np.ndarray:
+    """Directed edges ``(e, 2)`` of a triangle set that no other triangle of it shares."""
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    und = np.sort(directed, axis=1)
+    _, inverse, counts = np.unique(und, axis=0, return_inverse=True, return_counts=True)
+    return directed[counts[inverse.ravel()] == 1]
+
+
+def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray) -> list[list[int]]:
+    """String directed boundary edges into closed rings of vertex ids.
+
+    Where several boundary edges leave one vertex (two rings touching there), take the one
+    that turns most sharply to the right of the way we came, so rings never cross.
+    """
+    out: dict[int, list[int]] = {}
+    for a, b in edges.tolist():
+        out.setdefault(a, []).append(b)
+    used: set[tuple[int, int]] = set()
+    rings = []
+    for a0, b0 in edges.tolist():
+        if (a0, b0) in used:
+            continue
+        ring = [a0]
+        used.add((a0, b0))
+        prev, cur = a0, b0
+        while cur != a0:
+            ring.append(cur)
+            nxt = [b for b in out.get(cur, []) if (cur, b) not in used]
+            if not nxt:
+                raise InputError("a face's boundary does not close (open or non-manifold face)")
+            if len(nxt) > 1:
+                back = points2d[prev] - points2d[cur]
+                ang_back = np.arctan2(back[1], back[0])
+
+                def turn(b, ang_back=ang_back):
+                    d = points2d[b] - points2d[cur]
+                    # counter-clockwise angle from the way back to the candidate; the
+                    # smallest is the sharpest right turn
+                    return (np.arctan2(d[1], d[0]) - ang_back) % (2 * np.pi)
+
+                nxt.sort(key=turn)
+            prev, cur = cur, nxt[0]
+            used.add((prev, cur))
+        rings.append(ring)
+    return rings
+
+
+def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:
+    """Drop vertices that lie on the straight line through their neighbours (within
+    ``eps``): triangulations leave many, and clipping cost grows with vertex count."""
+    r = ring
+    while len(r) > 3:
+        prev, nxt = np.roll(r, 1, axis=0), np.roll(r, -1, axis=0)
+        seg = nxt - prev
+        length = np.linalg.norm(seg, axis=1)
+        cross = np.abs(seg[:, 0] * (r[:, 1] - prev[:, 1]) - seg[:, 1] * (r[:, 0] - prev[:, 0]))
+        dev = cross / np.where(length > 0, length, 1.0)
+        # on the segment (not a spike back over itself)
+        t = np.einsum("ij,ij->i", r - prev, seg) / np.where(length > 0, length**2, 1.0)
+        drop = (dev <= eps) & (t > 0) & (t < 1)
+        if not drop.any():
+            break
+        # never drop two neighbours in one pass: each decision assumed its neighbours stay
+        idx = np.flatnonzero(drop)
+        keep_drop = np.ones(len(idx), dtype=bool)
+        keep_drop[1:] = np.diff(idx) > 1
+        if len(idx) > 1 and idx[0] == 0 and idx[-1] == len(r) - 1:
+            keep_drop[-1] = False
+        mask = np.ones(len(r), dtype=bool)
+        mask[idx[keep_drop]] = False
+        r = r[mask]
+    return r
+
+
+class ContourExtractor:
+    """The built-in contour stage (``--contours boundary``)."""
+
+    name = "boundary"
+    description = "boundary edges (used once in a face) strung into outer and hole rings"
+
+    def rings(
+        self, vertices: np.ndarray, faces: np.ndarray, frame: Frame, eps: float
+    ) -> list[np.ndarray]:
+        """Rings ``[(k, 2), ...]`` of the triangle set ``faces`` in ``frame``: outer rings
+        counter-clockwise, holes clockwise; collinear vertices removed."""
+        edges = boundary_edges(faces)
+        ids = np.unique(edges)
+        pts2d = dict(zip(ids.tolist(), frame.to_2d(vertices[ids]), strict=True))
+        out = []
+        for ring in string_rings(edges, pts2d):
+            r = simplify_ring(np.array([pts2d[v] for v in ring]), eps)
+            if len(r) >= 3 and abs(signed_area(r)) > eps * eps:
+                out.append(r)
+        return out
+
+
+def region_for(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    frame: Frame,
+    eps: float,
+    extractor: ContourExtractor | None = None,
+) -> Region:
+    """A :class:`Region` (rings and triangles) of a triangle set in ``frame``."""
+    extractor = extractor or ContourExtractor()
+    rings = extractor.rings(vertices, faces, frame, eps)
+    tri2d = frame.to_2d(vertices[faces])
+    return Region(rings=rings, triangles=tri2d)

@@ -1,0 +1,53 @@
+"""gripdb's own error type and the exit codes the CLI maps it to (README: "Exit codes")."""
+
+from __future__ import annotations
+
+#: exit codes, documented in the README
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_USAGE = 2
+EXIT_INPUT = 3
+EXIT_NOT_FOUND = 4
+EXIT_STORE = 5
+
+
+class GripdbError(Exception):
+    """An error gripdb expected: the CLI prints it as one line and exits non-zero."""
+
+    exit_code = EXIT_INTERNAL
+
+    def __init__(self, message: str, *, hint: str | None = None, path: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.hint = hint
+        self.path = path
+
+    def one_line(self) -> str:
+        text = f"{self.path}: {self.message}" if self.path else self.message
+        if self.hint:
+            text += f" ({self.hint})"
+        return text.replace("\n", " ")
+
+
+class InputError(GripdbError):
+    """A mesh or settings file that cannot be used."""
+
+    exit_code = EXIT_INPUT
+
+
+class SettingsError(GripdbError):
+    """Settings out of range."""
+
+    exit_code = EXIT_USAGE
+
+
+class NotFoundError(GripdbError):
+    """An unknown gripper, backend, part or other named thing."""
+
+    exit_code = EXIT_NOT_FOUND
+
+
+class StoreError(GripdbError):
+    """The database cannot be opened, read or written."""
+
+    exit_code = EXIT_STORE

@@ -1,0 +1,102 @@
+"""Query-time restriction filters (the paper's Table 1), applied to stored candidates.
+
+A filter takes the candidate grasps of one query as columns (numpy arrays keyed by name,
+sorted best first) and returns a boolean mask of those to keep.  No geometry is redone.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class Filter(ABC):
+    """Base class: ``name`` (also the query option's name) and :meth:`apply`."""
+
+    name = ""
+    description = ""
+
+    @abstractmethod
+    def apply(self, grasps: dict[str, np.ndarray], value) -> np.ndarray:
+        """Boolean mask of the rows of ``grasps`` (sorted best first) to keep."""
+
+
+class MinOverlap(Filter):
+    name = "min-overlap"
+    description = "overlap on both faces at least P percent of the jaw"
+
+    def apply(self, grasps, value):
+        from .tolerances import DEFAULT
+
+        return grasps["min_overlap"] >= float(value) - DEFAULT.overlap_eps
+
+
+def _per_group(keys: np.ndarray) -> list[np.ndarray]:
+    if len(keys) == 0:
+        return []
+    order = np.argsort(keys, kind="stable")
+    cuts = np.flatnonzero(np.diff(keys[order])) + 1
+    return np.split(order, cuts)
+
+
+class RotationsPerPoint(Filter):
+    name = "rotations-per-point"
+    description = "at most N grasps (the best) at one grasp centre"
+
+    def apply(self, grasps, value):
+        keep = np.zeros(len(grasps["id"]), dtype=bool)
+        key = _point_keys(grasps)
+        for idx in _per_group(key):
+            keep[idx[: int(value)]] = True  # rows come best first; argsort is stable
+        return keep
+
+
+class MaxPointsPerPair(Filter):
+    name = "max-points"
+    description = "at most N grasps (the best) per face pair"
+
+    def apply(self, grasps, value):
+        keep = np.zeros(len(grasps["id"]), dtype=bool)
+        pair_key = grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+        for idx in _per_group(pair_key):
+            keep[idx[: int(value)]] = True
+        return keep
+
+
+class Spacing(Filter):
+    name = "spacing"
+    description = "no two kept grasps of one pair with centres closer than D"
+
+    def apply(self, grasps, value):
+        from scipy.spatial import cKDTree
+
+        d = float(value)
+        keep = np.zeros(len(grasps["id"]), dtype=bool)
+        pair_key = grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+        xy = np.column_stack([grasps["x"], grasps["y"]])
+        for idx in _per_group(pair_key):
+            # greedy, best first; same-centre grasps (other angles) stay together
+            tree = cKDTree(xy[idx])
+            blocked = np.zeros(len(idx), dtype=bool)
+            centre_taken: dict[tuple, bool] = {}
+            for k in range(len(idx)):
+                c = tuple(np.round(xy[idx[k]], 9))
+                if blocked[k] and c not in centre_taken:
+                    continue
+                keep[idx[k]] = True
+                if c not in centre_taken:
+                    centre_taken[c] = True
+                    for j in tree.query_ball_point(xy[idx[k]], d - 1e-9):
+                        blocked[j] = True
+        return keep
+
+
+def _point_keys(grasps) -> np.ndarray:
+    q = np.round(np.column_stack([grasps["x"], grasps["y"]]) * 1e6).astype(np.int64)
+    base = grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+    _, key = np.unique(np.column_stack([base, q]), axis=0, return_inverse=True)
+    return key.ravel()
+
+
+BUILTIN_FILTERS = (MinOverlap(), Spacing(), RotationsPerPoint(), MaxPointsPerPair())

@@ -1,0 +1,63 @@
+"""The grasp frame of DESIGN.md, vectorized over many grasps."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .contours import Frame
+
+
+def grasp_frames(
+    frame_a: Frame,
+    normal_b: np.ndarray,
+    offset_b: float,
+    placements: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Poses of grasps at ``placements`` ``(k, 3)`` (x, y, angle_rad in face A's frame).
+
+    Returns ``x, y, z`` axes ``(k, 3)``, ``origin`` ``(k, 3)``, ``width`` ``(k,)`` and
+    ``pose`` ``(k, 4, 4)``: y = -n_A (finger A's closing direction), x and z the jaw's u and
+    v axes turned by the angle, x = y × z, origin midway between the planes.
+    """
+    p = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    xax = c * frame_a.e1 + s * frame_a.e2
+    zax = -s * frame_a.e1 + c * frame_a.e2
+    yax = np.broadcast_to(-frame_a.normal, xax.shape)
+    on_a = frame_a.to_3d(p[:, :2])
+    width = (offset_b - on_a @ normal_b) / (yax @ normal_b)
+    origin = on_a + 0.5 * width[:, None] * yax
+    pose = np.zeros((len(p), 4, 4))
+    pose[:, :3, 0], pose[:, :3, 1], pose[:, :3, 2], pose[:, :3, 3] = xax, yax, zax, origin
+    pose[:, 3, 3] = 1.0
+    return {"x": xax, "y": yax, "z": zax, "origin": origin, "width": width, "pose": pose, "on_a": on_a}
+
+
+def contacts(
+    frames: dict[str, np.ndarray], jaw: np.ndarray, normal: np.ndarray, offset: float
+) -> np.ndarray:
+    """Jaw polygon ``(m, 2)`` laid onto the plane ``normal · p = offset`` along each grasp's
+    y axis: ``(k, m, 3)``.  For face A this is ``origin - (w/2)·y + u·x + v·z``; for face B
+    ``origin + (w/2)·y + u·x + v·z`` (exactly on B's plane even when B is tilted)."""
+    jaw = np.asarray(jaw, dtype=np.float64)
+    q = (
+        frames["on_a"][:, None, :]
+        + jaw[None, :, :1] * frames["x"][:, None, :]
+        + jaw[None, :, 1:2] * frames["z"][:, None, :]
+    )
+    y = frames["y"][:, None, :]
+    t = (offset - q @ normal) / (y @ normal)
+    return q + t[..., None] * y
+
+
+def quaternions(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(k, 4)`` as ``(x, y, z, w)`` of rotation matrices ``(k, 3, 3)``,
+    with ``w >= 0``."""
+    from scipy.spatial.transform import Rotation
+
+    r = np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
+    if len(r) == 0:
+        return np.zeros((0, 4))
+    q = Rotation.from_matrix(r).as_quat()
+    q[q[:, 3] < 0] *= -1
+    return q

@@ -1,0 +1,93 @@
+"""Small 2-D geometry shared by every stage: regions, jaw placement, ring helpers.
+
+Conventions (used by every clipping backend):
+
+* A *ring* is an ``(k, 2)`` float64 array of vertices, not closed (the first vertex is
+  not repeated at the end).
+* A :class:`Region` is a set of rings read with the **non-zero** fill rule; outer rings run
+  counter-clockwise (positive signed area), hole rings clockwise.  Rings of one region do
+  not cross each other (they may touch at vertices).
+* A *placement* is a row ``(x, y, angle)`` with the angle in radians: a jaw vertex
+  ``(u, v)`` lands at ``(x, y) + R(angle) @ (u, v)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def signed_area(ring: np.ndarray) -> float:
+    """Shoelace signed area of one ring; positive when counter-clockwise."""
+    ring = np.asarray(ring, dtype=np.float64)
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def orient(ring: np.ndarray, ccw: bool = True) -> np.ndarray:
+    """Return ``ring`` running counter-clockwise (``ccw=True``) or clockwise."""
+    ring = np.asarray(ring, dtype=np.float64)
+    if (signed_area(ring) > 0) != ccw:
+        return ring[::-1].copy()
+    return ring
+
+
+def place(jaw: np.ndarray, placement) -> np.ndarray:
+    """Jaw polygon ``(m, 2)`` moved to one placement ``(x, y, angle)``."""
+    x, y, a = placement
+    c, s = np.cos(a), np.sin(a)
+    rot = np.array([[c, -s], [s, c]])
+    return np.asarray(jaw, dtype=np.float64) @ rot.T + (x, y)
+
+
+def place_many(jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
+    """Jaw polygon placed at every placement: ``(k, m, 2)``."""
+    jaw = np.asarray(jaw, dtype=np.float64)
+    p = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    u, v = jaw[None, :, 0], jaw[None, :, 1]
+    return np.stack([p[:, :1] + c * u - s * v, p[:, 1:2] + s * u + c * v], axis=-1)
+
+
+@dataclass
+class Region:
+    """A planar gripping surface in 2-D: rings under the non-zero rule, plus its triangles.
+
+    Parameters
+    ----------
+    rings : list of (k, 2) float
+        Outer rings counter-clockwise, hole rings clockwise.
+    triangles : (t, 3, 2) float, optional
+        The surface's own mesh triangles in the same frame, counter-clockwise; used by the
+        ``triangles`` reference backend.
+    """
+
+    rings: list[np.ndarray]
+    triangles: np.ndarray | None = None
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def area(self) -> float:
+        return float(sum(signed_area(r) for r in self.rings))
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        pts = np.concatenate(self.rings)
+        return (*pts.min(axis=0), *pts.max(axis=0))
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Winding number of every point ``(k, 2)`` != 0 (points exactly on an edge are
+        counted by the half-open crossing rule)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        wn = np.zeros(len(pts), dtype=np.int64)
+        px, py = pts[:, 0][:, None], pts[:, 1][:, None]
+        for ring in self.rings:
+            a = ring
+            b = np.roll(ring, -1, axis=0)
+            ax, ay, bx, by = a[:, 0][None], a[:, 1][None], b[:, 0][None], b[:, 1][None]
+            cross = (bx - ax) * (py - ay) - (px - ax) * (by - ay)
+            up = (ay <= py) & (by > py) & (cross > 0)
+            down = (ay > py) & (by <= py) & (cross < 0)
+            wn += up.sum(axis=1) - down.sum(axis=1)
+        return wn != 0

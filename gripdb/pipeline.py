@@ -1,0 +1,249 @@
+"""The pipeline as a library: part → faces → surfaces → pairs → placements → overlaps.
+
+``analyse_part`` does everything that depends on the part alone (stored once and reused
+for every gripper); ``compute_grasps`` does one gripper × settings × backend run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .clipping.base import ClippingBackend
+from .clipping.vatti import region_intersection_area
+from .contours import Frame, region_for
+from .errors import SettingsError
+from .faces import PlanarFace, Surface, group_surfaces
+from .geometry import Region, signed_area
+from .grippers import Gripper
+from .mesh import Part
+from .pairs import FacePair, find_pairs
+from .tolerances import DEFAULT, Tolerances
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """What the part's faces, contours and pairs depend on."""
+
+    clusterer: str = "plane"
+    contours: str = "boundary"
+    pair_angle_deg: float = 1.0
+    min_surface_area: float = 1.0  # mm²: smaller surfaces are never paired
+    tolerances: Tolerances = DEFAULT
+
+    def validate(self) -> None:
+        if not (0 <= self.pair_angle_deg < 90):
+            raise SettingsError(f"pair angle must be in 0..90 degrees, got {self.pair_angle_deg}")
+        if self.min_surface_area < 0:
+            raise SettingsError("minimum surface area must be >= 0")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def hash(self) -> str:
+        return _hash(self.as_dict())
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The paper's Table 1 restrictions that shape the stored candidates."""
+
+    distance: float = 5.0
+    rotations: int = 6
+    store_min_overlap: float = 50.0
+
+    def validate(self) -> None:
+        if not (self.distance > 0 and np.isfinite(self.distance)):
+            raise SettingsError(f"--distance must be > 0, got {self.distance}")
+        if self.rotations < 1:
+            raise SettingsError(f"--rotations must be >= 1, got {self.rotations}")
+        if not (0 <= self.store_min_overlap <= 100):
+            raise SettingsError(
+                f"--store-min-overlap must be within 0..100, got {self.store_min_overlap}"
+            )
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def hash(self) -> str:
+        return _hash(self.as_dict())
+
+
+def _hash(d: dict) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class PartGeometry:
+    """Everything about a part that no gripper changes."""
+
+    faces: list[PlanarFace]
+    surfaces: list[Surface]
+    frames: list[Frame]
+    regions: list[Region]
+    pairs: list[FacePair]
+    seconds: float = 0.0
+
+
+def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSettings()) -> PartGeometry:
+    t0 = time.perf_counter()
+    settings.validate()
+    tol = settings.tolerances
+    clusterer = registry.get("clusterer", settings.clusterer)
+    extractor = registry.get("contours", settings.contours)
+    faces = clusterer.cluster(part, tol)
+    surfaces = group_surfaces(part, faces, tol)
+    eps = tol.plane_tol(part.diagonal)
+    frames, regions, centroids = [], [], []
+    for s in surfaces:
+        tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
+        fr = Frame.from_plane(s.normal, s.offset)
+        frames.append(fr)
+        regions.append(region_for(part.vertices, part.faces[tri_ids], fr, eps, extractor))
+        centroids.append(part.vertices[part.faces[tri_ids]].reshape(-1, 3).mean(axis=0))
+    pairs = find_pairs(
+        surfaces,
+        np.array(centroids).reshape(-1, 3),
+        angle_deg=settings.pair_angle_deg,
+        min_area=settings.min_surface_area,
+    )
+    # a pair whose faces do not overlap when projected can hold no grasp
+    kept = []
+    for p in pairs:
+        if region_intersection_area(regions[p.a], project_region(regions[p.b], frames[p.b], frames[p.a])) > 0:
+            p.index = len(kept)
+            kept.append(p)
+    return PartGeometry(faces, surfaces, frames, regions, kept, time.perf_counter() - t0)
+
+
+def project_region(region: Region, src: Frame, dst: Frame) -> Region:
+    """A region of one plane projected orthogonally into another (antiparallel) plane's
+    frame.  Seen from the other side, orientation flips: rings are reversed so outer rings
+    stay counter-clockwise."""
+    rings = [dst.to_2d(src.to_3d(r))[::-1].copy() for r in region.rings]
+    tris = None
+    if region.triangles is not None:
+        t = dst.to_2d(src.to_3d(region.triangles))
+        tris = t[:, ::-1].copy()
+    if rings and sum(signed_area(r) for r in rings) < 0:  # same-facing planes: undo the flip
+        rings = [r[::-1].copy() for r in rings]
+        tris = None if tris is None else tris[:, ::-1].copy()
+    return Region(rings=rings, triangles=tris)
+
+
+def grid(bounds, distance: float, rotations: int) -> np.ndarray:
+    """The paper's grid: from the contour's bbox minimum, step ``distance``, and
+    ``rotations`` angles every 360°/rotations.  Returns ``(n, 3)`` placements."""
+    xmin, ymin, xmax, ymax = bounds
+    nx = int(np.floor((xmax - xmin) / distance + 1e-9)) + 1
+    ny = int(np.floor((ymax - ymin) / distance + 1e-9)) + 1
+    xs = xmin + distance * np.arange(nx)
+    ys = ymin + distance * np.arange(ny)
+    angles = 2 * np.pi * np.arange(rotations) / rotations
+    gx, gy, ga = np.meshgrid(xs, ys, angles, indexing="ij")
+    return np.column_stack([gx.ravel(), gy.ravel(), ga.ravel()])
+
+
+CANDIDATE_FIELDS = ("pair", "reversed", "x", "y", "angle", "overlap_a", "overlap_b", "width")
+
+
+@dataclass
+class RunResult:
+    candidates: dict[str, np.ndarray]
+    pairs_used: list[int]
+    potential: int = 0
+    suitable: int = 0
+    clip_seconds: float = 0.0
+    seconds: float = 0.0
+    clipped: int = 0
+    per_pair: list[dict] = field(default_factory=list)
+
+
+def orientations(geom: PartGeometry, gripper: Gripper):
+    """(pair, reversed) combinations to evaluate: with alike fingers, finger A on face
+    ``a`` covers every grasp; with different fingers, both ways round."""
+    for p in geom.pairs:
+        if not (gripper.opening_min <= p.separation <= gripper.opening_max):
+            continue
+        yield p, False
+        if not gripper.symmetric:
+            yield p, True
+
+
+def compute_grasps(
+    geom: PartGeometry,
+    gripper: Gripper,
+    backend: ClippingBackend,
+    settings: RunSettings = RunSettings(),
+    suitable_overlap: float = 100.0,
+    tol: Tolerances = DEFAULT,
+) -> RunResult:
+    """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
+    both overlaps ≥ the storage floor."""
+    settings.validate()
+    t0 = time.perf_counter()
+    reason = backend.unavailable_reason()
+    if reason:
+        raise SettingsError(f"backend {backend.name!r} is unavailable: {reason}")
+    jaw_a, jaw_b = gripper.jaw_a, gripper.finger_b
+    area_a, area_b = signed_area(jaw_a), signed_area(jaw_b)
+    floor = settings.store_min_overlap - tol.overlap_eps
+    cols: dict[str, list] = {k: [] for k in CANDIDATE_FIELDS}
+    res = RunResult(candidates={}, pairs_used=[])
+    clip_t = 0.0
+    for pair, rev in orientations(geom, gripper):
+        ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
+        region_a = geom.regions[ia]
+        region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
+        placements = grid(region_a.bounds, settings.distance, settings.rotations)
+        inside = region_a.contains(placements[:, :2])
+        placements = placements[inside]
+        n_pot = len(placements)
+        res.potential += n_pot
+        if pair.index not in res.pairs_used:
+            res.pairs_used.append(pair.index)
+        if n_pot == 0:
+            res.per_pair.append({"pair": pair.index, "reversed": rev, "potential": 0, "suitable": 0})
+            continue
+        t = time.perf_counter()
+        ov_a = np.clip(100.0 * backend.overlap_areas(region_a, jaw_a, placements) / area_a, 0, 100)
+        sel = np.flatnonzero(ov_a >= floor)
+        ov_b = np.zeros(len(placements))
+        if len(sel):
+            ov_b[sel] = np.clip(
+                100.0 * backend.overlap_areas(region_b, jaw_b, placements[sel]) / area_b, 0, 100
+            )
+        clip_t += time.perf_counter() - t
+        res.clipped += n_pot + len(sel)
+        keep = (ov_a >= floor) & (ov_b >= floor)
+        n_suit = int(((ov_a >= suitable_overlap - tol.overlap_eps) & (ov_b >= suitable_overlap - tol.overlap_eps)).sum())
+        res.suitable += n_suit
+        res.per_pair.append({"pair": pair.index, "reversed": rev, "potential": n_pot, "suitable": n_suit})
+        if not keep.any():
+            continue
+        kp = placements[keep]
+        fb = geom.frames[ib]
+        from .frames import grasp_frames
+
+        fr = grasp_frames(geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), kp)
+        k = int(keep.sum())
+        cols["pair"].append(np.full(k, pair.index))
+        cols["reversed"].append(np.full(k, rev))
+        cols["x"].append(kp[:, 0])
+        cols["y"].append(kp[:, 1])
+        cols["angle"].append(kp[:, 2])
+        cols["overlap_a"].append(ov_a[keep])
+        cols["overlap_b"].append(ov_b[keep])
+        cols["width"].append(fr["width"])
+    res.candidates = {
+        k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()
+    }
+    res.clip_seconds = clip_t
+    res.seconds = time.perf_counter() - t0
+    return res

@@ -1,0 +1,169 @@
+"""SQLAlchemy 2 models: what the database keeps (DESIGN.md, "Database")."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    MetaData,
+    String,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+# named constraints, so alembic's batch mode can alter them on SQLite
+NAMING = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+def _now() -> dt.datetime:
+    return dt.datetime.now(dt.timezone.utc).replace(tzinfo=None)
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING)
+
+
+class PartRow(Base):
+    """A part, identified by its file content and the units it was read in."""
+
+    __tablename__ = "parts"
+    __table_args__ = (UniqueConstraint("content_hash", "units"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    content_hash: Mapped[str] = mapped_column(String(64))
+    units: Mapped[str] = mapped_column(String(8))
+    name: Mapped[str] = mapped_column(String(255), index=True)
+    source_path: Mapped[str] = mapped_column(String(1024))
+    triangle_count: Mapped[int] = mapped_column(Integer)
+    bounds: Mapped[list] = mapped_column(JSON)
+    #: the cleaned mesh in mm (numpy .npz: vertices, faces), so stored faces can be reused
+    mesh: Mapped[bytes] = mapped_column(LargeBinary)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
+
+
+class AnalysisRow(Base):
+    """Faces, surfaces and pairs of one part under one set of analysis settings."""
+
+    __tablename__ = "analyses"
+    __table_args__ = (UniqueConstraint("part_id", "settings_hash"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    part_id: Mapped[int] = mapped_column(ForeignKey("parts.id", ondelete="CASCADE"))
+    settings_hash: Mapped[str] = mapped_column(String(16))
+    settings: Mapped[dict] = mapped_column(JSON)
+    face_count: Mapped[int] = mapped_column(Integer)
+    seconds: Mapped[float] = mapped_column(Float)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
+
+
+class FaceRow(Base):
+    """A planar face: connected coplanar triangles."""
+
+    __tablename__ = "faces"
+    __table_args__ = (UniqueConstraint("analysis_id", "idx"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))
+    idx: Mapped[int] = mapped_column(Integer)
+    surface_idx: Mapped[int] = mapped_column(Integer)
+    normal: Mapped[list] = mapped_column(JSON)
+    offset: Mapped[float] = mapped_column(Float)
+    area: Mapped[float] = mapped_column(Float)
+    triangles: Mapped[list] = mapped_column(JSON)
+
+
+class SurfaceRow(Base):
+    """A gripping surface: the faces sharing one plane and outward normal, as rings in its
+    own 2-D frame (outer rings counter-clockwise, holes clockwise)."""
+
+    __tablename__ = "surfaces"
+    __table_args__ = (UniqueConstraint("analysis_id", "idx"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))
+    idx: Mapped[int] = mapped_column(Integer)
+    faces: Mapped[list] = mapped_column(JSON)
+    frame: Mapped[dict] = mapped_column(JSON)
+    offset: Mapped[float] = mapped_column(Float)
+    area: Mapped[float] = mapped_column(Float)
+    rings: Mapped[list] = mapped_column(JSON)
+
+
+class PairRow(Base):
+    """Two antiparallel surfaces whose outward normals point apart."""
+
+    __tablename__ = "pairs"
+    __table_args__ = (UniqueConstraint("analysis_id", "idx"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))
+    idx: Mapped[int] = mapped_column(Integer)
+    surface_a: Mapped[int] = mapped_column(Integer)
+    surface_b: Mapped[int] = mapped_column(Integer)
+    separation: Mapped[float] = mapped_column(Float)
+    angle_deg: Mapped[float] = mapped_column(Float)
+
+
+class GripperRow(Base):
+    __tablename__ = "grippers"
+    __table_args__ = (UniqueConstraint("definition_hash"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(255), index=True)
+    definition_hash: Mapped[str] = mapped_column(String(64))
+    jaw_a: Mapped[list] = mapped_column(JSON)
+    jaw_b: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    opening_min: Mapped[float] = mapped_column(Float)
+    opening_max: Mapped[float] = mapped_column(Float)
+    source: Mapped[str] = mapped_column(String(1024))
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
+
+
+class RunRow(Base):
+    """One part × gripper × settings × backend computation; its grasps are stored whole."""
+
+    __tablename__ = "runs"
+    __table_args__ = (
+        UniqueConstraint("analysis_id", "gripper_id", "settings_hash", "backend"),
+    )
+    id: Mapped[int] = mapped_column(primary_key=True)
+    analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))
+    gripper_id: Mapped[int] = mapped_column(ForeignKey("grippers.id"))
+    settings_hash: Mapped[str] = mapped_column(String(16))
+    settings: Mapped[dict] = mapped_column(JSON)
+    backend: Mapped[str] = mapped_column(String(64))
+    code_version: Mapped[str] = mapped_column(String(64))
+    store_min_overlap: Mapped[float] = mapped_column(Float)
+    pair_count: Mapped[int] = mapped_column(Integer)
+    potential: Mapped[int] = mapped_column(Integer)
+    suitable: Mapped[int] = mapped_column(Integer)
+    candidate_count: Mapped[int] = mapped_column(Integer)
+    seconds: Mapped[float] = mapped_column(Float)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
+
+
+class GraspRow(Base):
+    """A stored candidate grasp: placement in finger A's face frame and both overlaps."""
+
+    __tablename__ = "grasps"
+    __table_args__ = (Index("ix_grasps_run_min_overlap", "run_id", "min_overlap"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    pair_idx: Mapped[int] = mapped_column(Integer)
+    #: True when finger A sits on the pair's surface b (different fingers only)
+    reversed: Mapped[bool] = mapped_column(Boolean)
+    x: Mapped[float] = mapped_column(Float)
+    y: Mapped[float] = mapped_column(Float)
+    angle_deg: Mapped[float] = mapped_column(Float)
+    overlap_a: Mapped[float] = mapped_column(Float)
+    overlap_b: Mapped[float] = mapped_column(Float)
+    min_overlap: Mapped[float] = mapped_column(Float)
+    width: Mapped[float] = mapped_column(Float)

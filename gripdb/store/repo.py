@@ -1,0 +1,183 @@
+"""Reading and writing parts, analyses, grippers, runs and grasps."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import sqlalchemy as sa
+from sqlalchemy.orm import Session
+
+from ..contours import Frame
+from ..faces import PlanarFace, Surface
+from ..geometry import Region
+from ..grippers import Gripper
+from ..mesh import Part
+from ..pairs import FacePair
+from ..pipeline import AnalysisSettings, PartGeometry, RunResult, RunSettings
+from .models import AnalysisRow, FaceRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
+
+
+def _mesh_blob(part: Part) -> bytes:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, vertices=part.vertices, faces=part.faces)
+    return buf.getvalue()
+
+
+def mesh_from_blob(blob: bytes) -> tuple[np.ndarray, np.ndarray]:
+    with np.load(io.BytesIO(blob)) as z:
+        return z["vertices"], z["faces"]
+
+
+def find_part(s: Session, content_hash: str, units: str) -> PartRow | None:
+    return s.scalar(sa.select(PartRow).where(PartRow.content_hash == content_hash, PartRow.units == units))
+
+
+def add_part(s: Session, part: Part) -> PartRow:
+    row = PartRow(
+        content_hash=part.content_hash,
+        units=part.units,
+        name=part.name,
+        source_path=part.path,
+        triangle_count=len(part.faces),
+        bounds=part.bounds.tolist(),
+        mesh=_mesh_blob(part),
+    )
+    s.add(row)
+    s.flush()
+    return row
+
+
+def find_analysis(s: Session, part_id: int, settings: AnalysisSettings) -> AnalysisRow | None:
+    return s.scalar(
+        sa.select(AnalysisRow).where(
+            AnalysisRow.part_id == part_id, AnalysisRow.settings_hash == settings.hash
+        )
+    )
+
+
+def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: PartGeometry) -> AnalysisRow:
+    row = AnalysisRow(
+        part_id=part_id,
+        settings_hash=settings.hash,
+        settings=settings.as_dict(),
+        face_count=len(geom.faces),
+        seconds=geom.seconds,
+    )
+    s.add(row)
+    s.flush()
+    s.execute(
+        sa.insert(FaceRow),
+        [
+            {
+                "analysis_id": row.id, "idx": f.index, "surface_idx": f.surface,
+                "normal": f.normal.tolist(), "offset": f.offset, "area": f.area,
+                "triangles": f.triangles.tolist(),
+            }
+            for f in geom.faces
+        ],
+    ) if geom.faces else None
+    if geom.surfaces:
+        s.execute(
+            sa.insert(SurfaceRow),
+            [
+                {
+                    "analysis_id": row.id, "idx": sf.index, "faces": sf.faces,
+                    "frame": geom.frames[sf.index].as_dict(), "offset": sf.offset,
+                    "area": sf.area, "rings": [r.tolist() for r in geom.regions[sf.index].rings],
+                }
+                for sf in geom.surfaces
+            ],
+        )
+    if geom.pairs:
+        s.execute(
+            sa.insert(PairRow),
+            [
+                {
+                    "analysis_id": row.id, "idx": p.index, "surface_a": p.a, "surface_b": p.b,
+                    "separation": p.separation, "angle_deg": p.angle_deg,
+                }
+                for p in geom.pairs
+            ],
+        )
+    return row
+
+
+def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartGeometry:
+    """Rebuild a part's geometry from the database, with no clustering or contouring."""
+    vertices, tri = mesh_from_blob(part_row.mesh)
+    faces = [
+        PlanarFace(r.idx, np.asarray(r.triangles, dtype=np.int64), np.asarray(r.normal), r.offset, r.area, r.surface_idx)
+        for r in s.scalars(sa.select(FaceRow).where(FaceRow.analysis_id == analysis.id).order_by(FaceRow.idx))
+    ]
+    surfaces, frames, regions = [], [], []
+    for r in s.scalars(sa.select(SurfaceRow).where(SurfaceRow.analysis_id == analysis.id).order_by(SurfaceRow.idx)):
+        fr = Frame.from_dict(r.frame)
+        surfaces.append(Surface(r.idx, list(r.faces), fr.normal, r.offset, r.area))
+        frames.append(fr)
+        tri_ids = np.concatenate([faces[f].triangles for f in r.faces])
+        regions.append(
+            Region(rings=[np.asarray(x, dtype=np.float64) for x in r.rings],
+                   triangles=fr.to_2d(vertices[tri[tri_ids]]))
+        )
+    pairs = [
+        FacePair(r.idx, r.surface_a, r.surface_b, r.separation, r.angle_deg)
+        for r in s.scalars(sa.select(PairRow).where(PairRow.analysis_id == analysis.id).order_by(PairRow.idx))
+    ]
+    return PartGeometry(faces, surfaces, frames, regions, pairs, seconds=0.0)
+
+
+def gripper_row(s: Session, g: Gripper) -> GripperRow:
+    row = s.scalar(sa.select(GripperRow).where(GripperRow.definition_hash == g.definition_hash))
+    if row is None:
+        d = g.definition()
+        row = GripperRow(
+            name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
+            opening_min=g.opening_min, opening_max=g.opening_max, source=g.source,
+        )
+        s.add(row)
+        s.flush()
+    return row
+
+
+def find_run(s: Session, analysis_id: int, gripper_id: int, settings: RunSettings, backend: str) -> RunRow | None:
+    return s.scalar(
+        sa.select(RunRow).where(
+            RunRow.analysis_id == analysis_id, RunRow.gripper_id == gripper_id,
+            RunRow.settings_hash == settings.hash, RunRow.backend == backend,
+        )
+    )
+
+
+def add_run(
+    s: Session, analysis_id: int, gripper_id: int, settings: RunSettings, backend: str,
+    version: str, result: RunResult,
+) -> RunRow:
+    c = result.candidates
+    row = RunRow(
+        analysis_id=analysis_id, gripper_id=gripper_id, settings_hash=settings.hash,
+        settings=settings.as_dict(), backend=backend, code_version=version,
+        store_min_overlap=settings.store_min_overlap, pair_count=len(result.pairs_used),
+        potential=result.potential, suitable=result.suitable, candidate_count=len(c["x"]),
+        seconds=result.seconds,
+    )
+    s.add(row)
+    s.flush()
+    n = len(c["x"])
+    if n:
+        ov_min = np.minimum(c["overlap_a"], c["overlap_b"])
+        cols = {
+            "pair_idx": c["pair"].astype(int).tolist(),
+            "reversed": c["reversed"].astype(bool).tolist(),
+            "x": c["x"].tolist(), "y": c["y"].tolist(),
+            "angle_deg": np.round(np.degrees(c["angle"]), 9).tolist(),
+            "overlap_a": c["overlap_a"].tolist(), "overlap_b": c["overlap_b"].tolist(),
+            "min_overlap": ov_min.tolist(), "width": c["width"].tolist(),
+        }
+        rows = [dict(zip(cols, vals, strict=True)) for vals in zip(*cols.values(), strict=True)]
+        for r in rows:
+            r["run_id"] = row.id
+        step = 20000
+        for k in range(0, n, step):
+            s.execute(sa.insert(GraspRow), rows[k : k + step])
+    return row
