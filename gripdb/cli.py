@@ -78,8 +78,21 @@ def _err(msg: str) -> None:
     click.echo(f"error: {msg}", err=True)
 
 
+class GripdbGroup(click.Group):
+    """Turns gripdb's own errors into one line on stderr and their exit code."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except GripdbError as exc:
+            if ctx.obj is not None and ctx.obj.debug:
+                raise
+            _err(exc.one_line())
+            ctx.exit(exc.exit_code)
+
+
 def make_cli() -> click.Group:
-    @click.group(context_settings={"help_option_names": ["-h", "--help"]})
+    @click.group(cls=GripdbGroup, context_settings={"help_option_names": ["-h", "--help"]})
     @click.option("--db", envvar="GRIPDB_DATABASE", default=None, metavar="URL",
                   help="Database URL or SQLite file [default: ./gripdb.sqlite; env GRIPDB_DATABASE].")
     @click.option("--debug", is_flag=True, help="Show tracebacks.")
@@ -145,7 +158,7 @@ def make_cli() -> click.Group:
         else:
             click.echo(render_table(rows, ["part", "faces", "surfaces", "pairs", "potential",
                                            "suitable", "stored", "seconds", "status"]))
-            if failed:
+            if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
         if failed:
             sys.exit(EXIT_INPUT)
@@ -243,7 +256,9 @@ def main(argv=None) -> None:
     """Entry point: run the CLI, turning expected errors into one line on stderr."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
     try:
-        cli.main(args=argv, prog_name="gripdb", standalone_mode=False)
+        rv = cli.main(args=argv, prog_name="gripdb", standalone_mode=False)
+        # without standalone mode click returns ctx.exit()'s code instead of exiting
+        sys.exit(rv if isinstance(rv, int) else 0)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
     except click.ClickException as exc:

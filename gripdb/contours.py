@@ -73,8 +73,11 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
 def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray) -> list[list[int]]:
     """String directed boundary edges into closed rings of vertex ids.
 
-    Where several boundary edges leave one vertex (two rings touching there), take the one
-    that turns most sharply to the right of the way we came, so rings never cross.
+    Where several boundary edges leave one vertex (rings touching there), the way on is
+    the edge that closes the face's corner: the first one met turning clockwise from the
+    way back, so the corner's wedge holds no other edge.  A ring that comes back to a
+    vertex is then split there, so every ring is simple (a hole touching the outline at a
+    vertex stays a hole, two squares touching at a corner stay two squares).
     """
     out: dict[int, list[int]] = {}
     for a, b in edges.tolist():
@@ -96,17 +99,37 @@ def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray
                 back = points2d[prev] - points2d[cur]
                 ang_back = np.arctan2(back[1], back[0])
 
-                def turn(b, ang_back=ang_back):
+                def wedge(b, ang_back=ang_back, cur=cur):
                     d = points2d[b] - points2d[cur]
-                    # counter-clockwise angle from the way back to the candidate; the
-                    # smallest is the sharpest right turn
-                    return (np.arctan2(d[1], d[0]) - ang_back) % (2 * np.pi)
+                    # counter-clockwise sweep from the candidate to the way back: the
+                    # corner's interior; the smallest holds no other edge
+                    return (ang_back - np.arctan2(d[1], d[0])) % (2 * np.pi)
 
-                nxt.sort(key=turn)
+                nxt.sort(key=wedge)
             prev, cur = cur, nxt[0]
             used.add((prev, cur))
-        rings.append(ring)
+        rings.extend(_split_at_repeats(ring))
     return rings
+
+
+def _split_at_repeats(ring: list[int]) -> list[list[int]]:
+    """Split a closed walk that visits a vertex twice into simple loops."""
+    stack: list[int] = []
+    where: dict[int, int] = {}
+    loops = []
+    for v in ring + [ring[0]]:
+        if v in where:
+            k = where[v]
+            loop = stack[k:]
+            for u in loop[1:]:
+                del where[u]
+            del stack[k + 1 :]
+            if len(loop) >= 3:
+                loops.append(loop)
+        else:
+            where[v] = len(stack)
+            stack.append(v)
+    return loops
 
 
 def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:

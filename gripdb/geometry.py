@@ -76,11 +76,18 @@ class Region:
         pts = np.concatenate(self.rings)
         return (*pts.min(axis=0), *pts.max(axis=0))
 
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Winding number of every point ``(k, 2)`` != 0 (points exactly on an edge are
-        counted by the half-open crossing rule)."""
+    def contains(self, points: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+        """Which points ``(k, 2)`` lie in the closed region: winding number != 0, or
+        within ``eps`` (relative to the region's size) of a ring's edge."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        n_edges = sum(len(r) for r in self.rings)
+        step = max(1, 4_000_000 // max(n_edges, 1))  # bound the (points × edges) temporaries
+        if len(pts) > step:
+            return np.concatenate([self.contains(pts[k : k + step], eps) for k in range(0, len(pts), step)])
         wn = np.zeros(len(pts), dtype=np.int64)
+        on_edge = np.zeros(len(pts), dtype=bool)
+        x0, y0, x1, y1 = self.bounds
+        tol = eps * max(x1 - x0, y1 - y0, 1.0)
         px, py = pts[:, 0][:, None], pts[:, 1][:, None]
         for ring in self.rings:
             a = ring
@@ -90,4 +97,8 @@ class Region:
             up = (ay <= py) & (by > py) & (cross > 0)
             down = (ay > py) & (by <= py) & (cross < 0)
             wn += up.sum(axis=1) - down.sum(axis=1)
-        return wn != 0
+            seg2 = (bx - ax) ** 2 + (by - ay) ** 2
+            t = ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / np.where(seg2 > 0, seg2, 1.0)
+            near = (np.abs(cross) <= tol * np.sqrt(seg2)) & (t >= 0) & (t <= 1)
+            on_edge |= near.any(axis=1)
+        return (wn != 0) | on_edge

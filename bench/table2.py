@@ -1,0 +1,60 @@
+"""The paper's Table 2 on our samples: potential and suitable positions with the paper's
+defaults (5 mm grid, 6 rotations, 100 % overlap), and the Vatti time per position.
+
+    python bench/table2.py            # the counts table (deterministic; it is in the README)
+    python bench/table2.py --timing   # adds µs per clipped position (machine-dependent)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def rows(timing: bool = False) -> list[dict]:
+    from gripdb.mesh import load_part
+    from gripdb.pipeline import analyse_part, compute_grasps
+    from gripdb.plugins import get_registry
+
+    reg = get_registry()
+    grip = reg.get("gripper", "jaw-20x30")
+    vatti = reg.get("backend", "vatti")
+    out = []
+    for i, label in ((1, "I"), (2, "II"), (3, "III")):
+        part = load_part(str(ROOT / "samples" / f"object_{i}.stl"))
+        geom = analyse_part(part, reg)
+        res = compute_grasps(geom, grip, vatti)
+        row = {
+            "object": f"object_{i} ({label})",
+            "triangles": len(part.faces),
+            "faces": len(geom.faces),
+            "pairs": len(res.pairs_used),
+            "potential": res.potential,
+            "suitable": res.suitable,
+        }
+        if timing:
+            row["vatti_us"] = round(1e6 * res.clip_seconds / max(res.clipped, 1), 1)
+        out.append(row)
+    return out
+
+
+def markdown(table: list[dict]) -> str:
+    cols = list(table[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in table]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timing", action="store_true", help="add the Vatti µs per clipped position")
+    args = ap.parse_args(argv)
+    print(markdown(rows(args.timing)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""Shared fixtures: hand-made parts written as STL, a fresh registry, a temporary database."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+SHARED_MESHES = ROOT.parent / "shared" / "meshes"
+
+
+@pytest.fixture(autouse=True)
+def _no_thirdparty_plugins(monkeypatch):
+    """Tests see only gripdb's own stages unless a test registers more."""
+    from gripdb import plugins
+
+    monkeypatch.setenv("GRIPDB_LOAD_PLUGINS", "")
+    plugins.reset_registry()
+    yield
+    plugins.reset_registry()
+
+
+@pytest.fixture
+def registry():
+    from gripdb.plugins import get_registry
+
+    return get_registry()
+
+
+@pytest.fixture
+def db_url(tmp_path):
+    return f"sqlite:///{tmp_path / 'test.sqlite'}"
+
+
+@pytest.fixture
+def store(db_url):
+    from gripdb.store import open_store
+
+    s = open_store(db_url)
+    yield s
+    s.dispose()
+
+
+def write_mesh(mesh: trimesh.Trimesh, path: Path) -> str:
+    mesh.export(path)
+    return str(path)
+
+
+def box_mesh(extents=(40.0, 60.0, 80.0)) -> trimesh.Trimesh:
+    return trimesh.creation.box(extents=extents)
+
+
+def plate_with_hole(size=(100.0, 60.0), thickness=10.0, hole_radius=10.0, segments=32,
+                    hole_at=(0.0, 0.0)) -> trimesh.Trimesh:
+    """A plate in the xy plane (z from 0 to thickness), centred on the origin, with one
+    through hole; built with manifold3d, the same CSG the samples use."""
+    import manifold3d as m3d
+
+    plate = m3d.Manifold.cube([size[0], size[1], thickness], center=False).translate(
+        [-size[0] / 2, -size[1] / 2, 0.0])
+    hole = m3d.Manifold.cylinder(thickness * 3, hole_radius, hole_radius, segments).translate(
+        [hole_at[0], hole_at[1], -thickness])
+    mesh = (plate - hole).to_mesh()
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts))
+
+
+def regular_polygon_area(r: float, n: int) -> float:
+    return 0.5 * n * r * r * np.sin(2 * np.pi / n)
+
+
+def need_shared(name: str) -> str:
+    path = SHARED_MESHES / name
+    if not path.exists():
+        pytest.skip(f"shared mesh {name} is not present")
+    return str(path)
+
+
+@pytest.fixture
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("GRIPDB_DATABASE", raising=False)
+    return tmp_path
+
+
+os.environ.setdefault("MPLBACKEND", "Agg")

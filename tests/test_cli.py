@@ -1,0 +1,122 @@
+"""The command line, through click's CliRunner (catch_exceptions=False) and as a process."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+from conftest import SAMPLES, box_mesh, write_mesh
+
+from gripdb.cli import cli
+
+
+def run(args, code=0):
+    res = CliRunner().invoke(cli, args, catch_exceptions=False)
+    assert res.exit_code == code, res.output
+    return res
+
+
+def test_ingest_then_query_json(tmp_path, db_url):
+    part = str(SAMPLES / "object_1.stl")
+    out = run(["--db", db_url, "ingest", part, "--gripper", "jaw-20x30", "--format", "json"]).output
+    rep = json.loads(out)["parts"][0]
+    assert rep["part"] == "object_1" and rep["status"] == "computed"
+    assert rep["suitable"] > 0 and rep["potential"] >= rep["suitable"]
+    doc = json.loads(run(["--db", db_url, "query", "--part", "object_1", "--gripper", "jaw-20x30",
+                          "--min-overlap", "90", "--format", "json"]).output)
+    assert doc["count"] == len(doc["grasps"]) > 0
+    keys = {"part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
+            "overlap_b", "width", "pose", "position", "orientation", "contact_a", "contact_b"}
+    for g in doc["grasps"]:
+        assert set(g) == keys
+        assert min(g["overlap_a"], g["overlap_b"]) >= 90
+        assert len(g["pose"]) == 4 and set(g["orientation"]) == {"x", "y", "z", "w"}
+    # best first
+    mins = [min(g["overlap_a"], g["overlap_b"]) for g in doc["grasps"]]
+    assert mins == sorted(mins, reverse=True)
+    # at 100 % the count equals ingest's "suitable"
+    full = json.loads(run(["--db", db_url, "query", "--part", "object_1", "--format", "json"]).output)
+    assert full["count"] == rep["suitable"]
+
+
+def test_reingest_is_a_noop_and_force_replaces(tmp_path, db_url):
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    first = json.loads(run(["--db", db_url, "ingest", part, "-g", "jaw-20x30", "--format", "json"]).output)
+    again = json.loads(run(["--db", db_url, "ingest", part, "-g", "jaw-20x30", "--format", "json"]).output)
+    assert again["parts"][0]["status"] == "already stored"
+    assert again["parts"][0]["stored"] == first["parts"][0]["stored"]
+    forced = json.loads(run(["--db", db_url, "ingest", part, "-g", "jaw-20x30", "--force", "--format", "json"]).output)
+    assert forced["parts"][0]["status"] == "replaced"
+    n = json.loads(run(["--db", db_url, "query", "--part", "box", "--min-overlap", "50", "--format", "json"]).output)["count"]
+    assert n == first["parts"][0]["stored"]
+
+
+def test_query_csv_and_filters(tmp_path, db_url):
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
+    csv_out = run(["--db", db_url, "query", "--format", "csv", "--limit", "5"]).output.splitlines()
+    assert csv_out[0].split(",")[-4:] == ["qx", "qy", "qz", "qw"]
+    assert len(csv_out) == 6
+    allg = json.loads(run(["--db", db_url, "query", "--format", "json"]).output)["grasps"]
+    one = json.loads(run(["--db", db_url, "query", "--rotations-per-point", "1", "--format", "json"]).output)["grasps"]
+    centres = {(g["pair"], g["x"], g["y"]) for g in allg}
+    assert len(one) == len(centres)
+    capped = json.loads(run(["--db", db_url, "query", "--max-points", "4", "--format", "json"]).output)["grasps"]
+    assert len(capped) == 4 * len({g["pair"] for g in allg})
+    spaced = json.loads(run(["--db", db_url, "query", "--spacing", "12", "--rotations-per-point", "1", "--format", "json"]).output)["grasps"]
+    import itertools
+    import math
+
+    for g, h in itertools.combinations(spaced, 2):
+        if g["pair"] == h["pair"]:
+            assert math.dist((g["x"], g["y"]), (h["x"], h["y"])) >= 12 - 1e-9
+
+
+def test_listings(tmp_path, db_url):
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
+    parts = json.loads(run(["--db", db_url, "parts", "--format", "json"]).output)["parts"]
+    assert [p["name"] for p in parts] == ["box"] and len(parts[0]["content_hash"]) == 64
+    assert parts[0]["triangles"] == 12
+    grippers = json.loads(run(["grippers", "--format", "json"]).output)["grippers"]
+    g = {x["name"]: x for x in grippers}["jaw-20x30"]
+    assert g["jaw_a_area"] == 600 and g["opening_max"] == 200
+    stages = json.loads(run(["plugins", "--format", "json"]).output)["stages"]
+    kinds = {s["kind"] for s in stages}
+    assert {"loader", "clusterer", "contours", "backend", "filter", "gripper"} <= kinds
+    assert "vatti" in {s["name"] for s in stages if s["kind"] == "backend"}
+    table = run(["--db", db_url, "parts"]).output.splitlines()
+    assert table[0].split()[:3] == ["name", "units", "triangles"] and table[2].split()[0] == "box"
+
+
+@pytest.mark.parametrize(
+    "args, code, words",
+    [
+        (["ingest", "{box}", "-g", "no-such-gripper"], 4, "unknown gripper 'no-such-gripper'"),
+        (["ingest", "{box}", "-g", "jaw-20x30", "--backend", "nope"], 4, "unknown backend 'nope'"),
+        (["ingest", "{box}", "-g", "jaw-20x30", "--distance", "0"], 2, "--distance must be > 0"),
+        (["ingest", "{box}", "-g", "jaw-20x30", "--rotations", "0"], 2, "--rotations must be >= 1"),
+        (["ingest", "{missing}", "-g", "jaw-20x30"], 3, "no such file"),
+        (["ingest", "{empty}", "-g", "jaw-20x30"], 3, "file is empty"),
+        (["query", "--part", "nothing"], 4, "no stored grasps for part 'nothing'"),
+    ],
+)
+def test_errors_are_one_line_with_an_exit_code(tmp_path, args, code, words):
+    box = write_mesh(box_mesh(), tmp_path / "box.stl")
+    (tmp_path / "empty.stl").write_bytes(b"")
+    subs = {"box": box, "missing": str(tmp_path / "missing.stl"), "empty": str(tmp_path / "empty.stl")}
+    args = [a.format(**subs) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "gripdb", "--db", str(tmp_path / "e.sqlite"), *args],
+                          capture_output=True, text=True)
+    assert proc.returncode == code, proc.stderr
+    lines = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and words in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_query_below_the_storage_floor_is_refused(tmp_path, db_url):
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
+    res = CliRunner().invoke(cli, ["--db", db_url, "query", "--min-overlap", "20"])
+    assert res.exit_code == 2 and "below the storage floor 50" in res.output

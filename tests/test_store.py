@@ -1,0 +1,92 @@
+"""The database: migrations, atomic runs, refusing what it cannot use."""
+
+import sqlite3
+
+import numpy as np
+import pytest
+import sqlalchemy as sa
+from conftest import box_mesh, write_mesh
+
+from gripdb import api
+from gripdb.errors import StoreError
+from gripdb.store import open_store
+from gripdb.store.db import head_revision
+from gripdb.store.models import Base, GraspRow, RunRow
+
+
+def test_migrating_an_empty_database_gives_the_models_schema(store):
+    from alembic.autogenerate import compare_metadata
+    from alembic.runtime.migration import MigrationContext
+
+    with store.engine.connect() as conn:
+        ctx = MigrationContext.configure(conn, opts={"render_as_batch": True})
+        assert compare_metadata(ctx, Base.metadata) == []
+        assert ctx.get_current_revision() == head_revision()
+
+
+def test_a_database_newer_than_the_code_is_refused(tmp_path):
+    path = tmp_path / "new.sqlite"
+    open_store(f"sqlite:///{path}").dispose()
+    with sqlite3.connect(path) as c:
+        c.execute("UPDATE alembic_version SET version_num = 'ffffffffffff'")
+    before = path.read_bytes()
+    with pytest.raises(StoreError, match="newer than this gripdb"):
+        open_store(f"sqlite:///{path}")
+    assert path.read_bytes() == before
+
+
+def test_a_file_that_is_not_a_database_is_refused_and_untouched(tmp_path):
+    path = tmp_path / "notes.sqlite"
+    path.write_text("these are my notes, not a database\n")
+    with pytest.raises(StoreError, match="not a SQLite database"):
+        open_store(f"sqlite:///{path}")
+    assert path.read_text() == "these are my notes, not a database\n"
+
+
+def test_a_failing_run_leaves_nothing_behind(tmp_path, store, registry, monkeypatch):
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    from gripdb.store import repo
+
+    real = repo.add_run
+
+    def exploding(*a, **k):
+        real(*a, **k)
+        raise RuntimeError("disk full, say")
+
+    monkeypatch.setattr(repo, "add_run", exploding)
+    with pytest.raises(RuntimeError):
+        api.ingest(store, part, "jaw-20x30", registry=registry)
+    with store.read() as s:
+        assert s.scalar(sa.select(sa.func.count()).select_from(RunRow)) == 0
+        assert s.scalar(sa.select(sa.func.count()).select_from(GraspRow)) == 0
+    monkeypatch.setattr(repo, "add_run", real)
+    rep = api.ingest(store, part, "jaw-20x30", registry=registry)
+    assert rep.status == "computed" and rep.stored > 0
+
+
+def test_pragmas(store):
+    with store.engine.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert conn.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
+
+
+def test_stored_analysis_is_reused_for_another_gripper(tmp_path, store, registry):
+    """A second gripper reuses the part's faces and pairs and gives the same grasps as a
+    fresh analysis would."""
+    from gripdb.grippers import Gripper, rectangle
+    from gripdb.mesh import load_part
+    from gripdb.pipeline import analyse_part, compute_grasps
+    from gripdb.plugins import Entry
+
+    small = Gripper(name="jaw-10x10", jaw_a=rectangle(10, 10), opening_max=100)
+    registry.entries["gripper"]["jaw-10x10"] = Entry("gripper", "jaw-10x10", small, "test")
+    part = write_mesh(box_mesh((40, 60, 120)), tmp_path / "box.stl")
+    api.ingest(store, part, "jaw-20x30", registry=registry)
+    rep = api.ingest(store, part, "jaw-10x10", registry=registry)
+    assert rep.reused_analysis
+    # the 120 mm pair is beyond this gripper's opening
+    assert rep.pairs == 2
+    fresh = compute_grasps(analyse_part(load_part(part), registry), small, registry.get("backend", "vatti"))
+    assert rep.stored == len(fresh.candidates["x"])
+    got = api.query(store, part="box", gripper="jaw-10x10", min_overlap=50)
+    assert sorted(g["width"] for g in got) == sorted(np.round(fresh.candidates["width"], 9).tolist())
