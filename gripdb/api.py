@@ -60,7 +60,13 @@ def ingest(
     reason = be.unavailable_reason()
     if reason:
         raise SettingsError(f"backend {backend!r} is unavailable: {reason}")
-    part = load_part(path, loader=_loader_for(reg, path), units=units, tol=analysis.tolerances)
+    loader = _loader_for(reg, path)
+    if not force:
+        done = _stored_run(store, path, units, analysis, grip, run, be.name)
+        if done is not None:
+            done.seconds = time.perf_counter() - t0
+            return done
+    part = load_part(path, loader=loader, units=units, tol=analysis.tolerances)
     rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
     with store.write() as s:
         prow = repo.find_part(s, part.content_hash, part.units) or repo.add_part(s, part)
@@ -92,6 +98,30 @@ def ingest(
         rep.clip_seconds, rep.clipped = result.clip_seconds, result.clipped
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def _stored_run(store, path, units, analysis, grip, run, backend) -> IngestReport | None:
+    """The report of a run stored before for this very file and settings, read without
+    loading the mesh (a re-ingest is a no-op), or None."""
+    import os
+
+    from .mesh import file_hash, part_name
+
+    if not os.path.isfile(path):
+        return None
+    with store.read() as s:
+        prow = repo.find_part(s, file_hash(path), units)
+        arow = prow and repo.find_analysis(s, prow.id, analysis)
+        grow = arow and s.scalar(sa.select(GripperRow).where(GripperRow.definition_hash == grip.definition_hash))
+        existing = grow and repo.find_run(s, arow.id, grow.id, run, backend)
+        if not existing:
+            return None
+        surfaces = s.scalar(sa.select(sa.func.count()).select_from(SurfaceRow).where(SurfaceRow.analysis_id == arow.id))
+        return IngestReport(
+            path=path, name=part_name(path), faces=arow.face_count, surfaces=surfaces,
+            pairs=existing.pair_count, potential=existing.potential, suitable=existing.suitable,
+            stored=existing.candidate_count, status="already stored", reused_analysis=True,
+        )
 
 
 def _loader_for(reg: Registry, path: str):

@@ -231,6 +231,9 @@ def make_cli() -> click.Group:
         else:
             click.echo(render_table(rows, ["kind", "name", "plugin", "available", "description"]))
 
+    from .cli_viz import add_commands
+
+    add_commands(cli)
     return cli
 
 
