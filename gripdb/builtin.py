@@ -28,9 +28,11 @@ def register_contour_extractors(register):
 
 @hookimpl
 def register_backends(register):
+    from .clipping.manifold import ManifoldBackend
     from .clipping.vatti import VattiBackend
 
     register(VattiBackend())
+    register(ManifoldBackend())
 
 
 @hookimpl

@@ -61,3 +61,30 @@ def test_jaw_equal_to_the_outline_or_to_a_hole(backend, offset, angle):
     assert be.overlap_areas(exact, RECT_JAW, np.array([[offset, 0, a]]))[0] == pytest.approx(600, abs=1e-9)
     holed = region_from_shapely(fp.buffer(20, join_style="mitre").difference(fp))
     assert be.overlap_areas(holed, RECT_JAW, np.array([[offset, 0, a]]))[0] == pytest.approx(0, abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def sample_geometries():
+    from conftest import SAMPLES
+
+    from gripdb.mesh import load_part
+    from gripdb.pipeline import analyse_part
+
+    reg = get_registry()
+    return {p.stem: analyse_part(load_part(str(p)), reg) for p in sorted(SAMPLES.glob("object_*.stl"))}
+
+
+@pytest.mark.parametrize("backend", [b for b in BACKENDS if b != "vatti"])
+def test_exact_backends_give_the_same_grasp_sets_as_vatti(backend, sample_geometries):
+    from gripdb.pipeline import compute_grasps
+
+    reg = get_registry()
+    grip = reg.get("gripper", "jaw-20x30")
+    for name, geom in sample_geometries.items():
+        ref = compute_grasps(geom, grip, reg.get("backend", "vatti"))
+        got = compute_grasps(geom, grip, reg.get("backend", backend))
+        assert (got.potential, got.suitable) == (ref.potential, ref.suitable), name
+        for k in ("pair", "x", "y", "angle"):
+            assert np.array_equal(got.candidates[k], ref.candidates[k]), (name, k)
+        for k in ("overlap_a", "overlap_b"):
+            assert np.abs(got.candidates[k] - ref.candidates[k]).max() <= 1e-6, (name, k)
