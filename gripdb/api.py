@@ -49,6 +49,7 @@ def ingest(
     units: str = "mm",
     force: bool = False,
     registry: Registry | None = None,
+    progress=None,
 ) -> IngestReport:
     """Compute and store the grasp set of one part for one gripper, in one transaction."""
     t0 = time.perf_counter()
@@ -90,7 +91,7 @@ def ingest(
             s.delete(existing)
             s.flush()
             rep.status = "replaced"
-        result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances)
+        result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances, progress=progress)
         repo.add_run(s, arow.id, grow.id, run, be.name, __version__, result)
         rep.pairs = len(result.pairs_used)
         rep.potential, rep.suitable = result.potential, result.suitable

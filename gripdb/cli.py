@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import sys
 
 import click
@@ -70,6 +71,35 @@ def _numeric(v: str) -> bool:
         return False
 
 
+class Progress:
+    """A one-line progress bar on stderr (never stdout), only when stderr is a terminal."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self._shown = False
+
+    def for_part(self, path: str, k: int, n: int):
+        if not self.enabled:
+            return None
+        name = os.path.basename(path)
+
+        def show(done: int, total: int) -> None:
+            width = 30
+            filled = int(width * done / total) if total else width
+            sys.stderr.write(f"\r[{k + 1}/{n}] {name[:30]:<30} [{'#' * filled}{'.' * (width - filled)}] "
+                             f"{done}/{total} pairs")
+            sys.stderr.flush()
+            self._shown = True
+
+        return show
+
+    def done(self) -> None:
+        if self._shown:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+            self._shown = False
+
+
 def echo_json(obj) -> None:
     click.echo(json.dumps(obj, indent=2))
 
@@ -129,11 +159,14 @@ def make_cli() -> click.Group:
         reg.get("gripper", gripper)
         reg.get("backend", backend)
         reports, failed = [], []
-        for path in parts:
+        bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
+        for k, path in enumerate(parts):
             try:
                 rep = api.ingest(obj.store, path, gripper, run=settings, backend=backend,
-                                 units=units, force=force, registry=reg)
+                                 units=units, force=force, registry=reg,
+                                 progress=bar.for_part(path, k, len(parts)))
             except GripdbError as exc:
+                bar.done()
                 if obj.debug:
                     raise
                 if exc.path is None:
@@ -143,6 +176,7 @@ def make_cli() -> click.Group:
                 if exc.exit_code != EXIT_INPUT:
                     raise  # a database or settings problem stops the batch
                 continue
+            bar.done()
             if not obj.quiet:
                 for w in rep.warnings:
                     click.echo(f"warning: {path}: {w}", err=True)

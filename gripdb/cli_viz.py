@@ -1,5 +1,5 @@
 """Commands that draw grasps (``gripdb plot``, ``gripdb export-scene``): added to the CLI
-group by :func:`add_commands`."""
+group by :func:`add_commands`.  Both read the database only."""
 
 from __future__ import annotations
 
@@ -7,4 +7,64 @@ import click
 
 
 def add_commands(cli: click.Group) -> None:
-    """Add the drawing commands to ``cli`` (none yet)."""
+    """Add the drawing commands to ``cli``."""
+
+    @cli.command()
+    @click.argument("part")
+    @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
+    @click.option("--pair", type=int, default=None,
+                  help="Face pair to draw [default: the pair with the most grasps at the threshold].")
+    @click.option("--all-pairs", is_flag=True, help="One panel per pair with grasps at the threshold.")
+    @click.option("--min-overlap", type=float, default=100.0, show_default=True,
+                  help="Overlap on both faces, percent of the jaw.")
+    @click.option("--max-footprints", type=int, default=12, show_default=True,
+                  help="At most K jaw footprints per pair: spread-out grasps, centres at least the jaw's width apart.")
+    @click.option("--dpi", type=int, default=130, show_default=True, help="Resolution of raster output.")
+    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+                  help="Picture file: .png, .svg or .pdf.")
+    @click.pass_obj
+    def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output):
+        """Draw PART's stored grasps for one gripper, face pair by face pair (like the
+        paper's Fig. 6): faces, grasp centres, jaw footprints, jaw-face intersections (red)."""
+        from .errors import SettingsError
+        from .viz import plot_grasps
+
+        if pair is not None and all_pairs:
+            raise SettingsError("--pair and --all-pairs exclude each other")
+        _check_ext(output, ("png", "svg", "pdf"))
+        if dpi <= 0:
+            raise SettingsError(f"--dpi must be > 0, got {dpi}")
+        data = plot_grasps(obj.store, part, gripper, output, pair=pair, all_pairs=all_pairs,
+                           min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi)
+        if not obj.quiet:
+            pairs = ", ".join(str(p.pair) for p in data.panels)
+            click.echo(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, "
+                       f"{sum(p.count for p in data.panels)} grasps", err=True)
+
+    @cli.command("export-scene")
+    @click.argument("part")
+    @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
+    @click.option("--top", type=int, default=20, show_default=True, help="Best N grasps to show.")
+    @click.option("--min-overlap", type=float, default=100.0, show_default=True,
+                  help="Overlap on both faces, percent of the jaw.")
+    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+                  help="Scene file: .glb (binary glTF) or .html (self-contained three.js viewer).")
+    @click.pass_obj
+    def export_scene_cmd(obj, part, gripper, top, min_overlap, output):
+        """Write PART's mesh with its best grasps' contact polygons as thin plates on both
+        faces (mm)."""
+        from .viz import export_scene
+
+        _check_ext(output, ("glb", "html"))
+        grasps = export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap)
+        if not obj.quiet:
+            click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates)",
+                       err=True)
+
+
+def _check_ext(path: str, allowed: tuple[str, ...]) -> None:
+    from .errors import SettingsError
+
+    ext = path.rsplit(".", 1)[-1].lower() if "." in path else ""
+    if ext not in allowed:
+        raise SettingsError(f"cannot write {path!r}: use " + ", ".join("." + a for a in allowed))

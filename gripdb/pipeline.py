@@ -183,9 +183,12 @@ def compute_grasps(
     settings: RunSettings = RunSettings(),
     suitable_overlap: float = 100.0,
     tol: Tolerances = DEFAULT,
+    progress=None,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
-    both overlaps ≥ the storage floor."""
+    both overlaps ≥ the storage floor.
+
+    ``progress``, if given, is called as ``progress(done, total)`` in face pairs."""
     settings.validate()
     t0 = time.perf_counter()
     reason = backend.unavailable_reason()
@@ -197,7 +200,10 @@ def compute_grasps(
     cols: dict[str, list] = {k: [] for k in CANDIDATE_FIELDS}
     res = RunResult(candidates={}, pairs_used=[])
     clip_t = 0.0
-    for pair, rev in orientations(geom, gripper):
+    todo = list(orientations(geom, gripper))
+    for n_done, (pair, rev) in enumerate(todo):
+        if progress is not None:
+            progress(n_done, len(todo))
         ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
         region_a = geom.regions[ia]
         region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
@@ -241,6 +247,8 @@ def compute_grasps(
         cols["overlap_a"].append(ov_a[keep])
         cols["overlap_b"].append(ov_b[keep])
         cols["width"].append(fr["width"])
+    if progress is not None:
+        progress(len(todo), len(todo))
     res.candidates = {
         k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()
     }

@@ -120,3 +120,24 @@ def test_query_below_the_storage_floor_is_refused(tmp_path, db_url):
     run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
     res = CliRunner().invoke(cli, ["--db", db_url, "query", "--min-overlap", "20"])
     assert res.exit_code == 2 and "below the storage floor 50" in res.output
+
+
+def test_progress_goes_to_a_terminal_stderr_only(tmp_path, monkeypatch, capsys):
+    """The bar is drawn on stderr when it is a terminal, cleared after each part, and
+    never written to stdout; with a pipe (CliRunner) there is none at all."""
+    from gripdb.cli import Progress
+
+    bar = Progress(enabled=True)
+    show = bar.for_part("/x/object_1.stl", 0, 2)
+    show(1, 3)
+    show(3, 3)
+    bar.done()
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "[1/2] object_1.stl" in err and "3/3 pairs" in err and err.endswith("\r\033[K")
+    assert Progress(enabled=False).for_part("a", 0, 1) is None
+
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    res = CliRunner().invoke(cli, ["--db", str(tmp_path / "p.sqlite"), "ingest", part, "-g", "jaw-20x30"],
+                             catch_exceptions=False)
+    assert "\r" not in res.output and "pairs]" not in res.output

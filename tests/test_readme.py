@@ -40,9 +40,13 @@ def test_readme_gripdb_commands_run(tmp_path):
     import os
 
     env = {**os.environ, **env}
+    # run where the README's relative paths hold, without writing into the checkout
+    import shutil
+
+    shutil.copytree(ROOT / "samples", tmp_path / "samples")
     for cmd in cmds:
         argv = shlex.split(cmd)
-        proc = subprocess.run([sys.executable, "-m", "gripdb", *argv[1:]], cwd=ROOT, env=env,
+        proc = subprocess.run([sys.executable, "-m", "gripdb", *argv[1:]], cwd=tmp_path, env=env,
                               capture_output=True, text=True)
         assert proc.returncode == 0, (cmd, proc.stderr)
         if "--format json" in cmd:
@@ -52,6 +56,8 @@ def test_readme_gripdb_commands_run(tmp_path):
             assert doc["count"] >= 1
         elif argv[1] == "query":
             assert "object_1" in proc.stdout
+        if "-o" in argv:
+            assert (tmp_path / argv[argv.index("-o") + 1]).stat().st_size > 1000
 
 
 def test_readme_table2_is_what_the_code_gives():

@@ -1,0 +1,435 @@
+"""Pictures of stored grasps, read from the database only.
+
+* :func:`plot_grasps` draws, like the paper's Fig. 6, one face pair per panel in face A's
+  2-D frame: face A (filled, holes left open), face B projected into A's frame (dashed), the
+  grasp centres at the threshold (small circles), a spread-out selection of jaw footprints
+  and each drawn footprint's intersection with face A (filled red) and with face B (red
+  hatching), computed with pyclipper.
+* :func:`export_scene` writes the part's mesh with the best grasps' contact polygons as thin
+  coloured plates on both faces, as ``.glb`` or a self-contained ``.html`` viewer.
+
+matplotlib is imported inside the functions (Agg backend), so ``import gripdb`` stays light.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import sqlalchemy as sa
+
+from .contours import Frame
+from .errors import GripdbError, NotFoundError, SettingsError
+from .geometry import Region, place, signed_area
+from .pipeline import project_region
+from .store.models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
+from .tolerances import DEFAULT
+
+#: colours (RGB 0..1); the tests look for INTERSECTION_RGB in the pictures
+INTERSECTION_RGB = (0.86, 0.08, 0.08)
+INTERSECTION_ALPHA = 0.55
+FACE_A_FILL = (0.80, 0.87, 0.95)
+FACE_A_EDGE = (0.12, 0.30, 0.62)
+FACE_B_EDGE = (0.95, 0.55, 0.05)
+FOOTPRINT_EDGE = (0.10, 0.10, 0.10)
+CENTRE_COLOUR = (0.25, 0.25, 0.25)
+
+#: how far contact plates stand off the face, and how thick they are (mm)
+PLATE_GAP = 0.05
+PLATE_THICKNESS = 0.3
+
+
+@dataclass
+class Panel:
+    """One face pair (one way round) of a stored run, in face A's 2-D frame."""
+
+    pair: int
+    reversed: bool
+    surface_a: int
+    surface_b: int
+    separation: float
+    region_a: Region
+    region_b: Region  # face B projected into A's frame
+    jaw_a: np.ndarray
+    jaw_b: np.ndarray
+    placements: np.ndarray  # (k, 3): x, y, angle in radians
+    overlap_a: np.ndarray
+    overlap_b: np.ndarray
+    drawn: list[int] = field(default_factory=list)  # indices into placements
+
+    @property
+    def count(self) -> int:
+        return len(self.placements)
+
+    @property
+    def centres(self) -> np.ndarray:
+        return np.unique(np.round(self.placements[:, :2], 9), axis=0)
+
+
+@dataclass
+class PlotData:
+    part: str
+    gripper: str
+    min_overlap: float
+    panels: list[Panel]
+    total: int
+
+
+def newest_run(s, part: str, gripper: str) -> tuple[RunRow, PartRow, GripperRow]:
+    """The newest stored run of ``part`` × ``gripper``; NotFoundError names what is missing."""
+    parts = list(s.scalars(sa.select(PartRow).where(PartRow.name == part)))
+    if not parts:
+        raise NotFoundError(f"unknown part {part!r}",
+                            hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
+    row = s.execute(
+        sa.select(RunRow, PartRow, GripperRow)
+        .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
+        .join(PartRow, AnalysisRow.part_id == PartRow.id)
+        .join(GripperRow, RunRow.gripper_id == GripperRow.id)
+        .where(PartRow.name == part, GripperRow.name == gripper)
+        .order_by(RunRow.id.desc())
+        .limit(1)
+    ).first()
+    if row is None:
+        raise NotFoundError(f"no stored grasps for part {part!r} and gripper {gripper!r}",
+                            hint=f"run 'gripdb ingest ... --gripper {gripper}' first")
+    return row[0], row[1], row[2]
+
+
+def _check_threshold(run: RunRow, min_overlap: float) -> None:
+    if not (0 <= min_overlap <= 100):
+        raise SettingsError(f"--min-overlap must be within 0..100, got {min_overlap}")
+    if min_overlap < run.store_min_overlap - DEFAULT.overlap_eps:
+        raise SettingsError(
+            f"--min-overlap {min_overlap:g} is below the storage floor {run.store_min_overlap:g} "
+            f"of the stored run {run.id}",
+            hint="re-ingest with a lower --store-min-overlap and --force",
+        )
+
+
+def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -> PlotData:
+    """Every (pair, way round) of the newest run of ``part`` × ``gripper`` that has grasps at
+    ``min_overlap``, most grasps first; from the database only."""
+    with store.read() as s:
+        run, prow, grow = newest_run(s, part, gripper)
+        _check_threshold(run, min_overlap)
+        rows = s.execute(
+            sa.select(GraspRow.pair_idx, GraspRow.reversed, GraspRow.x, GraspRow.y,
+                      GraspRow.angle_deg, GraspRow.overlap_a, GraspRow.overlap_b)
+            .where(GraspRow.run_id == run.id,
+                   GraspRow.min_overlap >= min_overlap - DEFAULT.overlap_eps)
+            .order_by(GraspRow.min_overlap.desc(), GraspRow.id)
+        ).all()
+        pairs = {p.idx: p for p in s.scalars(sa.select(PairRow).where(PairRow.analysis_id == run.analysis_id))}
+        surfaces = {r.idx: r for r in s.scalars(sa.select(SurfaceRow).where(SurfaceRow.analysis_id == run.analysis_id))}
+        jaw_a = np.asarray(grow.jaw_a, dtype=np.float64)
+        jaw_b = jaw_a if grow.jaw_b is None else np.asarray(grow.jaw_b, dtype=np.float64)
+        groups: dict[tuple[int, bool], list] = {}
+        for r in rows:
+            groups.setdefault((int(r[0]), bool(r[1])), []).append(r)
+        panels = []
+        for (pidx, rev), grp in groups.items():
+            p = pairs[pidx]
+            ia, ib = (p.surface_b, p.surface_a) if rev else (p.surface_a, p.surface_b)
+            sa_row, sb_row = surfaces[ia], surfaces[ib]
+            fa, fb = Frame.from_dict(sa_row.frame), Frame.from_dict(sb_row.frame)
+            reg_a = Region(rings=[np.asarray(x, dtype=np.float64) for x in sa_row.rings])
+            reg_b = project_region(Region(rings=[np.asarray(x, dtype=np.float64) for x in sb_row.rings]), fb, fa)
+            arr = np.asarray([g[2:] for g in grp], dtype=np.float64)
+            placements = np.column_stack([arr[:, 0], arr[:, 1], np.radians(arr[:, 2])])
+            panels.append(Panel(pidx, rev, ia, ib, float(p.separation), reg_a, reg_b, jaw_a, jaw_b,
+                                placements, arr[:, 3], arr[:, 4]))
+        panels.sort(key=lambda x: (-x.count, x.pair, x.reversed))
+        return PlotData(prow.name, grow.name, float(min_overlap), panels, len(rows))
+
+
+def spread_out(points: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
+    """Indices of up to ``k`` of ``points`` (n, d) far from each other: farthest-point
+    sampling from the first point, stopping when the farthest point left is nearer than
+    ``min_distance`` to a chosen one."""
+    n = len(points)
+    if n == 0 or k <= 0:
+        return []
+    chosen = [0]
+    d = np.linalg.norm(points - points[0], axis=1)
+    d[0] = -1.0
+    while len(chosen) < min(k, n):
+        i = int(np.argmax(d))
+        if d[i] < max(min_distance, 1e-12):
+            break
+        chosen.append(i)
+        d = np.minimum(d, np.linalg.norm(points - points[i], axis=1))
+        d[chosen] = -1.0
+    return chosen
+
+
+def pick_footprints(placements: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
+    """Up to ``k`` grasps to draw: spread-out centres (:func:`spread_out`) at least
+    ``min_distance`` apart (so that footprints stay readable), each with the angle drawn
+    least so far (angles a half turn apart count as one), the best grasp on ties."""
+    centres, inverse = np.unique(np.round(placements[:, :2], 9), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    # start from the best grasp's centre (placements come best first)
+    order = np.r_[inverse[0], np.setdiff1d(np.arange(len(centres)), [inverse[0]])]
+    chosen_c = order[spread_out(centres[order], k, min_distance)]
+    turn = np.round(np.degrees(placements[:, 2]) % 180.0, 6)
+    used: dict[float, int] = {}
+    out: list[int] = []
+    for c in chosen_c:
+        cand = np.flatnonzero(inverse == c)
+        i = int(min(cand, key=lambda j: (used.get(turn[j], 0), j)))
+        used[turn[i]] = used.get(turn[i], 0) + 1
+        out.append(i)
+    return out
+
+
+def intersection(region: Region, polygons: list[np.ndarray]) -> list[np.ndarray]:
+    """``region ∩ (union of polygons)`` as rings (outer counter-clockwise, holes clockwise),
+    with pyclipper."""
+    import pyclipper
+
+    from .clipping.vatti import clipper_scale, to_int_paths
+
+    if not region.rings or not len(polygons):
+        return []
+    polys = [np.asarray(q, dtype=np.float64) for q in polygons]
+    scale = clipper_scale(region, np.concatenate(polys))
+    pc = pyclipper.Pyclipper()
+    pc.AddPaths(to_int_paths(region.rings, scale), pyclipper.PT_SUBJECT, True)
+    # each jaw polygon oriented counter-clockwise, so the non-zero rule takes their union
+    pc.AddPaths(to_int_paths([q if signed_area(q) > 0 else q[::-1] for q in polys], scale),
+                pyclipper.PT_CLIP, True)
+    sol = pc.Execute(pyclipper.CT_INTERSECTION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
+    return [np.asarray(p, dtype=np.float64) / scale for p in sol if len(p) >= 3]
+
+
+def _path(rings):
+    """A matplotlib compound path of closed rings (non-zero rule: holes run the other way)."""
+    from matplotlib.path import Path
+
+    verts, codes = [], []
+    for r in rings:
+        r = np.asarray(r, dtype=np.float64)
+        verts.extend(r.tolist() + [r[0].tolist()])
+        codes.extend([Path.MOVETO] + [Path.LINETO] * (len(r) - 1) + [Path.CLOSEPOLY])
+    return Path(np.asarray(verts), codes)
+
+
+def _panel_title(p: Panel, n_drawn: int) -> str:
+    way = ", finger A on b" if p.reversed else ""
+    return (f"pair {p.pair} (surfaces {p.surface_a}/{p.surface_b}{way}, width {p.separation:.4g} mm)\n"
+            f"{p.count} grasps at {len(p.centres)} centres, {n_drawn} footprints drawn")
+
+
+def draw_panel(ax, p: Panel, max_footprints: int) -> None:
+    from matplotlib.patches import PathPatch
+
+    ax.add_patch(PathPatch(_path(p.region_a.rings), facecolor=FACE_A_FILL, edgecolor=FACE_A_EDGE,
+                           lw=1.2, zorder=1, label="face A"))
+    ax.add_patch(PathPatch(_path(p.region_b.rings), facecolor="none", edgecolor=FACE_B_EDGE,
+                           lw=1.2, ls=(0, (5, 3)), zorder=2, label="face B (projected)"))
+    cx, cy = p.centres.T
+    ax.plot(cx, cy, "o", ms=2.2, mfc="none", mec=CENTRE_COLOUR, mew=0.6, zorder=5.5,
+            label="grasp centres")
+    jaw_size = float(min(np.ptp(p.jaw_a, axis=0)))
+    p.drawn = pick_footprints(p.placements, max_footprints, min_distance=jaw_size)
+    feet_a = [place(p.jaw_a, p.placements[i]) for i in p.drawn]
+    feet_b = [place(p.jaw_b, p.placements[i]) for i in p.drawn]
+    # one patch per face for the union of the drawn jaws' intersections: overlapping
+    # footprints do not stack up darker
+    inter_a = intersection(p.region_a, feet_a)
+    if inter_a:
+        ax.add_patch(PathPatch(_path(inter_a), facecolor=INTERSECTION_RGB, edgecolor="none",
+                               alpha=INTERSECTION_ALPHA, zorder=4, label="jaw ∩ face A"))
+    inter_b = intersection(p.region_b, feet_b)
+    if inter_b:
+        ax.add_patch(PathPatch(_path(inter_b), facecolor="none", edgecolor=INTERSECTION_RGB,
+                               hatch="////", lw=0, zorder=5, label="jaw ∩ face B"))
+    differ = p.jaw_a.shape != p.jaw_b.shape or not np.allclose(p.jaw_a, p.jaw_b)
+    r = 0.25 * float(np.ptp(p.jaw_a[:, 1]))
+    for n, i in enumerate(p.drawn):
+        ax.add_patch(PathPatch(_path([feet_a[n]]), facecolor="none", edgecolor=FOOTPRINT_EDGE, lw=0.9,
+                               zorder=6, label="jaw footprint (tick: approach)" if n == 0 else None))
+        if differ:
+            ax.add_patch(PathPatch(_path([feet_b[n]]), facecolor="none", edgecolor=FOOTPRINT_EDGE,
+                                   lw=0.7, ls=":", zorder=6))
+        x, y, a = p.placements[i]
+        # a tick from the centre along the jaw's v axis (the approach direction)
+        ax.plot([x, x - r * math.sin(a)], [y, y + r * math.cos(a)], "-", color=FOOTPRINT_EDGE,
+                lw=0.9, zorder=7)
+        ax.plot([x], [y], "o", ms=3, color=FOOTPRINT_EDGE, zorder=7)
+    pts = np.concatenate(p.region_a.rings + p.region_b.rings)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.05 * float(max(hi - lo)) + 1.0
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x in face A's frame (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.set_title(_panel_title(p, len(p.drawn)), fontsize=9)
+
+
+def plot_grasps(
+    store, part: str, gripper: str, out: str, pair: int | None = None, all_pairs: bool = False,
+    min_overlap: float = 100.0, max_footprints: int = 12, dpi: int = 130,
+) -> PlotData:
+    """Draw a part's stored grasps for one gripper to ``out`` (.png, .svg, .pdf, …).
+
+    One face pair (``pair``; by default the one with the most grasps at ``min_overlap``) or,
+    with ``all_pairs``, one panel per pair that has grasps at the threshold.
+    """
+    if max_footprints < 0:
+        raise SettingsError(f"--max-footprints must be >= 0, got {max_footprints}")
+    data = load_plot_data(store, part, gripper, min_overlap)
+    if not data.panels:
+        raise NotFoundError(f"no grasps of part {part!r} with gripper {gripper!r} at "
+                            f"{min_overlap:g} % overlap", hint="try a lower --min-overlap")
+    if all_pairs:
+        panels = data.panels
+    elif pair is not None:
+        panels = [p for p in data.panels if p.pair == pair]
+        if not panels:
+            have = ", ".join(str(i) for i in sorted({p.pair for p in data.panels}))
+            raise NotFoundError(f"pair {pair} of part {part!r} has no grasps at {min_overlap:g} %",
+                                hint=f"pairs with grasps: {have}")
+    else:
+        panels = data.panels[:1]
+
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise GripdbError("'gripdb plot' needs matplotlib, which is not installed",
+                          hint="pip install matplotlib") from exc
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(panels)
+    ncols = min(n, max(1, math.ceil(math.sqrt(n))))
+    nrows = math.ceil(n / ncols)
+    spans = [np.ptp(np.concatenate(p.region_a.rings + p.region_b.rings), axis=0) for p in panels]
+    ratio = float(np.clip(np.mean([sy / max(sx, 1e-9) for sx, sy in spans]), 0.35, 1.6))
+    w = 7.0 if n == 1 else 4.8
+    h = (w - 0.9) * ratio + 0.8  # the panel's title and axis labels
+    legend_in, title_in = 0.8, 0.6  # inches kept for the legend and the title
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(w * ncols, 7.0), h * nrows + legend_in + title_in),
+                             squeeze=False)
+    try:
+        for ax, p in zip(axes.ravel(), panels, strict=False):
+            draw_panel(ax, p, max_footprints)
+        for ax in axes.ravel()[n:]:
+            ax.set_visible(False)
+        shown = sum(p.count for p in panels)
+        what = f"{n} pairs" if n > 1 else f"pair {panels[0].pair}"
+        fig.suptitle(
+            f"{data.part} · gripper {data.gripper} · ≥ {min_overlap:g} % overlap on both faces\n"
+            f"{what}: {shown} of the part's {data.total} grasps at this threshold", fontsize=11)
+        handles, labels = axes.ravel()[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+        height = fig.get_figheight()
+        fig.tight_layout(rect=(0, legend_in / height, 1, 1 - title_in / height))
+        fig.savefig(out, dpi=dpi)
+    finally:
+        plt.close(fig)
+    data.panels = panels
+    return data
+
+
+# --- the 3-D scene -------------------------------------------------------------------------
+
+
+def plate(polygon: np.ndarray, normal: np.ndarray, thickness: float = PLATE_THICKNESS,
+          gap: float = PLATE_GAP):
+    """A thin prism on a planar polygon ``(m, 3)``: from ``gap`` to ``gap + thickness`` along
+    ``normal``.  Returns ``(vertices, faces)`` wound outwards."""
+    import manifold3d
+
+    poly = np.asarray(polygon, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    u = poly[1] - poly[0]
+    u -= (u @ n) * n
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    p2 = np.column_stack([(poly - poly[0]) @ u, (poly - poly[0]) @ v])
+    if sum(p2[i, 0] * p2[(i + 1) % len(p2), 1] - p2[(i + 1) % len(p2), 0] * p2[i, 1]
+           for i in range(len(p2))) < 0:
+        poly, p2 = poly[::-1].copy(), p2[::-1].copy()
+    m = len(poly)
+    tris = np.asarray(manifold3d.triangulate([p2]), dtype=np.int64).reshape(-1, 3)  # CCW
+    bottom = poly + gap * n
+    top = poly + (gap + thickness) * n
+    verts = np.concatenate([bottom, top])
+    faces = [tris[:, ::-1], tris + m]  # bottom faces -n, top faces +n
+    i = np.arange(m)
+    j = (i + 1) % m
+    faces.append(np.column_stack([i, j, j + m]))
+    faces.append(np.column_stack([i, j + m, i + m]))
+    return verts, np.concatenate(faces)
+
+
+def _colour(k: int, n: int) -> list[int]:
+    """A colour per grasp rank: from green (best) through yellow to magenta."""
+    import colorsys
+
+    h = 0.33 - 0.5 * (k / max(n - 1, 1))
+    r, g, b = colorsys.hsv_to_rgb(h % 1.0, 0.85, 0.95)
+    return [int(255 * r), int(255 * g), int(255 * b), 255]
+
+
+def build_scene(store, part: str, gripper: str, top: int = 20, min_overlap: float = 100.0):
+    """The part's mesh (geometry ``part``) and, for each of the ``top`` best grasps, plates
+    ``grasp_<k>_a`` and ``grasp_<k>_b`` on its two contact polygons.  Returns
+    ``(scene, grasps)``."""
+    import trimesh
+
+    from . import api
+    from .store import repo
+
+    if top < 0:
+        raise SettingsError(f"--top must be >= 0, got {top}")
+    with store.read() as s:
+        run, prow, _grow = newest_run(s, part, gripper)
+        _check_threshold(run, min_overlap)
+        vertices, faces = repo.mesh_from_blob(prow.mesh)
+    grasps = api.query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=top) if top else []
+    scene = trimesh.Scene()
+    body = trimesh.Trimesh(vertices, faces, process=False)
+    body.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+        name="part", baseColorFactor=[190, 195, 205, 255], metallicFactor=0.1, roughnessFactor=0.7,
+        doubleSided=True))
+    scene.add_geometry(body, geom_name="part", node_name="part")
+    for k, g in enumerate(grasps):
+        y = np.asarray(g["pose"], dtype=np.float64)[:3, 1]  # closing direction of finger A
+        colour = _colour(k, len(grasps))
+        for side, poly, outward in (("a", g["contact_a"], -y), ("b", g["contact_b"], y)):
+            v, f = plate(np.asarray(poly), outward)
+            mesh = trimesh.Trimesh(v, f, process=False)
+            mesh.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+                name=f"grasp_{k}", baseColorFactor=colour, metallicFactor=0.0, roughnessFactor=0.6))
+            name = f"grasp_{k}_{side}"
+            scene.add_geometry(mesh, geom_name=name, node_name=name)
+    return scene, grasps
+
+
+def export_scene(store, part: str, gripper: str, out: str, top: int = 20,
+                 min_overlap: float = 100.0) -> list[dict]:
+    """Write :func:`build_scene` to ``out``: ``.glb`` (binary glTF) or ``.html`` (trimesh's
+    three.js viewer, with three.js and the scene inlined: no network needed)."""
+    ext = out.rsplit(".", 1)[-1].lower() if "." in out else ""
+    if ext not in ("glb", "html"):
+        raise SettingsError(f"cannot write a scene as {ext or 'a file without extension'!r}",
+                            hint="use .glb or .html")
+    scene, grasps = build_scene(store, part, gripper, top, min_overlap)
+    if ext == "glb":
+        data = scene.export(file_type="glb")
+        with open(out, "wb") as fh:
+            fh.write(data)
+    else:
+        from trimesh.viewer import scene_to_html
+
+        with open(out, "w", encoding="utf-8") as fh:
+            fh.write(scene_to_html(scene))
+    return grasps
