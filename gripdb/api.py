@@ -80,6 +80,8 @@ def ingest(
             rep.reused_analysis = True
         grow = repo.gripper_row(s, grip)
         rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
+        if not geom.pairs:
+            rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
         existing = repo.find_run(s, arow.id, grow.id, run, be.name)
         if existing is not None and not force:
             rep.status = "already stored"
@@ -93,6 +95,12 @@ def ingest(
             rep.status = "replaced"
         result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances, progress=progress)
         repo.add_run(s, arow.id, grow.id, run, be.name, __version__, result)
+        if geom.pairs and not result.pairs_used:
+            seps = [p.separation for p in geom.pairs]
+            rep.warnings.append(
+                f"no face pair within the opening of gripper {grip.name!r} "
+                f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
+                f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
         rep.pairs = len(result.pairs_used)
         rep.potential, rep.suitable = result.potential, result.suitable
         rep.stored = len(result.candidates["x"])

@@ -15,7 +15,7 @@ import sys
 import click
 
 from . import __version__
-from .errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError
+from .errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError, SettingsError
 
 
 class Context:
@@ -153,7 +153,11 @@ def make_cli() -> click.Group:
 
         settings = RunSettings(distance=distance, rotations=rotations, store_min_overlap=store_min_overlap)
         settings.validate()
+        from .mesh import UNITS
         from .plugins import get_registry
+
+        if units not in UNITS:
+            raise SettingsError(f"--units {units!r} is unknown", hint="use one of " + ", ".join(UNITS))
 
         reg = get_registry()
         reg.get("gripper", gripper)
@@ -167,14 +171,12 @@ def make_cli() -> click.Group:
                                  progress=bar.for_part(path, k, len(parts)))
             except GripdbError as exc:
                 bar.done()
-                if obj.debug:
-                    raise
                 if exc.path is None:
                     exc.path = path
+                if obj.debug or exc.exit_code != EXIT_INPUT:
+                    raise  # a database or settings problem stops the batch (the group prints it)
                 _err(exc.one_line())
                 failed.append(path)
-                if exc.exit_code != EXIT_INPUT:
-                    raise  # a database or settings problem stops the batch
                 continue
             bar.done()
             if not obj.quiet:

@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
+from .errors import GripdbError, InputError, SettingsError
+from .limits import Limits
+from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
+
+#: coordinates beyond this (in mm, after unit conversion: 1000 km) are not a part
+MAX_COORDINATE_MM = 1e9
+#: a part in mm whose bounding-box diagonal is below this was most likely exported in metres
+METRES_SUSPECT_DIAGONAL_MM = 1.0
 
 #: factors from a unit name to millimetres
 UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4, "ft": 304.8, "um": 1e-3}
@@ -57,24 +65,192 @@ class Part:
 
 
 class MeshLoader:
-    """A loading stage: reads some file types into vertices and triangles (file units)."""
+    """A loading stage: reads some file types into vertices and triangles (file units).
+
+    STL is read by gripdb itself (binary and ASCII), so that a damaged file gets a precise
+    message instead of an empty mesh; the other formats go through trimesh.  ``warnings``
+    of the last :meth:`load` (e.g. a binary STL header that undercounts) are kept for
+    :func:`load_part`.
+    """
 
     name = "trimesh"
     description = "STL, OBJ, PLY, OFF, GLB, 3MF … through trimesh"
     extensions = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf")
 
-    def load(self, path: str) -> tuple[np.ndarray, np.ndarray]:
+    def __init__(self):
+        self.warnings: list[str] = []
+
+    def load(self, path: str, limits: Limits | None = None) -> tuple[np.ndarray, np.ndarray]:
+        limits = limits or current_limits()
+        self.warnings = []
+        with open(path, "rb") as fh:
+            head = fh.read(_SNIFF)
+        kind = _sniff_not_a_mesh(head)
+        if kind:
+            raise InputError(f"not a mesh: this is {kind}", path=path,
+                             hint="gripdb reads STL, OBJ, PLY, OFF, GLB and 3MF")
+        if path.lower().endswith(".stl"):
+            return read_stl(path, limits, self.warnings)
+        return self._load_trimesh(path, limits)
+
+    def _load_trimesh(self, path: str, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
         import trimesh
 
         try:
             # several bodies in one file are concatenated into one mesh: grasps across
             # bodies are real (an assembly held as one piece)
-            mesh = trimesh.load(path, force="mesh", process=False)
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                mesh = trimesh.load(path, force="mesh", process=False)
         except Exception as exc:  # trimesh raises many types for unreadable files
-            raise InputError(f"cannot read mesh: {exc}".strip(), path=path) from exc
+            raise InputError(f"cannot read mesh: {_exc_text(exc)}", path=path) from exc
         if not isinstance(mesh, trimesh.Trimesh):
             raise InputError("file holds no triangle mesh", path=path)
-        return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+        _check_triangle_count(len(faces), limits, path)
+        return np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3), faces
+
+
+#: bytes read to recognise a file
+_SNIFF = 4096
+
+#: magic numbers of common files that are not meshes
+_MAGIC = (
+    (b"\x89PNG\r\n\x1a\n", "a PNG image"),
+    (b"\xff\xd8\xff", "a JPEG image"),
+    (b"GIF8", "a GIF image"),
+    (b"%PDF", "a PDF document"),
+    (b"\x1f\x8b", "a gzip archive"),
+    (b"SQLite format 3\x00", "a SQLite database"),
+    (b"ISO-10303-21", "a STEP file (export it as STL first)"),
+    (b"\x7fELF", "an executable"),
+)
+
+
+def _sniff_not_a_mesh(head: bytes) -> str | None:
+    for magic, what in _MAGIC:
+        if head.startswith(magic):
+            return what
+    # zip: fine for 3MF (a zip), not for anything else we read
+    return None
+
+
+def _exc_text(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text[:200] or type(exc).__name__
+
+
+def _check_triangle_count(n: int, limits: Limits, path: str) -> None:
+    if n > limits.max_triangles:
+        raise InputError(
+            f"mesh has {n:,} triangles, above the limit of {limits.max_triangles:,}",
+            path=path, hint="simplify the mesh, or raise GRIPDB_MAX_TRIANGLES",
+        )
+
+
+_STL_DTYPE = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def read_stl(path: str, limits: Limits, warns: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(3n, 3)`` and faces ``(n, 3)`` of a binary or ASCII STL (file units),
+    one vertex per corner as trimesh gives them; coincident vertices are merged later.
+
+    A binary STL is recognised by its size (84 + 50 × the header's triangle count), so a
+    binary file whose 80-byte header begins with ``solid`` is read as binary."""
+    warns = [] if warns is None else warns
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        head = fh.read(_SNIFF)
+    count = int(np.frombuffer(head[80:84], "<u4")[0]) if size >= 84 else None
+    if count is not None and 84 + 50 * count == size:
+        return _read_binary_stl(path, count, limits)
+    if head.lstrip().startswith(b"solid") and b"\0" not in head:
+        return _read_ascii_stl(path, limits)
+    if _looks_like_text(head):
+        raise InputError("not an STL: a text file that does not begin with 'solid'", path=path,
+                         hint="an ASCII STL starts with 'solid NAME'")
+    if size < 84:
+        raise InputError(f"not an STL: {size} bytes, too short for a binary STL (84 at least)",
+                         path=path)
+    whole = (size - 84) // 50
+    spare = (size - 84) % 50
+    if count > whole:
+        raise InputError(
+            f"truncated or not an STL: the binary header says {count:,} triangles "
+            f"({84 + 50 * count:,} bytes) but the file has {size:,} bytes",
+            path=path, hint="export the mesh again",
+        )
+    if count < whole and spare == 0:
+        # streaming writers leave the count at 0 or stale: the data is whole triangles
+        warns.append(f"binary STL header says {count:,} triangles but the file holds "
+                     f"{whole:,}; read all {whole:,}")
+        return _read_binary_stl(path, whole, limits)
+    # count fits; bytes are left over
+    warns.append(f"ignored {size - 84 - 50 * count:,} bytes after the {count:,} triangles "
+                 "the binary STL header announces")
+    return _read_binary_stl(path, count, limits)
+
+
+def _looks_like_text(head: bytes) -> bool:
+    if not head or b"\0" in head:
+        return False
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return all(c.isprintable() or c in "\r\n\t" for c in text)
+
+
+def _read_binary_stl(path: str, count: int, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
+    _check_triangle_count(count, limits, path)
+    data = np.fromfile(path, dtype=_STL_DTYPE, count=count, offset=84)
+    vertices = data["corners"].reshape(-1, 3).astype(np.float64)
+    return vertices, np.arange(3 * count, dtype=np.int64).reshape(-1, 3)
+
+
+_ASCII_WORDS = {b"solid", b"endsolid", b"facet", b"outer", b"endloop", b"endfacet"}
+
+
+def _read_ascii_stl(path: str, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
+    with open(path, "rb") as fh:
+        data = fh.read()
+    _check_triangle_count(data.count(b"endloop"), limits, path)
+    corners: list[list[float]] = []
+    in_loop = -1  # vertices seen in the open loop, or -1 outside a loop
+    for lineno, raw in enumerate(data.splitlines(), 1):
+        words = raw.split()
+        if not words:
+            continue
+        key = words[0].lower()
+        if key == b"vertex":
+            if in_loop < 0 or len(words) != 4:
+                raise _ascii_error(path, lineno, raw, "expected 'vertex X Y Z' inside a loop")
+            try:
+                corners.append([float(w) for w in words[1:]])
+            except ValueError:
+                raise _ascii_error(path, lineno, raw, "a vertex coordinate is not a number") from None
+            in_loop += 1
+        elif key == b"outer":
+            in_loop = 0
+        elif key == b"endloop":
+            if in_loop != 3:
+                raise _ascii_error(path, lineno, raw, f"a facet has {max(in_loop, 0)} vertices, not 3")
+            in_loop = -1
+        elif key not in _ASCII_WORDS:
+            raise _ascii_error(path, lineno, raw, "not an STL keyword")
+    if in_loop >= 0:
+        raise InputError("ASCII STL ends inside a facet (truncated)", path=path,
+                         hint="export the mesh again")
+    vertices = np.array(corners, dtype=np.float64).reshape(-1, 3)
+    return vertices, np.arange(len(vertices), dtype=np.int64).reshape(-1, 3)
+
+
+def _ascii_error(path: str, lineno: int, raw: bytes, what: str) -> InputError:
+    shown = raw.decode("utf-8", "replace").strip()
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return InputError(f"ASCII STL line {lineno}: {what}: {shown!r}", path=path,
+                      hint="the file is damaged; export the mesh again")
 
 
 def file_hash(path: str) -> str:
@@ -95,33 +271,119 @@ def load_part(
     loader: MeshLoader | None = None,
     units: str = "mm",
     tol: Tolerances = DEFAULT,
+    limits: Limits | None = None,
 ) -> Part:
     """Load ``path`` as a :class:`Part` in millimetres.
 
     Drops degenerate and duplicate triangles (counted in ``dropped_triangles``), merges
-    coincident vertices, and winds every body so its normals point outwards.
+    coincident vertices, and winds every body so its normals point outwards.  Anything
+    wrong with the file raises :class:`~gripdb.errors.InputError` naming it; what can be
+    worked around (dropped triangles, an open mesh, a part that looks like metres) is a
+    line in ``Part.warnings``.  File size and triangle count are checked against
+    :mod:`gripdb.limits` before the heavy work.
     """
-    import trimesh
-
+    limits = limits or current_limits()
     if units not in UNITS:
-        raise InputError(f"unknown units {units!r}", hint="use one of " + ", ".join(UNITS))
-    if not os.path.isfile(path):
+        raise SettingsError(f"--units {units!r} is unknown", hint="use one of " + ", ".join(UNITS))
+    if not os.path.exists(path):
         raise InputError("no such file", path=path)
-    if os.path.getsize(path) == 0:
+    if os.path.isdir(path):
+        raise InputError("is a folder, not a mesh file", path=path)
+    try:
+        size = os.path.getsize(path)
+    except OSError as exc:
+        raise InputError(f"cannot read file: {exc.strerror or exc}", path=path) from exc
+    if size == 0:
         raise InputError("file is empty", path=path)
+    if size > limits.max_file_bytes:
+        raise InputError(
+            f"file is {size / 2**20:,.4g} MB, above the limit of {limits.max_file_mb:,.4g} MB",
+            path=path, hint="raise GRIPDB_MAX_FILE_MB if the machine has the memory",
+        )
     loader = loader or MeshLoader()
-    vertices, faces = loader.load(path)
-    if len(faces) == 0 or len(vertices) == 0:
-        raise InputError("mesh has no triangles", path=path)
-    if not np.isfinite(vertices).all():
-        raise InputError("mesh has NaN or infinite coordinates", path=path)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            if _takes_limits(loader):
+                vertices, faces = loader.load(path, limits=limits)
+            else:  # a plugin's loader: load(path), the limits are checked on its output
+                vertices, faces = loader.load(path)
+    except GripdbError as exc:
+        if exc.path is None:
+            exc.path = path
+        raise
+    except OSError as exc:
+        raise InputError(f"cannot read file: {exc.strerror or exc}", path=path) from exc
+    except MemoryError as exc:
+        raise InputError("not enough memory to read the mesh", path=path,
+                         hint="lower GRIPDB_MAX_TRIANGLES / GRIPDB_MAX_FILE_MB") from exc
+    except Exception as exc:  # a loader plugin's own failure is about this file
+        raise InputError(f"cannot read mesh: {_exc_text(exc)}", path=path) from exc
+    warns = list(getattr(loader, "warnings", None) or [])
+    vertices, faces = _check_arrays(vertices, faces, path, limits)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            return _clean(path, vertices, faces, units, tol, warns)
+    except GripdbError:
+        raise
+    except MemoryError as exc:
+        raise InputError("not enough memory to process the mesh", path=path,
+                         hint="lower GRIPDB_MAX_TRIANGLES") from exc
+    except Exception as exc:  # keep a batch going; --debug shows where
+        raise InputError(f"cannot process mesh ({type(exc).__name__}: {_exc_text(exc)})",
+                         path=path, hint="please report it with --debug output") from exc
+
+
+def _takes_limits(loader) -> bool:
+    import inspect
+
+    try:
+        return "limits" in inspect.signature(loader.load).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
+    """Shapes, counts, indices and coordinates of a loader's output."""
+    try:
+        vertices = np.asarray(vertices, dtype=np.float64)
+        faces = np.asarray(faces)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"loader returned no arrays: {_exc_text(exc)}", path=path) from exc
+    if faces.size == 0 or vertices.size == 0:
+        raise InputError("mesh has no triangles", path=path, hint="is the file a mesh?")
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError("mesh is not made of triangles in 3-D "
+                         f"(vertices {vertices.shape}, faces {faces.shape})", path=path)
+    if not np.issubdtype(faces.dtype, np.integer):
+        raise InputError("mesh faces are not vertex indices", path=path)
+    faces = faces.astype(np.int64)
+    _check_triangle_count(len(faces), limits, path)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("mesh refers to vertices that do not exist", path=path)
+    bad = ~np.isfinite(vertices[faces]).all(axis=(1, 2))
+    if bad.any():
+        raise InputError(
+            f"mesh has NaN or infinite coordinates ({int(bad.sum()):,} of {len(faces):,} "
+            f"triangles, the first is triangle {int(np.argmax(bad))})",
+            path=path, hint="the exporter wrote invalid numbers; export the mesh again",
+        )
+    return vertices, faces
+
+
+def _clean(path, vertices, faces, units, tol, warns) -> Part:
+    import trimesh
 
     vertices = vertices * UNITS[units]
+    used = vertices[np.unique(faces)]
+    biggest = float(np.abs(used).max())
+    if biggest > MAX_COORDINATE_MM:
+        raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
+                         path=path, hint=f"check --units (now {units})")
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
     mesh.merge_vertices()
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    diag = float(np.linalg.norm(np.ptp(mesh.vertices[np.unique(mesh.faces)], axis=0)))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what
@@ -129,21 +391,26 @@ def load_part(
     watertight = bool(mesh.is_watertight)
     trimesh.repair.fix_normals(mesh, multibody=True)
     n_before = len(mesh.faces)
+    f = mesh.faces
     keep = mesh.area_faces > tol.degenerate_area_rel * diag * diag
-    keep &= mesh.faces[:, 0] != mesh.faces[:, 1]
-    keep &= mesh.faces[:, 1] != mesh.faces[:, 2]
-    keep &= mesh.faces[:, 0] != mesh.faces[:, 2]
+    keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    n_degenerate = int((~keep).sum())
     mesh.update_faces(keep)
     mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
     dropped = n_before - len(mesh.faces)
     if len(mesh.faces) == 0:
-        raise InputError("mesh has only degenerate triangles", path=path)
-    warnings = []
+        raise InputError("mesh has only degenerate triangles (no area)", path=path)
     if dropped:
-        warnings.append(f"dropped {dropped} degenerate or duplicate triangles")
-    if not watertight:
-        warnings.append("mesh is not watertight; outward normals are a best guess")
+        n_dup = dropped - n_degenerate
+        what = " and ".join(x for x in (n_degenerate and f"{n_degenerate:,} degenerate",
+                                        n_dup and f"{n_dup:,} duplicate") if x)
+        warns.append(f"dropped {what} triangles")
+    if not (watertight or mesh.is_watertight):
+        warns.append("mesh is not watertight; outward normals are a best guess")
+    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    if units == "mm" and diag < METRES_SUSPECT_DIAGONAL_MM:
+        warns.append(f"part is only {diag:.3g} mm across: looks like metres; pass --units m")
     return Part(
         name=part_name(path),
         path=path,
@@ -151,6 +418,6 @@ def load_part(
         units=units,
         vertices=np.asarray(mesh.vertices, dtype=np.float64),
         faces=np.asarray(mesh.faces, dtype=np.int64),
-        warnings=warnings,
+        warnings=warns,
         dropped_triangles=dropped,
     )

@@ -16,10 +16,12 @@ import numpy as np
 from .clipping.base import ClippingBackend
 from .clipping.vatti import region_intersection_area
 from .contours import Frame, region_for
-from .errors import SettingsError
+from .errors import InputError, SettingsError
 from .faces import PlanarFace, Surface, group_surfaces
 from .geometry import Region, signed_area
 from .grippers import Gripper
+from .limits import Limits
+from .limits import current as current_limits
 from .mesh import Part
 from .pairs import FacePair, find_pairs
 from .tolerances import DEFAULT, Tolerances
@@ -176,6 +178,18 @@ def orientations(geom: PartGeometry, gripper: Gripper):
             yield p, True
 
 
+def count_placements(geom: PartGeometry, gripper: Gripper, settings: RunSettings) -> int:
+    """Grid points × rotations over every pair the run evaluates, before the "centre in
+    face A" test: what :func:`grid` would allocate, counted without allocating it."""
+    total = 0
+    for pair, rev in orientations(geom, gripper):
+        xmin, ymin, xmax, ymax = geom.regions[pair.b if rev else pair.a].bounds
+        nx = int(np.floor((xmax - xmin) / settings.distance + 1e-9)) + 1
+        ny = int(np.floor((ymax - ymin) / settings.distance + 1e-9)) + 1
+        total += nx * ny * settings.rotations
+    return total
+
+
 def compute_grasps(
     geom: PartGeometry,
     gripper: Gripper,
@@ -184,12 +198,21 @@ def compute_grasps(
     suitable_overlap: float = 100.0,
     tol: Tolerances = DEFAULT,
     progress=None,
+    limits: Limits | None = None,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
     both overlaps ≥ the storage floor.
 
     ``progress``, if given, is called as ``progress(done, total)`` in face pairs."""
     settings.validate()
+    limits = limits or current_limits()
+    n_placements = count_placements(geom, gripper, settings)
+    if n_placements > limits.max_placements:
+        raise InputError(
+            f"{n_placements:,} jaw placements (grid x rotations) exceed the limit of "
+            f"{limits.max_placements:,}",
+            hint="raise --distance, lower --rotations, or raise GRIPDB_MAX_PLACEMENTS",
+        )
     t0 = time.perf_counter()
     reason = backend.unavailable_reason()
     if reason:
