@@ -29,10 +29,12 @@ def register_contour_extractors(register):
 @hookimpl
 def register_backends(register):
     from .clipping.manifold import ManifoldBackend
+    from .clipping.triangles import TrianglesBackend
     from .clipping.vatti import VattiBackend
 
     register(VattiBackend())
     register(ManifoldBackend())
+    register(TrianglesBackend())
 
 
 @hookimpl

@@ -267,9 +267,11 @@ def make_cli() -> click.Group:
         else:
             click.echo(render_table(rows, ["kind", "name", "plugin", "available", "description"]))
 
+    from .cli_bench import add_commands as add_bench_commands
     from .cli_viz import add_commands
 
     add_commands(cli)
+    add_bench_commands(cli)
     return cli
 
 

@@ -152,6 +152,29 @@ def grid(bounds, distance: float, rotations: int) -> np.ndarray:
     return np.column_stack([gx.ravel(), gy.ravel(), ga.ravel()])
 
 
+@dataclass
+class PairJob:
+    """One (pair, which face finger A is on) of a run: both regions in finger A's face
+    frame and the potential placements (grid points in face A × rotations)."""
+
+    pair: FacePair
+    reversed: bool
+    ia: int
+    ib: int
+    region_a: Region
+    region_b: Region
+    placements: np.ndarray
+
+
+def pair_job(geom: PartGeometry, pair: FacePair, rev: bool, settings: RunSettings) -> PairJob:
+    ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
+    region_a = geom.regions[ia]
+    region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
+    placements = grid(region_a.bounds, settings.distance, settings.rotations)
+    placements = placements[region_a.contains(placements[:, :2])]
+    return PairJob(pair, rev, ia, ib, region_a, region_b, placements)
+
+
 CANDIDATE_FIELDS = ("pair", "reversed", "x", "y", "angle", "overlap_a", "overlap_b", "width")
 
 
@@ -227,12 +250,9 @@ def compute_grasps(
     for n_done, (pair, rev) in enumerate(todo):
         if progress is not None:
             progress(n_done, len(todo))
-        ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
-        region_a = geom.regions[ia]
-        region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
-        placements = grid(region_a.bounds, settings.distance, settings.rotations)
-        inside = region_a.contains(placements[:, :2])
-        placements = placements[inside]
+        job = pair_job(geom, pair, rev, settings)
+        ia, ib = job.ia, job.ib
+        region_a, region_b, placements = job.region_a, job.region_b, job.placements
         n_pot = len(placements)
         res.potential += n_pot
         if pair.index not in res.pairs_used:

@@ -25,7 +25,10 @@ def region_from_shapely(geom) -> Region:
             continue
         rings.append(orient(np.asarray(p.exterior.coords)[:-1], ccw=True))
         rings.extend(orient(np.asarray(h.coords)[:-1], ccw=False) for h in p.interiors)
-    return Region(rings=rings)
+    # the triangles backend works on the face's own triangles: a constrained Delaunay
+    # triangulation stands in for the mesh's
+    tris = [np.asarray(t.exterior.coords)[:3] for t in shapely.constrained_delaunay_triangles(geom).geoms]
+    return Region(rings=rings, triangles=np.array(tris).reshape(-1, 3, 2))
 
 
 def shapely_of(region: Region):

@@ -24,6 +24,8 @@ class ClippingBackend(ABC):
     description: str = ""
     #: True when the areas are exact up to floating point (used by tests and bench)
     exact: bool = True
+    #: a reference method, too slow to run on every placement (bench times a subset)
+    slow: bool = False
 
     def unavailable_reason(self) -> str | None:
         """``None`` when usable, otherwise why not (a missing optional dependency)."""

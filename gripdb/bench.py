@@ -1,0 +1,138 @@
+"""The paper's Table 2 for gripdb's clipping backends, measured side by side.
+
+Every backend clips the same placements of the same parts in one process.  Backends marked
+``slow`` (the references: Weiler–Atherton, triangle–triangle) are timed on a stated random
+subset of each pair's placements; the others on all of them.  Stability is the share of
+clipped positions whose area matches the exact reference within 1e-6 of the jaw's area; the
+reference is shapely when it is installed (the dev extra), else the ``vatti`` backend
+(integer-exact Clipper), and the table says which.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+TOL = 1e-6  # of the jaw's area
+
+
+def default_parts() -> list[str]:
+    for root in (Path.cwd(), Path(__file__).resolve().parent.parent):
+        found = sorted((root / "samples").glob("object_*.stl"))
+        if found:
+            return [str(p) for p in found]
+    raise InputError("no sample objects found", hint="name the parts: gripdb bench PART...")
+
+
+def _reference():
+    try:
+        import shapely
+    except ImportError:
+        return "vatti", None
+
+    from .geometry import place_many
+
+    def areas(region, jaw, placements):
+        outers = [shapely.Polygon(r) for r in region.rings if _sa(r) > 0]
+        holes = [shapely.Polygon(r) for r in region.rings if _sa(r) < 0]
+        poly = shapely.union_all(outers).difference(shapely.union_all(holes))
+        jaws = shapely.polygons(place_many(jaw, placements))
+        return shapely.area(shapely.intersection(poly, jaws))
+
+    return "shapely", areas
+
+
+def _sa(r):
+    x, y = r[:, 0], r[:, 1]
+    return 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat=3, seed=0,
+              distance=5.0, rotations=6) -> list[dict]:
+    from .geometry import signed_area
+    from .mesh import load_part, part_name
+    from .pipeline import RunSettings, analyse_part, orientations, pair_job
+    from .plugins import get_registry
+
+    reg = get_registry()
+    grip = reg.get("gripper", gripper)
+    names = backends or [e.name for e in reg.all("backend")]
+    bes = [reg.get("backend", n) for n in names]
+    ref_name, ref = _reference()
+    if ref is None:
+        ref = reg.get("backend", "vatti").overlap_areas
+    settings = RunSettings(distance=distance, rotations=rotations)
+    jaw_a, jaw_b = grip.jaw_a, grip.finger_b
+    area_a, area_b = signed_area(jaw_a), signed_area(jaw_b)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for path in parts or default_parts():
+        geom = analyse_part(load_part(path), reg)
+        jobs = [pair_job(geom, p, rev, settings) for p, rev in orientations(geom, grip)]
+        potential = sum(len(j.placements) for j in jobs)
+        subsets = [
+            j.placements if len(j.placements) <= subset
+            else j.placements[np.sort(rng.choice(len(j.placements), subset, replace=False))]
+            for j in jobs
+        ]
+        refs = [(ref(j.region_a, jaw_a, pl), ref(j.region_b, jaw_b, pl)) for j, pl in zip(jobs, subsets, strict=True)]
+        full_refs = None
+        for be in bes:
+            reason = be.unavailable_reason()
+            if reason:
+                rows.append({"object": part_name(path), "backend": be.name, "potential": potential,
+                             "suitable": None, "us_per_position": None, "stability": None,
+                             "measured": 0, "reference": ref_name, "unavailable": reason})
+                continue
+            slow = getattr(be, "slow", False)
+            use = subsets if slow else [j.placements for j in jobs]
+            if not slow and full_refs is None:
+                full_refs = [(ref(j.region_a, jaw_a, j.placements), ref(j.region_b, jaw_b, j.placements)) for j in jobs]
+            want = refs if slow else full_refs
+            best = np.inf
+            got = None
+            for _ in range(max(1, repeat if not slow else 1)):
+                t0 = time.perf_counter()
+                got = [(be.overlap_areas(j.region_a, jaw_a, pl), be.overlap_areas(j.region_b, jaw_b, pl))
+                       for j, pl in zip(jobs, use, strict=True)]
+                best = min(best, time.perf_counter() - t0)
+            n = 2 * sum(len(pl) for pl in use)
+            ok = sum(int((np.abs(ga - wa) <= TOL * area_a).sum() + (np.abs(gb - wb) <= TOL * area_b).sum())
+                     for (ga, gb), (wa, wb) in zip(got, want, strict=True))
+            suitable = sum(int(((ga >= area_a * (1 - 1e-8)) & (gb >= area_b * (1 - 1e-8))).sum()) for ga, gb in got)
+            rows.append({
+                "object": part_name(path), "backend": be.name, "potential": potential,
+                "suitable": None if slow and any(len(pl) < len(j.placements) for j, pl in zip(jobs, use, strict=True)) else suitable,
+                "us_per_position": round(1e6 * best / max(n, 1), 2),
+                "stability": round(100.0 * ok / max(n, 1), 2),
+                "measured": n, "reference": ref_name,
+            })
+    _ratios(rows)
+    return rows
+
+
+def _ratios(rows: list[dict]) -> None:
+    """``vatti_ratio``: how many times faster than vatti per position, same object."""
+    base = {r["object"]: r["us_per_position"] for r in rows if r["backend"] == "vatti" and r["us_per_position"]}
+    for r in rows:
+        b = base.get(r["object"])
+        r["vatti_ratio"] = round(b / r["us_per_position"], 2) if b and r["us_per_position"] else None
+
+
+def render(rows: list[dict]) -> str:
+    from .cli import render_table
+
+    shown = []
+    for r in rows:
+        shown.append({**r, "suitable": "-" if r["suitable"] is None else r["suitable"],
+                      "us_per_position": r.get("unavailable") and "unavailable" or r["us_per_position"],
+                      "stability %": r["stability"], "x vatti": r["vatti_ratio"]})
+    ref = rows[0]["reference"] if rows else "?"
+    table = render_table(shown, ["object", "backend", "potential", "suitable", "us_per_position",
+                                 "x vatti", "stability %", "measured"])
+    return (table + f"\n\nreference for stability: {ref}; 'measured' counts clipped positions "
+            "(face A and face B each); slow backends use a random subset, their 'suitable' is then '-'")

@@ -1,0 +1,33 @@
+"""``gripdb bench``: the paper's Table 2 for the clipping backends, side by side."""
+
+from __future__ import annotations
+
+import click
+
+
+def add_commands(cli: click.Group) -> None:
+    @cli.command()
+    @click.argument("parts", nargs=-1, type=click.Path(exists=True, dir_okay=False))
+    @click.option("--backend", "backends", multiple=True,
+                  help="Backends to measure (repeatable) [default: every available one].")
+    @click.option("--gripper", "-g", default="jaw-20x30", show_default=True)
+    @click.option("--subset", type=int, default=300, show_default=True,
+                  help="Slow backends are timed on this many random placements per pair.")
+    @click.option("--repeat", type=int, default=3, show_default=True,
+                  help="Best of N timings per backend and part.")
+    @click.option("--seed", type=int, default=0, show_default=True)
+    @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+    @click.pass_obj
+    def bench(obj, parts, backends, gripper, subset, repeat, seed, as_json):
+        """Measure clipping backends on PARTS [default: the shipped samples]: potential and
+        suitable positions, µs per position, and stability (share of placements whose
+        overlap matches the exact reference within 1e-6 of the jaw's area)."""
+        from .bench import render, run_bench
+        from .cli import echo_json
+
+        rows = run_bench(parts=list(parts) or None, backends=list(backends) or None,
+                         gripper=gripper, subset=subset, repeat=repeat, seed=seed)
+        if as_json:
+            echo_json({"rows": rows})
+        else:
+            click.echo(render(rows))

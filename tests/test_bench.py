@@ -1,0 +1,43 @@
+"""``gripdb bench``: Table 2's columns, side by side, in JSON and as a table."""
+
+import json
+
+from click.testing import CliRunner
+from conftest import SAMPLES
+
+from gripdb.cli import cli
+
+
+def test_bench_json_rows(tmp_path):
+    res = CliRunner().invoke(
+        cli,
+        ["--db", str(tmp_path / "b.sqlite"), "bench", str(SAMPLES / "object_2.stl"),
+         "--backend", "vatti", "--backend", "manifold", "--backend", "triangles",
+         "--repeat", "1", "--subset", "20", "--json"],
+        catch_exceptions=False,
+    )
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.output)["rows"]
+    assert [r["backend"] for r in rows] == ["vatti", "manifold", "triangles"]
+    for r in rows:
+        assert {"object", "backend", "potential", "suitable", "us_per_position", "stability"} <= set(r)
+        assert r["object"] == "object_2" and r["stability"] == 100.0
+        assert r["us_per_position"] > 0
+    vatti, manifold, tri = rows
+    assert vatti["potential"] == manifold["potential"] == tri["potential"] > 0
+    assert vatti["suitable"] == manifold["suitable"]
+    assert tri["suitable"] is None and tri["measured"] < vatti["measured"]  # a subset
+    assert vatti["vatti_ratio"] == 1.0
+
+
+def test_bench_table_names_the_reference(tmp_path):
+    res = CliRunner().invoke(cli, ["bench", str(SAMPLES / "object_1.stl"), "--backend", "vatti",
+                                   "--repeat", "1"], catch_exceptions=False)
+    assert res.exit_code == 0
+    assert res.output.splitlines()[0].split()[:3] == ["object", "backend", "potential"]
+    assert "reference for stability: shapely" in res.output
+
+
+def test_bench_unknown_backend():
+    res = CliRunner().invoke(cli, ["bench", str(SAMPLES / "object_1.stl"), "--backend", "nope"])
+    assert res.exit_code == 4 and "unknown backend 'nope'" in res.output
