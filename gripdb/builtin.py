@@ -31,10 +31,12 @@ def register_backends(register):
     from .clipping.manifold import ManifoldBackend
     from .clipping.triangles import TrianglesBackend
     from .clipping.vatti import VattiBackend
+    from .clipping.weiler_atherton import WeilerAthertonBackend
 
     register(VattiBackend())
     register(ManifoldBackend())
     register(TrianglesBackend())
+    register(WeilerAthertonBackend())
 
 
 @hookimpl
