@@ -36,6 +36,8 @@ class IngestReport:
     clipped: int = 0
     status: str = "computed"  # computed | already stored | replaced
     reused_analysis: bool = False
+    #: seconds the reused analysis took when it was computed (what reuse saved)
+    saved_seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
 
 
@@ -51,12 +53,15 @@ def ingest(
     registry: Registry | None = None,
     progress=None,
 ) -> IngestReport:
-    """Compute and store the grasp set of one part for one gripper, in one transaction."""
+    """Compute and store the grasp set of one part for one gripper.
+
+    Stored faces, contours and pairs of the part are reused; the computation holds no
+    database lock, and the result is written in one short transaction (all or nothing)."""
     t0 = time.perf_counter()
     reg = registry or get_registry()
     run.validate()
     analysis.validate()
-    grip = reg.get("gripper", gripper)
+    grip = resolve_gripper(store, gripper, reg)
     be = reg.get("backend", backend)
     reason = be.unavailable_reason()
     if reason:
@@ -69,21 +74,47 @@ def ingest(
             return done
     part = load_part(path, loader=loader, units=units, tol=analysis.tolerances)
     rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
-    with store.write() as s:
-        prow = repo.find_part(s, part.content_hash, part.units) or repo.add_part(s, part)
-        arow = repo.find_analysis(s, prow.id, analysis)
-        if arow is None:
-            geom = analyse_part(part, reg, analysis)
-            arow = repo.add_analysis(s, prow.id, analysis, geom)
-        else:
+    # read what is stored already; no lock is held while computing
+    geom = None
+    with store.read() as s:
+        prow = repo.find_part(s, part.content_hash, part.units)
+        arow = prow and repo.find_analysis(s, prow.id, analysis)
+        if arow:
             geom = repo.load_geometry(s, arow, prow)
             rep.reused_analysis = True
+            rep.saved_seconds = arow.seconds
+    if geom is None:
+        geom = analyse_part(part, reg, analysis)
+    rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
+    if not geom.pairs:
+        rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
+    result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances, progress=progress)
+    if geom.pairs and not result.pairs_used:
+        seps = [p.separation for p in geom.pairs]
+        rep.warnings.append(
+            f"no face pair within the opening of gripper {grip.name!r} "
+            f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
+            f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
+    # one short write transaction (BEGIN IMMEDIATE on SQLite): part, analysis, run, grasps.
+    # On PostgreSQL two writers may insert the same new part or gripper at once: the loser's
+    # transaction rolls back whole, and it tries again, finding the winner's rows.
+    for attempt in range(3):
+        try:
+            return _write_run(store, rep, part, analysis, geom, grip, run, be, result, force, t0)
+        except sa.exc.IntegrityError:
+            if attempt == 2:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _write_run(store, rep, part, analysis, geom, grip, run, be, result, force, t0) -> IngestReport:
+    with store.write() as s:
+        prow = repo.find_part(s, part.content_hash, part.units) or repo.add_part(s, part)
+        arow = repo.find_analysis(s, prow.id, analysis) or repo.add_analysis(s, prow.id, analysis, geom)
         grow = repo.gripper_row(s, grip)
-        rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
-        if not geom.pairs:
-            rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
         existing = repo.find_run(s, arow.id, grow.id, run, be.name)
         if existing is not None and not force:
+            # another process stored the same run while this one computed
             rep.status = "already stored"
             rep.pairs, rep.potential, rep.suitable = existing.pair_count, existing.potential, existing.suitable
             rep.stored = existing.candidate_count
@@ -93,20 +124,21 @@ def ingest(
             s.delete(existing)
             s.flush()
             rep.status = "replaced"
-        result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances, progress=progress)
         repo.add_run(s, arow.id, grow.id, run, be.name, __version__, result)
-        if geom.pairs and not result.pairs_used:
-            seps = [p.separation for p in geom.pairs]
-            rep.warnings.append(
-                f"no face pair within the opening of gripper {grip.name!r} "
-                f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
-                f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
         rep.pairs = len(result.pairs_used)
         rep.potential, rep.suitable = result.potential, result.suitable
         rep.stored = len(result.candidates["x"])
         rep.clip_seconds, rep.clipped = result.clip_seconds, result.clipped
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def resolve_gripper(store: Store | None, name: str, registry: Registry | None = None):
+    """The gripper called ``name``: built-in or from a plugin (the registry), else one a
+    user added to the database (``gripdb gripper add``)."""
+    from .grippers import resolve
+
+    return resolve(store, name, registry or get_registry())
 
 
 def _stored_run(store, path, units, analysis, grip, run, backend) -> IngestReport | None:
@@ -252,20 +284,31 @@ def _records(s, runs, g) -> list[dict]:
             ca = contacts(fr, jaw_a, fra.normal, off_a)
             cb = contacts(fr, jaw_b, frb.normal, off_b)
             quat = quaternions(fr["pose"][:, :3, :3])
+            # round and convert whole arrays at once: building records is the hot part
+            pose = _rl(fr["pose"])
+            origin = _rl(fr["origin"])
+            width = _rl(fr["width"])
+            qs = _rl(quat)
+            ca_l, cb_l = _rl(ca), _rl(cb)
+            xs, ys, angs = _rl(g["x"][sub]), _rl(g["y"][sub]), _rl(g["angle_deg"][sub])
+            oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
+            base = {"part": prow.name, "gripper": grow.name, "pair": int(key[0]),
+                    "face_a": int(fa), "face_b": int(fb)}
             for j, i in enumerate(sub.tolist()):
+                q = qs[j]
                 out_index[i] = {
-                    "part": prow.name, "gripper": grow.name, "pair": int(key[0]),
-                    "face_a": int(fa), "face_b": int(fb),
-                    "x": _r(g["x"][i]), "y": _r(g["y"][i]), "angle_deg": _r(g["angle_deg"][i]),
-                    "overlap_a": _r(g["overlap_a"][i]), "overlap_b": _r(g["overlap_b"][i]),
-                    "width": _r(fr["width"][j]),
-                    "pose": [[_r(v) for v in row] for row in fr["pose"][j]],
-                    "position": [_r(v) for v in fr["origin"][j]],
-                    "orientation": dict(zip("xyzw", (_r(v) for v in quat[j]), strict=True)),
-                    "contact_a": [[_r(v) for v in p] for p in ca[j]],
-                    "contact_b": [[_r(v) for v in p] for p in cb[j]],
+                    **base, "x": xs[j], "y": ys[j], "angle_deg": angs[j],
+                    "overlap_a": oas[j], "overlap_b": obs[j], "width": width[j],
+                    "pose": pose[j], "position": origin[j],
+                    "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
+                    "contact_a": ca_l[j], "contact_b": cb_l[j],
                 }
     return [out_index[i] for i in range(len(g["id"]))]
+
+
+def _rl(a: np.ndarray) -> list:
+    """An array rounded to 9 decimals (nanometres; drops float noise and -0.0), as lists."""
+    return (np.round(np.asarray(a, dtype=np.float64), 9) + 0.0).tolist()
 
 
 def _r(v: float) -> float:

@@ -160,7 +160,7 @@ def make_cli() -> click.Group:
             raise SettingsError(f"--units {units!r} is unknown", hint="use one of " + ", ".join(UNITS))
 
         reg = get_registry()
-        reg.get("gripper", gripper)
+        api.resolve_gripper(obj.store, gripper, reg)  # fail before any work on an unknown name
         reg.get("backend", backend)
         reports, failed = [], []
         bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
@@ -186,14 +186,15 @@ def make_cli() -> click.Group:
         rows = [
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
-             "seconds": round(r.seconds, 3), "status": r.status}
+             "seconds": round(r.seconds, 3), "status": r.status,
+             "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
             for r in reports
         ]
         if fmt == "json":
             echo_json({"parts": rows, "failed": failed})
         else:
             click.echo(render_table(rows, ["part", "faces", "surfaces", "pairs", "potential",
-                                           "suitable", "stored", "seconds", "status"]))
+                                           "suitable", "stored", "seconds", "status", "reused"]))
             if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
         if failed:
@@ -240,15 +241,18 @@ def make_cli() -> click.Group:
         if fmt == "json":
             echo_json({"parts": rows})
         else:
-            click.echo(render_table(rows, ["name", "units", "triangles", "runs", "content_hash"]))
+            table = [{**r, "runs": len(r["runs"]),
+                      "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
+            click.echo(render_table(table, ["name", "units", "triangles", "runs", "grippers", "content_hash"]))
 
     @cli.command()
     @format_option("table", "json")
-    def grippers(fmt):
-        """The grippers gripdb knows (built-in and from plugins)."""
-        from .listing import list_grippers
+    @click.pass_obj
+    def grippers(obj: Context, fmt):
+        """The grippers gripdb knows: built-in, from plugins, and added to the database."""
+        from .grippers import list_all_grippers
 
-        rows = list_grippers()
+        rows = list_all_grippers(obj.store)
         if fmt == "json":
             echo_json({"grippers": rows})
         else:
@@ -268,10 +272,14 @@ def make_cli() -> click.Group:
             click.echo(render_table(rows, ["kind", "name", "plugin", "available", "description"]))
 
     from .cli_bench import add_commands as add_bench_commands
+    from .cli_gripper import add_commands as add_gripper_commands
+    from .cli_store import add_commands as add_store_commands
     from .cli_viz import add_commands
 
     add_commands(cli)
     add_bench_commands(cli)
+    add_store_commands(cli)
+    add_gripper_commands(cli)
     return cli
 
 
@@ -319,5 +327,6 @@ def main(argv=None) -> None:
     except Exception as exc:  # an unexpected failure: still one line unless --debug
         if debug:
             raise
-        _err(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
+        text = " ".join(str(exc).split())[:300]
+        _err(f"internal error: {type(exc).__name__}: {text} (run with --debug for the traceback)")
         sys.exit(EXIT_INTERNAL)

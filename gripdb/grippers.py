@@ -1,15 +1,25 @@
-"""Gripper models: a jaw polygon per finger and an opening range."""
+"""Gripper models: a jaw polygon per finger and an opening range.
+
+Grippers come from three places: gripdb's own (:func:`builtin_grippers`), plugins (the
+``register_grippers`` hook) and the database (``gripdb gripper add``: rows of the
+``grippers`` table whose ``source`` is ``user``).  :func:`resolve` looks a name up in that
+order of the first two, then the third.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SettingsError
+from .errors import InputError, NotFoundError, SettingsError
 from .geometry import orient, signed_area
+
+#: ``source`` of the grippers a user added to the database (``gripdb gripper add``)
+USER_SOURCE = "user"
 
 
 @dataclass
@@ -19,6 +29,10 @@ class Gripper:
     ``jaw_a`` and ``jaw_b`` are the fingers' contact polygons in the (u, v) frame of
     DESIGN.md (u across the finger, v from the palm toward the fingertip), both seen looking
     along the closing direction of finger A.  ``jaw_b=None`` means both fingers alike.
+    A jaw polygon is one simple ring; it need not be convex (an L-shaped pad is fine).
+
+    ``finger_mesh`` optionally names a mesh of the finger body, kept for collision checks
+    to come; it is part of the definition (and its hash) only when given.
     """
 
     name: str
@@ -29,6 +43,7 @@ class Gripper:
     source: str = "builtin"
     description: str = ""
     extra: dict = field(default_factory=dict)
+    finger_mesh: str | None = None
 
     def __post_init__(self):
         self.jaw_a = _check_jaw(self.name, self.jaw_a)
@@ -36,11 +51,17 @@ class Gripper:
             self.jaw_b = _check_jaw(self.name, self.jaw_b)
             if self.jaw_b.shape == self.jaw_a.shape and np.allclose(self.jaw_b, self.jaw_a):
                 self.jaw_b = None
-        if not (0 <= self.opening_min <= self.opening_max):
+        try:
+            self.opening_min, self.opening_max = float(self.opening_min), float(self.opening_max)
+        except (TypeError, ValueError):
+            raise SettingsError(f"gripper {self.name!r}: the opening must be two numbers") from None
+        if not (np.isfinite(self.opening_max) and 0 <= self.opening_min <= self.opening_max):
             raise SettingsError(
                 f"gripper {self.name!r}: opening must satisfy 0 <= min <= max, "
                 f"got {self.opening_min}..{self.opening_max}"
             )
+        if self.finger_mesh is not None:
+            self.finger_mesh = str(self.finger_mesh)
 
     @property
     def finger_b(self) -> np.ndarray:
@@ -51,26 +72,73 @@ class Gripper:
         return self.jaw_b is None
 
     def definition(self) -> dict:
-        return {
+        d = {
             "jaw_a": np.round(self.jaw_a, 9).tolist(),
             "jaw_b": None if self.jaw_b is None else np.round(self.jaw_b, 9).tolist(),
             "opening_min": float(self.opening_min),
             "opening_max": float(self.opening_max),
         }
+        if self.finger_mesh is not None:  # only then: older hashes stay what they were
+            d["finger_mesh"] = self.finger_mesh
+        return d
 
     @property
     def definition_hash(self) -> str:
         blob = json.dumps(self.definition(), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()
 
+    @property
+    def is_user(self) -> bool:
+        return is_user_source(self.source)
+
 
 def _check_jaw(name: str, jaw) -> np.ndarray:
-    arr = np.asarray(jaw, dtype=np.float64)
+    try:
+        arr = np.asarray(jaw, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SettingsError(f"gripper {name!r}: a jaw polygon needs at least 3 finite (u, v) points") from None
+    if arr.ndim == 2 and len(arr) > 3 and arr.shape[1] == 2 and np.array_equal(arr[0], arr[-1]):
+        arr = arr[:-1]  # a closed ring written out with its first vertex repeated
     if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3 or not np.isfinite(arr).all():
         raise SettingsError(f"gripper {name!r}: a jaw polygon needs at least 3 finite (u, v) points")
     if abs(signed_area(arr)) <= 1e-12:
         raise SettingsError(f"gripper {name!r}: jaw polygon has no area")
+    if _self_crossing(arr):
+        raise SettingsError(f"gripper {name!r}: jaw polygon crosses itself",
+                            hint="list the vertices in order around the outline")
     return orient(arr, ccw=True)
+
+
+def _self_crossing(ring: np.ndarray) -> bool:
+    """Whether two non-adjacent edges of ``ring`` meet (a bow tie, a loop)."""
+    n = len(ring)
+    a, b = ring, np.roll(ring, -1, axis=0)
+    scale = max(float(np.abs(ring).max()), 1.0)
+    eps = 1e-12 * scale * scale
+
+    def cross(o, p, q):
+        return (p[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (p[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])
+
+    for i in range(n):
+        js = np.array([j for j in range(i + 1, n) if j != i + 1 and not (i == 0 and j == n - 1)], dtype=int)
+        if not len(js):
+            continue
+        p1, p2, q1, q2 = a[i], b[i], a[js], b[js]
+        d1, d2 = cross(q1, q2, p1), cross(q1, q2, p2)
+        d3, d4 = cross(p1, p2, q1), cross(p1, p2, q2)
+        proper = (((d1 > eps) & (d2 < -eps)) | ((d1 < -eps) & (d2 > eps))) & (
+            ((d3 > eps) & (d4 < -eps)) | ((d3 < -eps) & (d4 > eps)))
+        if proper.any():
+            return True
+        # a vertex of one edge on the other edge (touching) also breaks simplicity
+        for d, p, s0, s1 in ((d1, p1, q1, q2), (d2, p2, q1, q2)):
+            on = np.abs(d) <= eps
+            if on.any():
+                lo, hi = np.minimum(s0, s1) - 1e-12 * scale, np.maximum(s0, s1) + 1e-12 * scale
+                inside = ((p >= lo) & (p <= hi)).all(axis=1)
+                if (on & inside).any():
+                    return True
+    return False
 
 
 def rectangle(width: float, height: float) -> np.ndarray:
@@ -90,3 +158,452 @@ def builtin_grippers() -> list[Gripper]:
             description="the paper's rectangular 20 x 30 mm jaw, both fingers alike, opening 0-200 mm",
         )
     ]
+
+
+# --- parsing what a user types --------------------------------------------------------
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise SettingsError(f"{what}: {text!r} is not a number") from None
+    if not np.isfinite(x):
+        raise SettingsError(f"{what}: {text!r} is not a finite number")
+    return x
+
+
+def parse_rect(text: str, what: str = "--rect") -> np.ndarray:
+    """``"WxH"`` (``x``, ``X`` or ``×``) → a ``W × H`` rectangle centred on the origin."""
+    parts = text.strip().lower().replace("×", "x").split("x")
+    if len(parts) != 2:
+        raise SettingsError(f"{what} {text!r}: expected WIDTHxHEIGHT, e.g. 20x30")
+    w, h = (_number(p.strip(), what) for p in parts)
+    if w <= 0 or h <= 0:
+        raise SettingsError(f"{what} {text!r}: width and height must be > 0")
+    return rectangle(w, h)
+
+
+def parse_polygon(text: str, what: str = "--polygon") -> np.ndarray:
+    """``"u,v u,v ..."`` (pairs separated by spaces or ``;``) → ``(k, 2)`` points."""
+    pairs = [p for p in text.replace(";", " ").split() if p]
+    if len(pairs) < 3:
+        raise SettingsError(f"{what}: a polygon needs at least 3 points 'u,v', got {len(pairs)}")
+    pts = []
+    for p in pairs:
+        uv = p.split(",")
+        if len(uv) != 2:
+            raise SettingsError(f"{what}: {p!r} is not a point 'u,v'")
+        pts.append([_number(uv[0], what), _number(uv[1], what)])
+    return np.array(pts, dtype=np.float64)
+
+
+def parse_opening(text: str, what: str = "--opening") -> tuple[float, float]:
+    """``"MIN..MAX"`` → ``(min, max)`` in mm."""
+    if ".." not in text:
+        raise SettingsError(f"{what} {text!r}: expected MIN..MAX, e.g. 0..85")
+    lo, hi = text.split("..", 1)
+    lo_v, hi_v = _number(lo.strip(), what), _number(hi.strip(), what)
+    if not (0 <= lo_v <= hi_v):
+        raise SettingsError(f"{what} {text!r}: needs 0 <= MIN <= MAX")
+    return lo_v, hi_v
+
+
+def parse_vector(text: str, what: str = "--normal") -> np.ndarray:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise SettingsError(f"{what} {text!r}: expected x,y,z")
+    v = np.array([_number(p.strip(), what) for p in parts])
+    n = float(np.linalg.norm(v))
+    if n == 0:
+        raise SettingsError(f"{what} {text!r}: the vector has no length")
+    return v / n
+
+
+# --- a gripper file (TOML) ------------------------------------------------------------
+
+TOML_KEYS = {"description", "opening", "opening_min", "opening_max", "jaw_a", "jaw_b", "finger_mesh"}
+
+
+def _toml_module():
+    try:
+        import tomllib  # Python 3.11+
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        try:
+            import tomli as tomllib
+        except ModuleNotFoundError:
+            raise SettingsError("reading a gripper file needs Python 3.11+ or the 'tomli' package",
+                                hint="pip install tomli") from None
+    return tomllib
+
+
+def _toml_jaw(value, key: str, path: str) -> np.ndarray:
+    if isinstance(value, dict):
+        unknown = set(value) - {"polygon", "rect"}
+        if unknown or len(value) != 1:
+            raise InputError(f"[{key}] needs exactly one of 'polygon' or 'rect'", path=path)
+        if "rect" in value:
+            r = value["rect"]
+            if isinstance(r, str):
+                return parse_rect(r, what=f"{key}.rect")
+            if not (isinstance(r, list) and len(r) == 2):
+                raise InputError(f"{key}.rect must be [width, height]", path=path)
+            return parse_rect(f"{r[0]}x{r[1]}", what=f"{key}.rect")
+        value = value["polygon"]
+    if isinstance(value, str):
+        return parse_polygon(value, what=key)
+    if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
+        raise InputError(f"{key} must be a list of [u, v] points", path=path)
+    try:
+        return np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{key} must hold numbers", path=path) from None
+
+
+def gripper_from_toml(name: str, path: str) -> Gripper:
+    """A user gripper from a TOML file::
+
+        description = "soft pads, 85 mm stroke"
+        opening = [0, 85]                  # or opening_min = 0, opening_max = 85
+        jaw_a = [[-10, -15], [10, -15], [10, 15], [-10, 15]]   # or: jaw_a = {rect = [20, 30]}
+        jaw_b = {polygon = [[0, 0], [20, 0], [20, 8], [8, 8], [8, 30], [0, 30]]}  # optional
+        finger_mesh = "finger.stl"         # optional, relative to this file
+
+    Jaw polygons are in the (u, v) frame of DESIGN.md, finger B's seen like finger A's:
+    looking along finger A's closing direction."""
+    tomllib = _toml_module()
+    if not os.path.isfile(path):
+        raise InputError("no such file", path=path)
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not a valid TOML file: {exc}", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the gripper file: {exc}", path=path) from None
+    unknown = sorted(set(doc) - TOML_KEYS)
+    if unknown:
+        raise InputError(f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}",
+                         path=path, hint="known: " + ", ".join(sorted(TOML_KEYS)))
+    if "jaw_a" not in doc:
+        raise InputError("the gripper file needs jaw_a", path=path)
+    lo, hi = 0.0, 200.0
+    if "opening" in doc:
+        op = doc["opening"]
+        if isinstance(op, str):
+            lo, hi = parse_opening(op, what="opening")
+        elif isinstance(op, list) and len(op) == 2:
+            lo, hi = op
+        else:
+            raise InputError("opening must be [min, max] or 'MIN..MAX'", path=path)
+    lo, hi = doc.get("opening_min", lo), doc.get("opening_max", hi)
+    finger = doc.get("finger_mesh")
+    if finger is not None:
+        finger = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), str(finger)))
+    desc = doc.get("description", "")
+    try:
+        return user_gripper(
+            name, _toml_jaw(doc["jaw_a"], "jaw_a", path),
+            None if doc.get("jaw_b") is None else _toml_jaw(doc["jaw_b"], "jaw_b", path),
+            lo, hi, description=str(desc), finger_mesh=finger,
+        )
+    except SettingsError as exc:
+        raise InputError(exc.message, path=path, hint=exc.hint) from None
+
+
+# --- a jaw from a mesh ----------------------------------------------------------------
+
+#: a planar face on a jaw mesh holds at least this fraction of the mesh's surface area
+#: (the facets of a tessellated curved surface hold less)
+JAW_FACE_MIN_FRACTION = 0.02
+#: with ``--normal``, the chosen face's outward normal is at most this far off (degrees)
+JAW_NORMAL_MAX_DEG = 10.0
+
+
+@dataclass
+class JawFromMesh:
+    polygon: np.ndarray
+    normal: np.ndarray
+    centroid: np.ndarray
+    area: float
+    notes: list[str] = field(default_factory=list)
+
+
+def jaw_from_mesh(path: str, normal=None, units: str = "mm", registry=None) -> JawFromMesh:
+    """The contact polygon of a jaw pad's mesh.
+
+    The mesh goes through a part's stages (:func:`gripdb.mesh.load_part`, the registry's
+    ``plane`` clusterer, :func:`gripdb.faces.group_surfaces`,
+    :func:`gripdb.contours.region_for`).  The contact face is the largest planar surface,
+    or, with ``normal``, the one whose outward normal is closest to it.  Its outer ring
+    becomes the jaw polygon:
+
+    * centred on the face's area centroid (holes counted);
+    * u, v are the axes of ``Frame.from_plane(-n)``, where n is the face's outward
+      normal: the frame gripdb gives the *part* face the pad presses on, so u × v = -n and
+      the polygon is seen looking along the closing direction (which is n), as DESIGN.md
+      asks.  For a pad whose contact face has outward normal (0, 0, -1), u = x and v = y
+      of the mesh (``samples/jaw_20x30.stl``); for (0, 0, +1), u = x and v = -y; other
+      normals get the minimal rotation of that frame.
+    """
+    from .contours import Frame, region_for
+    from .faces import group_surfaces
+    from .mesh import load_part
+    from .plugins import get_registry
+    from .tolerances import DEFAULT
+
+    reg = registry or get_registry()
+    tol = DEFAULT
+    part = load_part(path, units=units, tol=tol)
+    faces = reg.get("clusterer", "plane").cluster(part, tol)
+    surfaces = group_surfaces(part, faces, tol)
+    total = float(sum(f.area for f in faces))
+    planar = [s for s in surfaces if s.area >= JAW_FACE_MIN_FRACTION * total and s.area > 0]
+    if not planar:
+        raise InputError("no planar face on the jaw mesh", path=path,
+                         hint=f"the jaw face must hold at least {JAW_FACE_MIN_FRACTION:.0%} of the mesh's area")
+    notes = list(part.warnings)
+    if normal is not None:
+        want = np.asarray(normal, dtype=np.float64)
+        want = want / np.linalg.norm(want)
+        best = max(planar, key=lambda s: (round(float(s.normal @ want), 9), s.area))
+        off = float(np.degrees(np.arccos(np.clip(best.normal @ want, -1, 1))))
+        if off > JAW_NORMAL_MAX_DEG:
+            raise InputError(
+                f"no planar face on the jaw mesh has an outward normal within "
+                f"{JAW_NORMAL_MAX_DEG:g} degrees of {_vec(want)}", path=path,
+                hint="normals of the largest faces: " + ", ".join(_vec(s.normal) for s in planar[:6]))
+    else:
+        best = max(planar, key=lambda s: s.area)
+        ties = [s for s in planar if s is not best and s.area >= best.area * (1 - 1e-6)]
+        if ties:
+            notes.append(f"{len(ties) + 1} planar faces are equally large; took the one with outward "
+                         f"normal {_vec(best.normal)} (pass --normal to choose)")
+    tri_ids = np.concatenate([faces[f].triangles for f in best.faces])
+    own = Frame.from_plane(best.normal, best.offset)
+    eps = tol.plane_tol(part.diagonal)
+    region = region_for(part.vertices, part.faces[tri_ids], own, eps, reg.get("contours", "boundary"))
+    outers = [r for r in region.rings if signed_area(r) > 0]
+    holes = [r for r in region.rings if signed_area(r) < 0]
+    if not outers:
+        raise InputError("no planar face on the jaw mesh", path=path, hint="the face has no outline")
+    outer = max(outers, key=signed_area)
+    if len(outers) > 1:
+        notes.append(f"the jaw face has {len(outers)} separate pieces; took the largest")
+    if holes:
+        notes.append(f"the jaw face has {len(holes)} hole{'s' if len(holes) > 1 else ''}; "
+                     "a jaw polygon is one ring, so they are filled")
+    # the face's area centroid (holes counted), in its own frame
+    areas = np.array([signed_area(r) for r in region.rings])
+    cents = np.array([_ring_centroid(r) for r in region.rings])
+    c2 = (areas[:, None] * cents).sum(axis=0) / areas.sum()
+    jaw_frame = Frame.from_plane(-best.normal, -best.offset)
+    centre3 = own.to_3d(c2)
+    uv = jaw_frame.to_2d(own.to_3d(outer)) - jaw_frame.to_2d(centre3)
+    poly = orient(np.round(uv, 9) + 0.0, ccw=True)
+    return JawFromMesh(polygon=poly, normal=np.asarray(best.normal, dtype=np.float64),
+                       centroid=centre3, area=float(signed_area(poly)), notes=notes)
+
+
+def _ring_centroid(r: np.ndarray) -> np.ndarray:
+    x, y = r[:, 0], r[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    c = x * yn - xn * y
+    a = c.sum() / 2
+    return np.array([((x + xn) * c).sum(), ((y + yn) * c).sum()]) / (6 * a)
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{float(x):.4g}" for x in np.asarray(v) + 0.0) + ")"
+
+
+# --- user grippers in the database ----------------------------------------------------
+
+
+def is_user_source(source: str | None) -> bool:
+    return bool(source) and (source == USER_SOURCE or source.startswith(USER_SOURCE + " {"))
+
+
+def user_gripper(name, jaw_a, jaw_b=None, opening_min=0.0, opening_max=200.0,
+                 description: str = "", finger_mesh: str | None = None) -> Gripper:
+    """A gripper a user adds, its jaws rounded as the database keeps them (so its
+    definition hash is the same before and after a round trip)."""
+    check_name(name)
+    g = Gripper(name=name, jaw_a=jaw_a, jaw_b=jaw_b, opening_min=opening_min,
+                opening_max=opening_max, source=USER_SOURCE, description=description,
+                finger_mesh=finger_mesh)
+    g.jaw_a = _canonical(g.jaw_a)
+    if g.jaw_b is not None:
+        g.jaw_b = _canonical(g.jaw_b)
+    return g
+
+
+def _canonical(ring: np.ndarray) -> np.ndarray:
+    """Rounded as stored, starting at the lowest (u, then v) vertex: one outline, one
+    definition, whichever vertex it was written from."""
+    r = np.round(ring, 9) + 0.0
+    k = int(np.lexsort((r[:, 1], r[:, 0]))[0])
+    return np.roll(r, -k, axis=0)
+
+
+def check_name(name: str) -> None:
+    if not name or not name.strip() or name != name.strip() or len(name) > 255:
+        raise SettingsError(f"gripper name {name!r}: use 1-255 characters with no leading or trailing space")
+
+
+def user_source(g: Gripper) -> str:
+    """What a user gripper's ``source`` column holds: ``user``, or ``user {json}`` with
+    the description and finger mesh (the table has no columns of their own for them)."""
+    extra = {k: v for k, v in (("description", g.description), ("finger_mesh", g.finger_mesh)) if v}
+    text = USER_SOURCE + (" " + json.dumps(extra, sort_keys=True) if extra else "")
+    if len(text) > 1024:
+        raise SettingsError(f"gripper {g.name!r}: description and finger mesh path are too long to store")
+    return text
+
+
+def gripper_from_row(row) -> Gripper:
+    """A :class:`Gripper` back from a ``grippers`` row."""
+    extra = {}
+    if row.source and row.source.startswith(USER_SOURCE + " {"):
+        try:
+            extra = json.loads(row.source[len(USER_SOURCE) + 1:])
+        except ValueError:
+            extra = {}
+    g = Gripper(name=row.name, jaw_a=np.asarray(row.jaw_a, dtype=np.float64),
+                jaw_b=None if row.jaw_b is None else np.asarray(row.jaw_b, dtype=np.float64),
+                opening_min=row.opening_min, opening_max=row.opening_max,
+                source=USER_SOURCE if is_user_source(row.source) else row.source,
+                description=extra.get("description", ""), finger_mesh=extra.get("finger_mesh"))
+    return g
+
+
+def resolve(store, name: str, registry=None) -> Gripper:
+    """The gripper called ``name``: from the registry (built-in and plugins), else from the
+    database's user-added grippers; :class:`NotFoundError` (exit 4) naming both."""
+    from .plugins import get_registry
+
+    reg = registry or get_registry()
+    if name in reg.entries["gripper"]:
+        return reg.get("gripper", name)
+    rows = []
+    if store is not None:
+        from .store import repo
+
+        with store.read() as s:
+            row = repo.find_user_gripper(s, name)
+            if row is not None:
+                return gripper_from_row(row)
+            rows = repo.user_gripper_rows(s)
+    known = sorted(set(reg.names("gripper")) | {r.name for r in rows})
+    raise NotFoundError(f"unknown gripper {name!r}", hint="known: " + (", ".join(known) or "none"))
+
+
+def add_user_gripper(store, g: Gripper, replace: bool = False, cascade: bool = False,
+                     registry=None) -> str:
+    """Store user gripper ``g``; returns ``added``, ``unchanged`` or ``replaced``.
+
+    Refused: a name a built-in or plugin gripper has; a name a non-user row has (a
+    plugin's gripper that was used in a run); a definition another gripper already has
+    (runs are found by definition); a different definition under an existing user name
+    without ``replace``; replacing a definition that stored runs use without ``cascade``
+    (those runs and their grasps are then deleted with it, in the same transaction)."""
+    from .plugins import get_registry
+    from .store import repo
+
+    reg = registry or get_registry()
+    if g.name in reg.entries["gripper"]:
+        plugin = reg.entries["gripper"][g.name].plugin
+        raise SettingsError(f"gripper {g.name!r} is already defined by {plugin}",
+                            hint="pick another name")
+    for e in reg.all("gripper"):
+        if e.obj.definition_hash == g.definition_hash:
+            raise SettingsError(f"gripper {g.name!r} has the same definition as {e.name!r} ({e.plugin})",
+                                hint=f"use {e.name!r}")
+    with store.write() as s:
+        same = repo.find_gripper_by_hash(s, g.definition_hash)
+        if same is not None and same.name != g.name:
+            raise SettingsError(f"gripper {g.name!r} has the same definition as the stored gripper {same.name!r}",
+                                hint=f"use {same.name!r}")
+        others = repo.gripper_rows_named(s, g.name)
+        foreign = [r for r in others if not is_user_source(r.source)]
+        if foreign:
+            raise SettingsError(f"a gripper named {g.name!r} from {foreign[0].source!r} is stored with runs",
+                                hint="pick another name")
+        if same is not None:
+            return "unchanged"  # the very definition under this name: nothing to do
+        if others and not replace:
+            raise SettingsError(f"user gripper {g.name!r} exists with a different definition",
+                                hint="pass --replace to replace it")
+        for old in others:
+            repo.delete_gripper(s, old, cascade=cascade)
+        repo.add_user_gripper(s, g, user_source(g))
+        return "replaced" if others else "added"
+
+
+def remove_user_gripper(store, name: str, cascade: bool = False, registry=None) -> dict:
+    """Delete user gripper ``name``; with ``cascade`` also the runs (and grasps) that use
+    it, all in one transaction.  Returns ``{"name", "runs", "grasps"}`` deleted."""
+    from .plugins import get_registry
+    from .store import repo
+
+    reg = registry or get_registry()
+    with store.write() as s:
+        rows = repo.gripper_rows_named(s, name)
+        mine = [r for r in rows if is_user_source(r.source)]
+        if not mine:
+            if name in reg.entries["gripper"]:
+                raise SettingsError(f"gripper {name!r} comes from {reg.entries['gripper'][name].plugin}, "
+                                    "not from the database", hint="only grippers added with 'gripdb gripper add' can be removed")
+            raise NotFoundError(f"no user gripper {name!r} in the database",
+                                hint="'gripdb gripper list' shows the grippers known")
+        runs = grasps = 0
+        for row in mine:
+            r, g = repo.delete_gripper(s, row, cascade=cascade)
+            runs, grasps = runs + r, grasps + g
+        return {"name": name, "runs": runs, "grasps": grasps}
+
+
+def describe(g: Gripper, origin: str) -> dict:
+    """What ``gripdb gripper show`` and ``list`` print about a gripper."""
+    return {
+        "name": g.name, "opening_min": g.opening_min, "opening_max": g.opening_max,
+        "jaw_a": g.jaw_a.tolist(), "jaw_b": None if g.jaw_b is None else g.jaw_b.tolist(),
+        "jaw_a_area": round(signed_area(g.jaw_a), 6),
+        "jaw_b_area": round(signed_area(g.finger_b), 6),
+        "symmetric": g.symmetric, "plugin": origin, "source": g.source,
+        "description": g.description, "finger_mesh": g.finger_mesh,
+        "definition_hash": g.definition_hash,
+    }
+
+
+def list_all_grippers(store, registry=None) -> list[dict]:
+    """Every gripper known: the registry's (built-in and plugins) and the database's
+    user-added ones (``plugin`` is ``database`` for those), sorted by name."""
+    from .plugins import get_registry
+    from .store import repo
+
+    reg = registry or get_registry()
+    out = [describe(e.obj, e.plugin) for e in reg.all("gripper")]
+    if store is not None:
+        with store.read() as s:
+            for row in repo.user_gripper_rows(s):
+                if row.name not in reg.entries["gripper"]:
+                    out.append(describe(gripper_from_row(row), "database"))
+    return sorted(out, key=lambda r: r["name"])
+
+
+def show(store, name: str, registry=None) -> dict:
+    """One gripper, as :func:`describe`, plus the number of stored runs that use it."""
+    from .plugins import get_registry
+    from .store import repo
+
+    reg = registry or get_registry()
+    g = resolve(store, name, reg)
+    origin = reg.entries["gripper"][name].plugin if name in reg.entries["gripper"] else "database"
+    d = describe(g, origin)
+    d["runs"] = 0
+    if store is not None:
+        with store.read() as s:
+            row = repo.find_gripper_by_hash(s, g.definition_hash)
+            d["runs"] = 0 if row is None else repo.run_count(s, row.id)
+    return d

@@ -4,41 +4,74 @@ from __future__ import annotations
 
 import sqlalchemy as sa
 
-from .geometry import signed_area
 from .plugins import get_registry
 from .store.db import Store
 from .store.models import AnalysisRow, PartRow, RunRow
 
 
 def list_parts(store: Store) -> list[dict]:
+    """Each stored part once, with its runs (gripper, settings, backend, counts) under it."""
+    from .store.models import GripperRow
+
     with store.read() as s:
-        runs = dict(
-            s.execute(
-                sa.select(AnalysisRow.part_id, sa.func.count(RunRow.id))
-                .join(RunRow, RunRow.analysis_id == AnalysisRow.id)
-                .group_by(AnalysisRow.part_id)
-            ).all()
+        runs: dict[int, list[dict]] = {}
+        q = (
+            sa.select(AnalysisRow.part_id, RunRow, GripperRow.name)
+            .join(RunRow, RunRow.analysis_id == AnalysisRow.id)
+            .join(GripperRow, RunRow.gripper_id == GripperRow.id)
+            .order_by(RunRow.id)
         )
+        for part_id, run, gname in s.execute(q).all():
+            runs.setdefault(part_id, []).append({
+                "run": run.id, "gripper": gname, "backend": run.backend,
+                "settings": run.settings, "pairs": run.pair_count, "potential": run.potential,
+                "suitable": run.suitable, "stored": run.candidate_count,
+                "seconds": round(run.seconds, 3), "created_at": run.created_at.isoformat(),
+            })
         return [
             {"name": p.name, "content_hash": p.content_hash, "units": p.units,
-             "triangles": p.triangle_count, "runs": int(runs.get(p.id, 0)),
-             "source_path": p.source_path}
+             "triangles": p.triangle_count, "source_path": p.source_path,
+             "runs": runs.get(p.id, [])}
             for p in s.scalars(sa.select(PartRow).order_by(PartRow.name, PartRow.id))
         ]
 
 
-def list_grippers() -> list[dict]:
-    out = []
-    for e in get_registry().all("gripper"):
-        g = e.obj
-        out.append({
-            "name": g.name, "opening_min": g.opening_min, "opening_max": g.opening_max,
-            "jaw_a_area": round(signed_area(g.jaw_a), 6), "symmetric": g.symmetric,
-            "jaw_a": g.jaw_a.tolist(), "jaw_b": None if g.jaw_b is None else g.jaw_b.tolist(),
-            "plugin": e.plugin, "source": g.source, "description": g.description,
-            "definition_hash": g.definition_hash,
-        })
-    return out
+def stats(store: Store) -> dict:
+    """Counts per part and gripper, and the storage size."""
+    import os
+
+    from sqlalchemy.engine import make_url
+
+    from .store.models import GraspRow, GripperRow
+
+    with store.read() as s:
+        q = (
+            sa.select(PartRow.name, GripperRow.name, sa.func.count(sa.distinct(RunRow.id)),
+                      sa.func.count(GraspRow.id))
+            .select_from(RunRow)
+            .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
+            .join(PartRow, AnalysisRow.part_id == PartRow.id)
+            .join(GripperRow, RunRow.gripper_id == GripperRow.id)
+            .outerjoin(GraspRow, GraspRow.run_id == RunRow.id)
+            .group_by(PartRow.name, GripperRow.name)
+            .order_by(PartRow.name, GripperRow.name)
+        )
+        rows = [{"part": p, "gripper": g, "runs": int(r), "grasps": int(n)} for p, g, r, n in s.execute(q).all()]
+        totals = {
+            "parts": int(s.scalar(sa.select(sa.func.count()).select_from(PartRow))),
+            "grippers": int(s.scalar(sa.select(sa.func.count()).select_from(GripperRow))),
+            "runs": int(s.scalar(sa.select(sa.func.count()).select_from(RunRow))),
+            "grasps": int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow))),
+        }
+    url = make_url(store.url)
+    size = None
+    if url.get_backend_name() == "sqlite" and url.database and os.path.exists(url.database):
+        size = sum(os.path.getsize(url.database + ext) for ext in ("", "-wal", "-shm")
+                   if os.path.exists(url.database + ext))
+    elif url.get_backend_name() == "postgresql":
+        with store.engine.connect() as conn:
+            size = int(conn.exec_driver_sql("SELECT pg_database_size(current_database())").scalar())
+    return {"by_part_gripper": rows, "totals": totals, "storage_bytes": size}
 
 
 def list_stages() -> list[dict]:

@@ -40,8 +40,17 @@ def head_revision() -> str:
     return ScriptDirectory.from_config(alembic_config()).get_current_head()
 
 
+def busy_timeout_ms() -> int:
+    """How long a SQLite writer waits for another one (``GRIPDB_BUSY_TIMEOUT`` ms)."""
+    try:
+        return max(0, int(os.environ.get("GRIPDB_BUSY_TIMEOUT", "30000")))
+    except ValueError:
+        raise StoreError("GRIPDB_BUSY_TIMEOUT must be a whole number of milliseconds") from None
+
+
 def _sqlite_engine(url: str, immediate: bool) -> sa.Engine:
-    engine = sa.create_engine(url, connect_args={"timeout": 30})
+    timeout = busy_timeout_ms()
+    engine = sa.create_engine(url, connect_args={"timeout": timeout / 1000})
 
     @event.listens_for(engine, "connect")
     def _connect(dbapi_conn, _record):
@@ -49,7 +58,7 @@ def _sqlite_engine(url: str, immediate: bool) -> sa.Engine:
         dbapi_conn.isolation_level = None
         cur = dbapi_conn.cursor()
         cur.execute("PRAGMA foreign_keys=ON")
-        cur.execute("PRAGMA busy_timeout=30000")
+        cur.execute(f"PRAGMA busy_timeout={timeout}")
         if cur.execute("PRAGMA journal_mode").fetchone()[0] != "wal":
             cur.execute("PRAGMA journal_mode=WAL")
         cur.close()
@@ -69,19 +78,38 @@ class Store:
 
     @contextmanager
     def read(self):
-        with Session(self.engine) as s:
-            yield s
+        try:
+            with Session(self.engine) as s:
+                yield s
+        except sa.exc.OperationalError as exc:
+            raise operational_error(exc, _describe(self.url)) from exc
 
     @contextmanager
     def write(self):
         """One transaction: committed whole at the end, or rolled back whole."""
         maker = sessionmaker(self.write_engine)
-        with maker.begin() as s:
-            yield s
+        try:
+            with maker.begin() as s:
+                yield s
+        except sa.exc.OperationalError as exc:
+            raise operational_error(exc, _describe(self.url)) from exc
 
     def dispose(self) -> None:
         self.engine.dispose()
         self.write_engine.dispose()
+
+
+def operational_error(exc: sa.exc.OperationalError, where: str) -> StoreError:
+    """A database's operational failure as one clear line."""
+    msg = " ".join(str(exc.orig if exc.orig is not None else exc).split())
+    if "locked" in msg or "busy" in msg:
+        return StoreError("database is locked by another process", path=where,
+                          hint="try again when it finishes, or raise GRIPDB_BUSY_TIMEOUT (ms)")
+    if "readonly" in msg or "read-only" in msg:
+        return StoreError("database is read-only", path=where)
+    if "disk" in msg and "full" in msg:
+        return StoreError("the disk is full", path=where)
+    return StoreError(f"database error: {msg}", path=where)
 
 
 def _describe(url: str) -> str:
@@ -136,13 +164,7 @@ def open_store(url: str | None = None, migrate: bool = True) -> Store:
     except sa.exc.OperationalError as exc:
         engine.dispose()
         write_engine.dispose()
-        msg = str(exc.orig) if exc.orig else str(exc)
-        if "locked" in msg:
-            raise StoreError("database is locked by another process", path=where,
-                             hint="try again when it finishes") from exc
-        if "readonly" in msg or "read-only" in msg:
-            raise StoreError("database is read-only", path=where) from exc
-        raise StoreError(f"cannot open database: {msg}", path=where) from exc
+        raise operational_error(exc, where) from exc
     except sa.exc.DatabaseError as exc:
         engine.dispose()
         write_engine.dispose()

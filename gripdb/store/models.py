@@ -58,7 +58,7 @@ class AnalysisRow(Base):
     """Faces, surfaces and pairs of one part under one set of analysis settings."""
 
     __tablename__ = "analyses"
-    __table_args__ = (UniqueConstraint("part_id", "settings_hash"),)
+    __table_args__ = (UniqueConstraint("part_id", "settings_hash"), Index("ix_analyses_part", "part_id"))
     id: Mapped[int] = mapped_column(primary_key=True)
     part_id: Mapped[int] = mapped_column(ForeignKey("parts.id", ondelete="CASCADE"))
     settings_hash: Mapped[str] = mapped_column(String(16))
@@ -133,6 +133,7 @@ class RunRow(Base):
     __tablename__ = "runs"
     __table_args__ = (
         UniqueConstraint("analysis_id", "gripper_id", "settings_hash", "backend"),
+        Index("ix_runs_gripper_analysis", "gripper_id", "analysis_id"),
     )
     id: Mapped[int] = mapped_column(primary_key=True)
     analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))

@@ -181,3 +181,65 @@ def add_run(
         for k in range(0, n, step):
             s.execute(sa.insert(GraspRow), rows[k : k + step])
     return row
+
+
+def find_gripper_by_hash(s: Session, definition_hash: str) -> GripperRow | None:
+    return s.scalar(sa.select(GripperRow).where(GripperRow.definition_hash == definition_hash))
+
+
+def gripper_rows_named(s: Session, name: str) -> list[GripperRow]:
+    return list(s.scalars(sa.select(GripperRow).where(GripperRow.name == name).order_by(GripperRow.id)))
+
+
+def user_gripper_rows(s: Session) -> list[GripperRow]:
+    """The grippers a user added (``source`` ``user``), by name."""
+    from ..grippers import USER_SOURCE
+
+    return list(s.scalars(
+        sa.select(GripperRow)
+        .where(sa.or_(GripperRow.source == USER_SOURCE, GripperRow.source.like(USER_SOURCE + " {%")))
+        .order_by(GripperRow.name, GripperRow.id)
+    ))
+
+
+def find_user_gripper(s: Session, name: str) -> GripperRow | None:
+    from ..grippers import is_user_source
+
+    rows = [r for r in gripper_rows_named(s, name) if is_user_source(r.source)]
+    return rows[-1] if rows else None
+
+
+def add_user_gripper(s: Session, g: Gripper, source: str) -> GripperRow:
+    d = g.definition()
+    row = GripperRow(
+        name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
+        opening_min=g.opening_min, opening_max=g.opening_max, source=source,
+    )
+    s.add(row)
+    s.flush()
+    return row
+
+
+def run_count(s: Session, gripper_id: int) -> int:
+    return int(s.scalar(sa.select(sa.func.count()).select_from(RunRow).where(RunRow.gripper_id == gripper_id)))
+
+
+def delete_gripper(s: Session, row: GripperRow, cascade: bool = False) -> tuple[int, int]:
+    """Delete a gripper row; with ``cascade`` first the runs that use it and their grasps
+    (in the caller's transaction).  Without it, a gripper that runs use is refused.
+    Returns the numbers of runs and grasps deleted."""
+    from ..errors import SettingsError
+
+    run_ids = list(s.scalars(sa.select(RunRow.id).where(RunRow.gripper_id == row.id)))
+    grasps = 0
+    if run_ids:
+        if not cascade:
+            raise SettingsError(
+                f"gripper {row.name!r} is used by {len(run_ids)} stored run{'s' if len(run_ids) > 1 else ''}",
+                hint="pass --cascade to delete those runs and their grasps too")
+        grasps = int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow).where(GraspRow.run_id.in_(run_ids))))
+        s.execute(sa.delete(GraspRow).where(GraspRow.run_id.in_(run_ids)))
+        s.execute(sa.delete(RunRow).where(RunRow.id.in_(run_ids)))
+    s.delete(row)
+    s.flush()
+    return len(run_ids), grasps
