@@ -47,7 +47,7 @@ def ingest(
     gripper: str,
     run: RunSettings = RunSettings(),
     analysis: AnalysisSettings = AnalysisSettings(),
-    backend: str = "vatti",
+    backend: str = "fast",
     units: str = "mm",
     force: bool = False,
     registry: Registry | None = None,

@@ -28,15 +28,19 @@ def register_contour_extractors(register):
 
 @hookimpl
 def register_backends(register):
+    from .clipping.fast import FastBackend
     from .clipping.manifold import ManifoldBackend
+    from .clipping.obbtree import ObbTreeBackend
     from .clipping.triangles import TrianglesBackend
     from .clipping.vatti import VattiBackend
     from .clipping.weiler_atherton import WeilerAthertonBackend
 
+    register(FastBackend())
     register(VattiBackend())
     register(ManifoldBackend())
     register(TrianglesBackend())
     register(WeilerAthertonBackend())
+    register(ObbTreeBackend())
 
 
 @hookimpl

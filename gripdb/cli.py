@@ -141,7 +141,7 @@ def make_cli() -> click.Group:
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
     @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
                   help="Keep candidates whose overlap on both faces is at least this percentage.")
-    @click.option("--backend", default="vatti", show_default=True, help="Clipping backend (see 'gripdb plugins').")
+    @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
     @format_option("table", "json")

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .clipping.base import ClippingBackend
-from .clipping.vatti import region_intersection_area
+from .clipping.vatti import region_intersection_area, union_rings
 from .contours import Frame, region_for
 from .errors import InputError, SettingsError
 from .faces import PlanarFace, Surface, group_surfaces
@@ -107,7 +107,10 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
         tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
         fr = Frame.from_plane(s.normal, s.offset)
         frames.append(fr)
-        regions.append(region_for(part.vertices, part.faces[tri_ids], fr, eps, extractor))
+        region = region_for(part.vertices, part.faces[tri_ids], fr, eps, extractor)
+        if len(s.faces) > 1:
+            region.rings = union_rings(region.rings)
+        regions.append(region)
         centroids.append(part.vertices[part.faces[tri_ids]].reshape(-1, 3).mean(axis=0))
     pairs = find_pairs(
         surfaces,

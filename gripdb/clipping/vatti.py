@@ -59,3 +59,19 @@ def region_intersection_area(a: Region, b: Region) -> float:
     pc.AddPaths(to_int_paths(b.rings, scale), pyclipper.PT_CLIP, True)
     sol = pc.Execute(pyclipper.CT_INTERSECTION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
     return sum(pyclipper.Area(p) for p in sol) / (scale * scale)
+
+
+def union_rings(rings: list[np.ndarray]) -> list[np.ndarray]:
+    """Rings whose winding number is 0 or 1 everywhere: the non-zero union of ``rings``.
+
+    Coplanar faces of different bodies may overlap (an assembly exported as one mesh);
+    their rings then cover some area twice, which every backend must read as once.
+    """
+    if not rings:
+        return []
+    pts = np.abs(np.concatenate(rings)).max()
+    scale = 2.0 ** np.floor(np.log2(_SPAN / max(float(pts), 1.0)))
+    pc = pyclipper.Pyclipper()
+    pc.AddPaths(to_int_paths(rings, scale), pyclipper.PT_SUBJECT, True)
+    sol = pc.Execute(pyclipper.CT_UNION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
+    return [np.asarray(p, dtype=np.float64) / scale for p in sol if len(p) >= 3]
