@@ -4,7 +4,8 @@
 #   url=$(bash .ci/postgres.sh DIR)      # DIR: where the cluster lives (deleted by caller)
 set -euo pipefail
 dir=$1
-port=${GRIPDB_PG_PORT:-55432}
+# a free loopback port, unless one is given
+port=${GRIPDB_PG_PORT:-$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')}
 bin=$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -n 1 || true)
 if [ -z "$bin" ] || [ ! -x "$bin/initdb" ]; then
   apt-get update -qq >&2
