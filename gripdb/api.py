@@ -177,6 +177,8 @@ def _loader_for(reg: Registry, path: str):
                      hint="known: " + " ".join(known))
 
 
+ORDERS = ("best", "pair", "width")
+
 GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overlap_a",
                  "overlap_b", "min_overlap", "width")
 
@@ -189,10 +191,17 @@ def query(
     limit: int | None = None,
     filters: dict | None = None,
     registry: Registry | None = None,
+    order: str = "best",
 ) -> list[dict]:
-    """Grasps from the newest run of each part × gripper, best first, as DESIGN.md's JSON
-    records.  No geometry is recomputed beyond laying out poses."""
+    """Grasps from the newest run of each part × gripper as DESIGN.md's JSON records.
+
+    Filters see the candidates best first (both overlaps, then the lower one); ``order``
+    then sorts what they kept: ``best``, ``pair`` (pair, centre, angle) or ``width``
+    (narrowest opening first), before ``limit``.  No geometry is recomputed beyond laying
+    out poses."""
     reg = registry or get_registry()
+    if order not in ORDERS:
+        raise SettingsError(f"unknown order {order!r}", hint="use one of " + ", ".join(ORDERS))
     if not (0 <= min_overlap <= 100):
         raise SettingsError(f"--min-overlap must be within 0..100, got {min_overlap}")
     with store.read() as s:
@@ -243,6 +252,11 @@ def query(
             idx = np.flatnonzero(keep)
             keep[idx[~mask]] = False
         sel = np.flatnonzero(keep)
+        if order == "pair":
+            sel = sel[np.lexsort((cols["angle_deg"][sel], cols["y"][sel], cols["x"][sel],
+                                  cols["reversed"][sel], cols["pair"][sel], cols["run"][sel]))]
+        elif order == "width":
+            sel = sel[np.argsort(cols["width"][sel], kind="stable")]
         if limit is not None:
             sel = sel[:limit]
         return _records(s, runs, {k: v[sel] for k, v in cols.items()})

@@ -208,10 +208,12 @@ def make_cli() -> click.Group:
     @click.option("--spacing", type=float, default=None, help="Minimum distance between grasp centres of one pair (mm).")
     @click.option("--rotations-per-point", type=int, default=None, help="At most N grasps at one centre.")
     @click.option("--max-points", type=int, default=None, help="At most N grasps per face pair.")
+    @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
+                  help="Sort the kept grasps: best overlap first, by face pair and position, or narrowest first.")
     @click.option("--limit", type=int, default=None, help="At most N grasps in all.")
     @format_option("table", "json", "csv")
     @click.pass_obj
-    def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, limit, fmt):
+    def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order, limit, fmt):
         """Grasps from the database, best first (no geometry is recomputed)."""
         from . import api
 
@@ -219,6 +221,7 @@ def make_cli() -> click.Group:
             obj.store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
             filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
                      "max-points": max_points},
+            order=order,
         )
         if fmt == "json":
             echo_json({"count": len(grasps), "grasps": grasps})

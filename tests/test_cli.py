@@ -141,3 +141,29 @@ def test_progress_goes_to_a_terminal_stderr_only(tmp_path, monkeypatch, capsys):
     res = CliRunner().invoke(cli, ["--db", str(tmp_path / "p.sqlite"), "ingest", part, "-g", "jaw-20x30"],
                              catch_exceptions=False)
     assert "\r" not in res.output and "pairs]" not in res.output
+
+
+def test_query_order(tmp_path, db_url):
+    part = write_mesh(box_mesh((40, 60, 80)), tmp_path / "box.stl")
+    run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
+    by_width = json.loads(run(["--db", db_url, "query", "--order", "width", "--format", "json"]).output)["grasps"]
+    widths = [g["width"] for g in by_width]
+    assert widths == sorted(widths) and widths[0] == 40 and widths[-1] == 80
+    by_pair = json.loads(run(["--db", db_url, "query", "--order", "pair", "--format", "json"]).output)["grasps"]
+    keys = [(g["pair"], g["x"], g["y"], g["angle_deg"]) for g in by_pair]
+    assert keys == sorted(keys)
+    assert sorted(map(json.dumps, by_pair)) == sorted(map(json.dumps, by_width))
+
+
+def test_an_unavailable_backend_fails_clearly(tmp_path, monkeypatch):
+    from gripdb.clipping.obbtree import ObbTreeBackend
+
+    monkeypatch.setattr(ObbTreeBackend, "unavailable_reason", lambda self: "needs VTK: pip install -e '.[reference]'")
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    res = CliRunner().invoke(cli, ["--db", str(tmp_path / "u.sqlite"), "ingest", part, "-g", "jaw-20x30",
+                                   "--backend", "obbtree"])
+    assert res.exit_code == 2
+    assert "backend 'obbtree' is unavailable: needs VTK" in res.output
+    stages = json.loads(run(["plugins", "--format", "json"]).output)["stages"]
+    obb = [s for s in stages if s["name"] == "obbtree"][0]
+    assert obb["available"] is False and "VTK" in obb["reason"]
