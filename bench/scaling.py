@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripdb.bench import markdown
 from gripdb.clipping.fast import FastBackend
 from gripdb.geometry import Region
 
@@ -117,13 +118,6 @@ def samples(repeat: int) -> list[dict]:
             "same grasps": "yes" if same else "NO",
         })
     return rows
-
-
-def markdown(table: list[dict]) -> str:
-    cols = list(table[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in table]
-    return "\n".join(lines)
 
 
 def main(argv=None) -> int:

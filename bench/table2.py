@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from gripdb.bench import markdown
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -39,13 +41,6 @@ def rows(timing: bool = False) -> list[dict]:
             row["vatti_us"] = round(1e6 * res.clip_seconds / max(res.clipped, 1), 1)
         out.append(row)
     return out
-
-
-def markdown(table: list[dict]) -> str:
-    cols = list(table[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in table]
-    return "\n".join(lines)
 
 
 def main(argv=None) -> int:

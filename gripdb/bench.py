@@ -123,6 +123,14 @@ def _ratios(rows: list[dict]) -> None:
         r["vatti_ratio"] = round(b / r["us_per_position"], 2) if b and r["us_per_position"] else None
 
 
+def markdown(table: list[dict]) -> str:
+    """Rows of dicts as a markdown table (the bench scripts print these for the README)."""
+    cols = list(table[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in table]
+    return "\n".join(lines)
+
+
 def render(rows: list[dict]) -> str:
     from .cli import render_table
 

@@ -253,14 +253,7 @@ def make_cli() -> click.Group:
     @click.pass_obj
     def grippers(obj: Context, fmt):
         """The grippers gripdb knows: built-in, from plugins, and added to the database."""
-        from .grippers import list_all_grippers
-
-        rows = list_all_grippers(obj.store)
-        if fmt == "json":
-            echo_json({"grippers": rows})
-        else:
-            click.echo(render_table(rows, ["name", "opening_min", "opening_max", "jaw_a_area",
-                                           "symmetric", "plugin", "description"]))
+        print_grippers(obj, fmt)
 
     @cli.command()
     @format_option("table", "json")
@@ -284,6 +277,18 @@ def make_cli() -> click.Group:
     add_store_commands(cli)
     add_gripper_commands(cli)
     return cli
+
+
+def print_grippers(obj: Context, fmt: str) -> None:
+    """``gripdb grippers`` and ``gripdb gripper list``."""
+    from .grippers import list_all_grippers
+
+    rows = list_all_grippers(obj.store)
+    if fmt == "json":
+        echo_json({"grippers": rows})
+    else:
+        click.echo(render_table(rows, ["name", "opening_min", "opening_max", "jaw_a_area",
+                                       "symmetric", "plugin", "description"]))
 
 
 def grasps_csv(grasps: list[dict]) -> str:

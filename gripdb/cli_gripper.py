@@ -12,7 +12,7 @@ import click
 
 def add_commands(cli: click.Group) -> None:
     """Add the ``gripper`` command group to ``cli``."""
-    from .cli import echo_json, format_option, render_table
+    from .cli import echo_json, format_option
 
     @cli.group()
     def gripper():
@@ -126,15 +126,11 @@ def add_commands(cli: click.Group) -> None:
     @format_option("table", "json")
     @click.pass_obj
     def list_cmd(obj, fmt):
-        """Every gripper known: built-in, from plugins and from the database."""
-        from .grippers import list_all_grippers
+        """Every gripper known: built-in, from plugins and from the database (the same as
+        'gripdb grippers')."""
+        from .cli import print_grippers
 
-        rows = list_all_grippers(obj.store)
-        if fmt == "json":
-            echo_json({"grippers": rows})
-        else:
-            click.echo(render_table(rows, ["name", "opening_min", "opening_max", "jaw_a_area",
-                                           "symmetric", "plugin", "description"]))
+        print_grippers(obj, fmt)
 
     @gripper.command("remove")
     @click.argument("name")
