@@ -167,6 +167,7 @@ def add_run(
     if n:
         ov_min = np.minimum(c["overlap_a"], c["overlap_b"])
         cols = {
+            "run_id": [row.id] * n,
             "pair_idx": c["pair"].astype(int).tolist(),
             "reversed": c["reversed"].astype(bool).tolist(),
             "x": c["x"].tolist(), "y": c["y"].tolist(),
@@ -174,12 +175,15 @@ def add_run(
             "overlap_a": c["overlap_a"].tolist(), "overlap_b": c["overlap_b"].tolist(),
             "min_overlap": ov_min.tolist(), "width": c["width"].tolist(),
         }
-        rows = [dict(zip(cols, vals, strict=True)) for vals in zip(*cols.values(), strict=True)]
-        for r in rows:
-            r["run_id"] = row.id
+        names = list(cols)
+        rows = [dict(zip(names, vals, strict=True)) for vals in zip(*cols.values(), strict=True)]
+        # Core insert of the table, not the ORM's bulk path: no per-row unit-of-work
+        # bookkeeping, which cost more than the clipping (a profile of ingest showed it)
+        conn = s.connection()
+        table = GraspRow.__table__
         step = 20000
         for k in range(0, n, step):
-            s.execute(sa.insert(GraspRow), rows[k : k + step])
+            conn.execute(table.insert(), rows[k : k + step])
     return row
 
 
