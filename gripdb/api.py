@@ -52,6 +52,7 @@ def ingest(
     force: bool = False,
     registry: Registry | None = None,
     progress=None,
+    jobs: int = 1,
 ) -> IngestReport:
     """Compute and store the grasp set of one part for one gripper.
 
@@ -88,7 +89,7 @@ def ingest(
     rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
     if not geom.pairs:
         rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
-    result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances, progress=progress)
+    result = compute_grasps(geom, grip, be, run, tol=analysis.tolerances, progress=progress, jobs=jobs)
     if geom.pairs and not result.pairs_used:
         seps = [p.separation for p in geom.pairs]
         rep.warnings.append(

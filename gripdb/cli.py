@@ -144,15 +144,21 @@ def make_cli() -> click.Group:
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
+    @click.option("--jobs", "-j", type=int, default=None,
+                  help="Processes for the face pairs of a large part [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
-    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, fmt):
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper."""
         from . import api
         from .pipeline import RunSettings
 
         settings = RunSettings(distance=distance, rotations=rotations, store_min_overlap=store_min_overlap)
         settings.validate()
+        if jobs is None:
+            jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        if jobs < 1:
+            raise SettingsError(f"--jobs must be >= 1, got {jobs}")
         from .mesh import UNITS
         from .plugins import get_registry
 
@@ -168,7 +174,7 @@ def make_cli() -> click.Group:
             try:
                 rep = api.ingest(obj.store, path, gripper, run=settings, backend=backend,
                                  units=units, force=force, registry=reg,
-                                 progress=bar.for_part(path, k, len(parts)))
+                                 progress=bar.for_part(path, k, len(parts)), jobs=jobs)
             except GripdbError as exc:
                 bar.done()
                 if exc.path is None:

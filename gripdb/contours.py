@@ -29,22 +29,25 @@ class Frame:
     def from_plane(cls, normal: np.ndarray, offset: float) -> Frame:
         """The paper's frame: the minimal rotation that turns ``normal`` onto +z, applied
         backwards to x and y, so axis-aligned faces get axis-aligned frames."""
-        n = np.asarray(normal, dtype=np.float64)
-        n = n / np.linalg.norm(n)
-        z = np.array([0.0, 0.0, 1.0])
-        c = float(n @ z)
-        if c < -1 + 1e-12:  # n = -z: turn half a revolution about x
-            e1, e2 = np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
-        else:
-            # rotation R with R n = z (Rodrigues about k = n × z); e1 = Rᵀx, e2 = Rᵀy
-            k = np.cross(n, z)
-            kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-            r = np.eye(3) + kx + kx @ kx / (1 + c)
-            e1, e2 = r.T[:, 0].copy(), r.T[:, 1].copy()
-        e1 -= (e1 @ n) * n
-        e1 /= np.linalg.norm(e1)
+        return cls.many(np.asarray(normal, dtype=np.float64)[None], np.array([float(offset)]))[0]
+
+    @classmethod
+    def many(cls, normals: np.ndarray, offsets: np.ndarray) -> list[Frame]:
+        """:meth:`from_plane` for many planes at once (the same frames, vectorized)."""
+        n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        c = n[:, 2]
+        down = c < -1 + 1e-12
+        # Rᵀx and Rᵀy of Rodrigues' rotation about k = n × z = (n_y, -n_x, 0), written out
+        f = 1.0 / np.where(down, 1.0, 1 + c)
+        kx, ky = n[:, 1], -n[:, 0]
+        e1 = np.column_stack([1 - ky * ky * f, kx * ky * f, ky])
+        e1[down] = (1.0, 0.0, 0.0)
+        e1 -= np.einsum("ij,ij->i", e1, n)[:, None] * n
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
         e2 = np.cross(n, e1)
-        return cls(origin=offset * n, e1=e1, e2=e2, normal=n)
+        origin = np.asarray(offsets, dtype=np.float64)[:, None] * n
+        return [cls(origin=o, e1=a, e2=b, normal=m) for o, a, b, m in zip(origin, e1, e2, n, strict=True)]
 
     def to_2d(self, points: np.ndarray) -> np.ndarray:
         d = np.asarray(points, dtype=np.float64) - self.origin
@@ -64,10 +67,14 @@ class Frame:
 
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
     """Directed edges ``(e, 2)`` of a triangle set that no other triangle of it shares."""
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    if len(directed) == 0:
+        return directed
     und = np.sort(directed, axis=1)
-    _, inverse, counts = np.unique(und, axis=0, return_inverse=True, return_counts=True)
-    return directed[counts[inverse.ravel()] == 1]
+    # one integer key per undirected edge: a 1-D unique is far cheaper than a row unique
+    key = und[:, 0] * (int(und.max()) + 1) + und[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return directed[counts[inverse] == 1]
 
 
 def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray) -> list[list[int]]:
@@ -188,8 +195,14 @@ def region_for(
     eps: float,
     extractor: ContourExtractor | None = None,
 ) -> Region:
-    """A :class:`Region` (rings and triangles) of a triangle set in ``frame``."""
+    """A :class:`Region` (rings and triangles) of a triangle set in ``frame``.
+
+    A single triangle's contour is the triangle itself (curved surfaces give tens of
+    thousands of them: stringing edges for each would dominate a large part's analysis)."""
+    tri2d = frame.to_2d(vertices[faces])
+    if len(faces) == 1:
+        ring = tri2d[0]
+        return Region(rings=[ring] if abs(signed_area(ring)) > eps * eps else [], triangles=tri2d)
     extractor = extractor or ContourExtractor()
     rings = extractor.rings(vertices, faces, frame, eps)
-    tri2d = frame.to_2d(vertices[faces])
     return Region(rings=rings, triangles=tri2d)

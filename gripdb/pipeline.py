@@ -102,11 +102,11 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     faces = clusterer.cluster(part, tol)
     surfaces = group_surfaces(part, faces, tol)
     eps = tol.plane_tol(part.diagonal)
-    frames, regions, centroids = [], [], []
-    for s in surfaces:
+    frames = Frame.many(np.array([s.normal for s in surfaces]).reshape(-1, 3),
+                        np.array([s.offset for s in surfaces]))
+    regions, centroids = [], []
+    for s, fr in zip(surfaces, frames, strict=True):
         tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
-        fr = Frame.from_plane(s.normal, s.offset)
-        frames.append(fr)
         region = region_for(part.vertices, part.faces[tri_ids], fr, eps, extractor)
         if len(s.faces) > 1:
             region.rings = union_rings(region.rings)
@@ -216,6 +216,86 @@ def count_placements(geom: PartGeometry, gripper: Gripper, settings: RunSettings
     return total
 
 
+@dataclass
+class PairOutcome:
+    """What one (pair, orientation) gave: counts, timing and its candidates' columns."""
+
+    pair: int
+    reversed: bool
+    potential: int
+    suitable: int
+    clipped: int
+    clip_seconds: float
+    columns: dict[str, np.ndarray] | None
+
+
+def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarray,
+                  jaw_b: np.ndarray, backend: ClippingBackend, settings: RunSettings,
+                  suitable_overlap: float, tol: Tolerances) -> PairOutcome:
+    """Clip every potential placement of one pair: overlap on face A, then — where A
+    reaches the storage floor — on face B at the same placement (the paper's counterpart)."""
+    from .frames import grasp_frames
+
+    job = pair_job(geom, pair, rev, settings)
+    placements = job.placements
+    n_pot = len(placements)
+    if n_pot == 0:
+        return PairOutcome(pair.index, rev, 0, 0, 0, 0.0, None)
+    floor = settings.store_min_overlap - tol.overlap_eps
+    t = time.perf_counter()
+    area_a, area_b = signed_area(jaw_a), signed_area(jaw_b)
+    ov_a = np.clip(100.0 * backend.overlap_areas(job.region_a, jaw_a, placements) / area_a, 0, 100)
+    sel = np.flatnonzero(ov_a >= floor)
+    ov_b = np.zeros(n_pot)
+    if len(sel):
+        ov_b[sel] = np.clip(
+            100.0 * backend.overlap_areas(job.region_b, jaw_b, placements[sel]) / area_b, 0, 100
+        )
+    clip_t = time.perf_counter() - t
+    keep = (ov_a >= floor) & (ov_b >= floor)
+    full = suitable_overlap - tol.overlap_eps
+    n_suit = int(((ov_a >= full) & (ov_b >= full)).sum())
+    cols = None
+    if keep.any():
+        kp = placements[keep]
+        fb = geom.frames[job.ib]
+        fr = grasp_frames(geom.frames[job.ia], fb.normal, float(fb.normal @ fb.origin), kp)
+        k = int(keep.sum())
+        cols = {
+            "pair": np.full(k, pair.index), "reversed": np.full(k, rev),
+            "x": kp[:, 0], "y": kp[:, 1], "angle": kp[:, 2],
+            "overlap_a": ov_a[keep], "overlap_b": ov_b[keep], "width": fr["width"],
+        }
+    return PairOutcome(pair.index, rev, n_pot, n_suit, n_pot + len(sel), clip_t, cols)
+
+
+# the geometry a forked worker reads (set by compute_grasps before it submits work)
+_WORK: dict = {}
+
+
+def _worker_init(parent: int) -> None:
+    """A worker dies with the process that started it (on Linux): a killed ingest must not
+    leave workers behind holding its output pipes."""
+    import os
+    import signal
+
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: workers end when their queue closes
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _evaluate_in_worker(k: int) -> PairOutcome:
+    w = _WORK
+    pair, rev = w["todo"][k]
+    return evaluate_pair(w["geom"], pair, rev, w["jaw_a"], w["jaw_b"], w["backend"],
+                         w["settings"], w["suitable"], w["tol"])
+
+
 def compute_grasps(
     geom: PartGeometry,
     gripper: Gripper,
@@ -225,11 +305,16 @@ def compute_grasps(
     tol: Tolerances = DEFAULT,
     progress=None,
     limits: Limits | None = None,
+    jobs: int = 1,
+    parallel_min: int = 20_000,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
     both overlaps ≥ the storage floor.
 
-    ``progress``, if given, is called as ``progress(done, total)`` in face pairs."""
+    ``jobs`` > 1 spreads the face pairs over that many forked processes when the grid has
+    at least ``parallel_min`` placements (below that, starting processes costs more than it
+    saves); the result is the same as with one (pairs are put back in their order).  ``progress``, if given, is called
+    as ``progress(done, total)`` in face pairs."""
     settings.validate()
     limits = limits or current_limits()
     n_placements = count_placements(geom, gripper, settings)
@@ -239,65 +324,68 @@ def compute_grasps(
             f"{limits.max_placements:,}",
             hint="raise --distance, lower --rotations, or raise GRIPDB_MAX_PLACEMENTS",
         )
+    if jobs < 1:
+        raise SettingsError(f"--jobs must be >= 1, got {jobs}")
     t0 = time.perf_counter()
     reason = backend.unavailable_reason()
     if reason:
         raise SettingsError(f"backend {backend.name!r} is unavailable: {reason}")
     jaw_a, jaw_b = gripper.jaw_a, gripper.finger_b
-    area_a, area_b = signed_area(jaw_a), signed_area(jaw_b)
-    floor = settings.store_min_overlap - tol.overlap_eps
-    cols: dict[str, list] = {k: [] for k in CANDIDATE_FIELDS}
-    res = RunResult(candidates={}, pairs_used=[])
-    clip_t = 0.0
     todo = list(orientations(geom, gripper))
-    for n_done, (pair, rev) in enumerate(todo):
-        if progress is not None:
-            progress(n_done, len(todo))
-        job = pair_job(geom, pair, rev, settings)
-        ia, ib = job.ia, job.ib
-        region_a, region_b, placements = job.region_a, job.region_b, job.placements
-        n_pot = len(placements)
-        res.potential += n_pot
-        if pair.index not in res.pairs_used:
-            res.pairs_used.append(pair.index)
-        if n_pot == 0:
-            res.per_pair.append({"pair": pair.index, "reversed": rev, "potential": 0, "suitable": 0})
-            continue
-        t = time.perf_counter()
-        ov_a = np.clip(100.0 * backend.overlap_areas(region_a, jaw_a, placements) / area_a, 0, 100)
-        sel = np.flatnonzero(ov_a >= floor)
-        ov_b = np.zeros(len(placements))
-        if len(sel):
-            ov_b[sel] = np.clip(
-                100.0 * backend.overlap_areas(region_b, jaw_b, placements[sel]) / area_b, 0, 100
-            )
-        clip_t += time.perf_counter() - t
-        res.clipped += n_pot + len(sel)
-        keep = (ov_a >= floor) & (ov_b >= floor)
-        n_suit = int(((ov_a >= suitable_overlap - tol.overlap_eps) & (ov_b >= suitable_overlap - tol.overlap_eps)).sum())
-        res.suitable += n_suit
-        res.per_pair.append({"pair": pair.index, "reversed": rev, "potential": n_pot, "suitable": n_suit})
-        if not keep.any():
-            continue
-        kp = placements[keep]
-        fb = geom.frames[ib]
-        from .frames import grasp_frames
-
-        fr = grasp_frames(geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), kp)
-        k = int(keep.sum())
-        cols["pair"].append(np.full(k, pair.index))
-        cols["reversed"].append(np.full(k, rev))
-        cols["x"].append(kp[:, 0])
-        cols["y"].append(kp[:, 1])
-        cols["angle"].append(kp[:, 2])
-        cols["overlap_a"].append(ov_a[keep])
-        cols["overlap_b"].append(ov_b[keep])
-        cols["width"].append(fr["width"])
+    outcomes: list[PairOutcome] = []
+    if jobs > 1 and len(todo) > 1 and n_placements >= parallel_min:
+        outcomes = _parallel(geom, todo, jaw_a, jaw_b, backend, settings, suitable_overlap, tol,
+                             min(jobs, len(todo)), progress)
+    else:
+        for n_done, (pair, rev) in enumerate(todo):
+            if progress is not None:
+                progress(n_done, len(todo))
+            outcomes.append(evaluate_pair(geom, pair, rev, jaw_a, jaw_b, backend, settings,
+                                          suitable_overlap, tol))
     if progress is not None:
         progress(len(todo), len(todo))
-    res.candidates = {
-        k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()
-    }
-    res.clip_seconds = clip_t
+    res = RunResult(candidates={}, pairs_used=[])
+    cols: dict[str, list] = {k: [] for k in CANDIDATE_FIELDS}
+    for o in outcomes:
+        if o.pair not in res.pairs_used:
+            res.pairs_used.append(o.pair)
+        res.potential += o.potential
+        res.suitable += o.suitable
+        res.clipped += o.clipped
+        res.clip_seconds += o.clip_seconds
+        res.per_pair.append({"pair": o.pair, "reversed": o.reversed, "potential": o.potential,
+                             "suitable": o.suitable})
+        if o.columns is not None:
+            for k in CANDIDATE_FIELDS:
+                cols[k].append(o.columns[k])
+    res.candidates = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()}
     res.seconds = time.perf_counter() - t0
     return res
+
+
+def _parallel(geom, todo, jaw_a, jaw_b, backend, settings, suitable, tol, jobs, progress):
+    """Face pairs over forked worker processes: the geometry is inherited, not pickled;
+    only each pair's outcome comes back.  Largest pairs are submitted first."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    _WORK.update(geom=geom, todo=todo, jaw_a=jaw_a, jaw_b=jaw_b, backend=backend,
+                 settings=settings, suitable=suitable, tol=tol)
+    try:
+        sizes = [geom.surfaces[p.b if rev else p.a].area for p, rev in todo]
+        order = sorted(range(len(todo)), key=lambda k: -sizes[k])
+        out: list[PairOutcome | None] = [None] * len(todo)
+        import os
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork"),
+                                 initializer=_worker_init, initargs=(os.getpid(),)) as ex:
+            futures = {ex.submit(_evaluate_in_worker, k): k for k in order}
+            from concurrent.futures import as_completed
+
+            for n_done, f in enumerate(as_completed(futures)):
+                out[futures[f]] = f.result()
+                if progress is not None:
+                    progress(n_done + 1, len(todo))
+        return out
+    finally:
+        _WORK.clear()

@@ -132,7 +132,8 @@ def test_a_writer_killed_mid_run_leaves_no_partial_grasp_set(tmp_path):
         p = _ingest_proc(url, part, "--distance", "1", "--store-min-overlap", "0", "--force")
         time.sleep(delay)
         p.send_signal(signal.SIGKILL)
-        p.communicate()
+        # its worker processes die with it: nothing keeps the output pipe open
+        p.communicate(timeout=60)
         with sqlite3.connect(db) as c:
             assert c.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
             runs = c.execute("SELECT id, candidate_count FROM runs").fetchall()

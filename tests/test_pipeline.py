@@ -154,3 +154,19 @@ def test_plate_with_a_hole_percentages(tmp_path, store, registry):
     for g in grasps[:: max(1, len(grasps) // 200)]:
         y = np.array(g["pose"])[:3, 1]
         assert g["overlap_a"] == pytest.approx(independent_overlap(mesh, np.array(g["contact_a"]), -y), abs=1e-4)
+
+
+@pytest.mark.parametrize("backend", ["fast", "vatti"])
+def test_jobs_give_the_same_result_as_one(backend, registry):
+    """Face pairs spread over two forked processes give exactly the one-process result."""
+    from gripdb.mesh import load_part
+    from gripdb.pipeline import analyse_part, compute_grasps
+
+    geom = analyse_part(load_part(str(SAMPLES / "object_3.stl")), registry)
+    grip, be = registry.get("gripper", "jaw-20x30"), registry.get("backend", backend)
+    one = compute_grasps(geom, grip, be, jobs=1)
+    two = compute_grasps(geom, grip, be, jobs=2, parallel_min=0)
+    assert (one.potential, one.suitable, one.clipped) == (two.potential, two.suitable, two.clipped)
+    assert one.per_pair == two.per_pair
+    for k in one.candidates:
+        assert np.array_equal(one.candidates[k], two.candidates[k]), k
