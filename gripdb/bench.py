@@ -116,11 +116,20 @@ def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat
 
 
 def _ratios(rows: list[dict]) -> None:
-    """``vatti_ratio``: how many times faster than vatti per position, same object."""
-    base = {r["object"]: r["us_per_position"] for r in rows if r["backend"] == "vatti" and r["us_per_position"]}
-    for r in rows:
-        b = base.get(r["object"])
-        r["vatti_ratio"] = round(b / r["us_per_position"], 2) if b and r["us_per_position"] else None
+    """``vatti_ratio``, ``manifold_ratio``: how many times faster than that backend per
+    position, same object and placements."""
+    for ref in ("vatti", "manifold"):
+        base = {r["object"]: r["us_per_position"] for r in rows if r["backend"] == ref and r["us_per_position"]}
+        for r in rows:
+            b = base.get(r["object"])
+            r[f"{ref}_ratio"] = round(b / r["us_per_position"], 2) if b and r["us_per_position"] else None
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory so far, in MB (Linux reports KiB)."""
+    import resource
+
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
 def markdown(table: list[dict]) -> str:
@@ -138,9 +147,11 @@ def render(rows: list[dict]) -> str:
     for r in rows:
         shown.append({**r, "suitable": "-" if r["suitable"] is None else r["suitable"],
                       "us_per_position": r.get("unavailable") and "unavailable" or r["us_per_position"],
-                      "stability %": r["stability"], "x vatti": r["vatti_ratio"]})
+                      "stability %": r["stability"], "x vatti": r["vatti_ratio"],
+                      "x manifold": r["manifold_ratio"]})
     ref = rows[0]["reference"] if rows else "?"
     table = render_table(shown, ["object", "backend", "potential", "suitable", "us_per_position",
-                                 "x vatti", "stability %", "measured"])
+                                 "x vatti", "x manifold", "stability %", "measured"])
     return (table + f"\n\nreference for stability: {ref}; 'measured' counts clipped positions "
-            "(face A and face B each); slow backends use a random subset, their 'suitable' is then '-'")
+            "(face A and face B each); slow backends use a random subset, their 'suitable' is then '-'"
+            f"\npeak resident memory: {peak_rss_mb()} MB")

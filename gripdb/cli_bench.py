@@ -28,6 +28,8 @@ def add_commands(cli: click.Group) -> None:
         rows = run_bench(parts=list(parts) or None, backends=list(backends) or None,
                          gripper=gripper, subset=subset, repeat=repeat, seed=seed)
         if as_json:
-            echo_json({"rows": rows})
+            from .bench import peak_rss_mb
+
+            echo_json({"rows": rows, "peak_rss_mb": peak_rss_mb()})
         else:
             click.echo(render(rows))

@@ -17,7 +17,9 @@ def test_bench_json_rows(tmp_path):
         catch_exceptions=False,
     )
     assert res.exit_code == 0, res.output
-    rows = json.loads(res.output)["rows"]
+    doc = json.loads(res.output)
+    rows = doc["rows"]
+    assert 0 < doc["peak_rss_mb"] < 24 * 1024
     assert [r["backend"] for r in rows] == ["vatti", "manifold", "triangles"]
     for r in rows:
         assert {"object", "backend", "potential", "suitable", "us_per_position", "stability"} <= set(r)
@@ -27,7 +29,8 @@ def test_bench_json_rows(tmp_path):
     assert vatti["potential"] == manifold["potential"] == tri["potential"] > 0
     assert vatti["suitable"] == manifold["suitable"]
     assert tri["suitable"] is None and tri["measured"] < vatti["measured"]  # a subset
-    assert vatti["vatti_ratio"] == 1.0
+    assert vatti["vatti_ratio"] == 1.0 and manifold["manifold_ratio"] == 1.0
+    assert manifold["vatti_ratio"] == round(vatti["us_per_position"] / manifold["us_per_position"], 2)
 
 
 def test_bench_table_names_the_reference(tmp_path):
@@ -36,6 +39,7 @@ def test_bench_table_names_the_reference(tmp_path):
     assert res.exit_code == 0
     assert res.output.splitlines()[0].split()[:3] == ["object", "backend", "potential"]
     assert "reference for stability: shapely" in res.output
+    assert "peak resident memory:" in res.output
 
 
 def test_bench_unknown_backend():
