@@ -233,23 +233,33 @@ def query(
                     f"{r.store_min_overlap:g} of the stored run {r.id}",
                     hint="re-ingest with a lower --store-min-overlap and --force",
                 )
+        # the threshold is a filter too; filters that can say it in SQL (sql()) narrow the
+        # rows read, through the (run_id, min_overlap) index; the others run on the rows
+        active = [(reg.get("filter", name), value)
+                  for name, value in {"min-overlap": min_overlap, **(filters or {})}.items()
+                  if value is not None]
+        where = [GraspRow.run_id.in_(run_ids)]
+        in_python = []
+        for f, value in active:
+            clause = f.sql(GraspRow, value)
+            if clause is None:
+                in_python.append((f, value))
+            else:
+                where.append(clause)
         rows = s.execute(
             sa.select(GraspRow.id, GraspRow.run_id, GraspRow.pair_idx, GraspRow.reversed,
                       GraspRow.x, GraspRow.y, GraspRow.angle_deg, GraspRow.overlap_a,
                       GraspRow.overlap_b, GraspRow.min_overlap, GraspRow.width)
-            .where(GraspRow.run_id.in_(run_ids),
-                   GraspRow.min_overlap >= min_overlap - DEFAULT.overlap_eps)
+            .where(*where)
             .order_by(GraspRow.min_overlap.desc(), GraspRow.run_id, GraspRow.pair_idx, GraspRow.id)
         ).all()
         cols = {k: np.array([r[i] for r in rows]) for i, k in enumerate(GRASP_COLUMNS)}
         if not rows:
             return []
         keep = np.ones(len(rows), dtype=bool)
-        for name, value in (filters or {}).items():
-            if value is None:
-                continue
+        for f, value in in_python:
             sub = {k: v[keep] for k, v in cols.items()}
-            mask = reg.get("filter", name).apply(sub, value)
+            mask = f.apply(sub, value)
             idx = np.flatnonzero(keep)
             keep[idx[~mask]] = False
         sel = np.flatnonzero(keep)
@@ -324,9 +334,3 @@ def _records(s, runs, g) -> list[dict]:
 def _rl(a: np.ndarray) -> list:
     """An array rounded to 9 decimals (nanometres; drops float noise and -0.0), as lists."""
     return (np.round(np.asarray(a, dtype=np.float64), 9) + 0.0).tolist()
-
-
-def _r(v: float) -> float:
-    """Round for output: 9 decimals keeps nanometres and drops float noise (-0.0 too)."""
-    x = round(float(v), 9)
-    return 0.0 if x == 0 else x

@@ -21,6 +21,11 @@ class Filter(ABC):
     def apply(self, grasps: dict[str, np.ndarray], value) -> np.ndarray:
         """Boolean mask of the rows of ``grasps`` (sorted best first) to keep."""
 
+    def sql(self, table, value):
+        """The same test as a SQLAlchemy clause on the grasps table, or ``None`` when it
+        cannot be said row by row in SQL (then :meth:`apply` runs on the rows read)."""
+        return None
+
 
 class MinOverlap(Filter):
     name = "min-overlap"
@@ -30,6 +35,11 @@ class MinOverlap(Filter):
         from .tolerances import DEFAULT
 
         return grasps["min_overlap"] >= float(value) - DEFAULT.overlap_eps
+
+    def sql(self, table, value):
+        from .tolerances import DEFAULT
+
+        return table.min_overlap >= float(value) - DEFAULT.overlap_eps
 
 
 def _per_group(keys: np.ndarray) -> list[np.ndarray]:

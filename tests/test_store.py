@@ -90,3 +90,17 @@ def test_stored_analysis_is_reused_for_another_gripper(tmp_path, store, registry
     assert rep.stored == len(fresh.candidates["x"])
     got = api.query(store, part="box", gripper="jaw-10x10", min_overlap=50)
     assert sorted(g["width"] for g in got) == sorted(np.round(fresh.candidates["width"], 9).tolist())
+
+
+def test_min_overlap_filter_says_the_same_in_sql_and_numpy(tmp_path, store, registry):
+    """The query pushes the threshold down into SQL; the filter's numpy form must agree."""
+    part = write_mesh(box_mesh(), tmp_path / "box.stl")
+    api.ingest(store, part, "jaw-20x30", registry=registry)
+    f = registry.get("filter", "min-overlap")
+    with store.read() as s:
+        all_rows = s.execute(sa.select(GraspRow.id, GraspRow.min_overlap)).all()
+        for t in (50, 75.5, 99.9999999, 100):
+            by_sql = set(s.scalars(sa.select(GraspRow.id).where(f.sql(GraspRow, t))))
+            mask = f.apply({"min_overlap": np.array([r[1] for r in all_rows])}, t)
+            assert by_sql == {r[0] for r, m in zip(all_rows, mask, strict=True) if m}
+            assert len(api.query(store, part="box", min_overlap=t)) == len(by_sql)
