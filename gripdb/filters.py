@@ -68,7 +68,7 @@ class MaxPointsPerPair(Filter):
 
     def apply(self, grasps, value):
         keep = np.zeros(len(grasps["id"]), dtype=bool)
-        pair_key = grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+        pair_key = _pair_keys(grasps)
         for idx in _per_group(pair_key):
             keep[idx[: int(value)]] = True
         return keep
@@ -83,7 +83,7 @@ class Spacing(Filter):
 
         d = float(value)
         keep = np.zeros(len(grasps["id"]), dtype=bool)
-        pair_key = grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+        pair_key = _pair_keys(grasps)
         xy = np.column_stack([grasps["x"], grasps["y"]])
         for idx in _per_group(pair_key):
             # greedy, best first; same-centre grasps (other angles) stay together
@@ -102,9 +102,14 @@ class Spacing(Filter):
         return keep
 
 
+def _pair_keys(grasps) -> np.ndarray:
+    """One integer per (run, pair, which face finger A is on)."""
+    return grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+
+
 def _point_keys(grasps) -> np.ndarray:
     q = np.round(np.column_stack([grasps["x"], grasps["y"]]) * 1e6).astype(np.int64)
-    base = grasps["run"] * 1_000_003 + grasps["pair"] * 2 + grasps["reversed"]
+    base = _pair_keys(grasps)
     _, key = np.unique(np.column_stack([base, q]), axis=0, return_inverse=True)
     return key.ravel()
 

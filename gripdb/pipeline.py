@@ -142,12 +142,18 @@ def project_region(region: Region, src: Frame, dst: Frame) -> Region:
     return Region(rings=rings, triangles=tris)
 
 
+def grid_shape(bounds, distance: float) -> tuple[int, int]:
+    """Grid points along x and y from the bbox minimum, step ``distance``, up to the max."""
+    xmin, ymin, xmax, ymax = bounds
+    return (int(np.floor((xmax - xmin) / distance + 1e-9)) + 1,
+            int(np.floor((ymax - ymin) / distance + 1e-9)) + 1)
+
+
 def grid(bounds, distance: float, rotations: int) -> np.ndarray:
     """The paper's grid: from the contour's bbox minimum, step ``distance``, and
     ``rotations`` angles every 360°/rotations.  Returns ``(n, 3)`` placements."""
     xmin, ymin, xmax, ymax = bounds
-    nx = int(np.floor((xmax - xmin) / distance + 1e-9)) + 1
-    ny = int(np.floor((ymax - ymin) / distance + 1e-9)) + 1
+    nx, ny = grid_shape(bounds, distance)
     xs = xmin + distance * np.arange(nx)
     ys = ymin + distance * np.arange(ny)
     angles = 2 * np.pi * np.arange(rotations) / rotations
@@ -209,9 +215,7 @@ def count_placements(geom: PartGeometry, gripper: Gripper, settings: RunSettings
     face A" test: what :func:`grid` would allocate, counted without allocating it."""
     total = 0
     for pair, rev in orientations(geom, gripper):
-        xmin, ymin, xmax, ymax = geom.regions[pair.b if rev else pair.a].bounds
-        nx = int(np.floor((xmax - xmin) / settings.distance + 1e-9)) + 1
-        ny = int(np.floor((ymax - ymin) / settings.distance + 1e-9)) + 1
+        nx, ny = grid_shape(geom.regions[pair.b if rev else pair.a].bounds, settings.distance)
         total += nx * ny * settings.rotations
     return total
 

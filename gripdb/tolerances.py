@@ -5,7 +5,7 @@ A run stores the tolerances it used with its settings, so a changed default is a
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
@@ -25,9 +25,6 @@ class Tolerances:
 
     def plane_tol(self, diagonal: float) -> float:
         return max(self.plane_rel * diagonal, self.plane_abs_min)
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 DEFAULT = Tolerances()

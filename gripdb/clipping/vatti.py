@@ -13,12 +13,15 @@ from .base import ClippingBackend
 _SPAN = float(2**40)
 
 
-def clipper_scale(region: Region, jaw: np.ndarray) -> float:
-    reach = max(
-        float(np.abs(np.concatenate(region.rings)).max()),
-        1.0,
-    ) + float(np.abs(jaw).max()) * 1.5
+def _scale(rings, extra: float = 0.0) -> float:
+    """A power-of-two factor that maps coordinates up to the rings' reach (+ ``extra``,
+    e.g. how far a placed jaw can stick out) onto about 2**40 integer units."""
+    reach = max(float(np.abs(np.concatenate(rings)).max()), 1.0) + extra
     return 2.0 ** np.floor(np.log2(_SPAN / reach))
+
+
+def clipper_scale(region: Region, jaw: np.ndarray) -> float:
+    return _scale(region.rings, float(np.abs(jaw).max()) * 1.5)
 
 
 def to_int_paths(rings, scale: float) -> list:
@@ -52,8 +55,7 @@ def region_intersection_area(a: Region, b: Region) -> float:
     """Area of ``a ∩ b`` (used to drop face pairs whose projections do not overlap)."""
     if not a.rings or not b.rings:
         return 0.0
-    pts = np.abs(np.concatenate(a.rings + b.rings)).max()
-    scale = 2.0 ** np.floor(np.log2(_SPAN / max(float(pts), 1.0)))
+    scale = _scale(a.rings + b.rings)
     pc = pyclipper.Pyclipper()
     pc.AddPaths(to_int_paths(a.rings, scale), pyclipper.PT_SUBJECT, True)
     pc.AddPaths(to_int_paths(b.rings, scale), pyclipper.PT_CLIP, True)
@@ -69,8 +71,7 @@ def union_rings(rings: list[np.ndarray]) -> list[np.ndarray]:
     """
     if not rings:
         return []
-    pts = np.abs(np.concatenate(rings)).max()
-    scale = 2.0 ** np.floor(np.log2(_SPAN / max(float(pts), 1.0)))
+    scale = _scale(rings)
     pc = pyclipper.Pyclipper()
     pc.AddPaths(to_int_paths(rings, scale), pyclipper.PT_SUBJECT, True)
     sol = pc.Execute(pyclipper.CT_UNION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
