@@ -13,8 +13,10 @@ from gripdb.geometry import Region, signed_area
 PROPERTY = settings(max_examples=150, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 JAWS = {"rect": RECT_JAW, "L": L_JAW}
-#: grid cell sizes (× jaw box) and batch sizes that must not change any area
-VARIANTS = [FastBackend(), FastBackend(cell=0.25, pairs=7), FastBackend(cell=3.0, chunk=5)]
+#: grid cell sizes (× jaw box) that must not change any area: the default, finer (pieces
+#: spanning many cells), coarser than the jaw (few cells), and so fine that the cell cap
+#: coarsens them again
+VARIANTS = [FastBackend(), FastBackend(cell=0.25), FastBackend(cell=3.0), FastBackend(cell=0.003)]
 PLATE = region_from_shapely(shapely.box(0, 0, 100, 60).difference(shapely.box(60, 20, 80, 40)))
 
 
@@ -144,11 +146,16 @@ def test_empty_inputs_and_the_helpers():
                                               np.linspace(-15, 15, 30001)), rel=1e-8)
 
 
-def test_bounded_batches_give_the_same_areas():
+def test_cell_sizes_and_input_order_give_the_same_areas():
     pl = grid_placements(PLATE, 2.5, np.arange(6) * np.pi / 3)
     ref = FastBackend().overlap_areas(PLATE, RECT_JAW, pl)
-    for be in (FastBackend(chunk=17), FastBackend(pairs=1), FastBackend(cell=0.1)):
+    for be in (FastBackend(cell=0.1), FastBackend(cell=1.0), FastBackend(cell=0.001)):
         assert np.abs(be.overlap_areas(PLATE, RECT_JAW, pl) - ref).max() <= 1e-9
+    # placements of all angles interleaved and shuffled: each area stays with its row
+    perm = np.random.default_rng(1).permutation(len(pl))
+    assert np.abs(FastBackend().overlap_areas(PLATE, RECT_JAW, pl[perm]) - ref[perm]).max() <= 1e-9
+    # Fortran-ordered and non-float input are converted, not misread
+    assert np.array_equal(FastBackend().overlap_areas(PLATE, RECT_JAW, np.asfortranarray(pl)), ref)
 
 
 # --- through the registry, on the samples --------------------------------------------------
