@@ -88,7 +88,9 @@ class PartGeometry:
     faces: list[PlanarFace]
     surfaces: list[Surface]
     frames: list[Frame]
-    regions: list[Region]
+    #: each surface's rings in its frame; ``None`` for a surface in no candidate pair
+    #: (never contoured: it cannot hold a grasp)
+    regions: list[Region | None]
     pairs: list[FacePair]
     seconds: float = 0.0
 
@@ -104,20 +106,33 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     eps = tol.plane_tol(part.diagonal)
     frames = Frame.many(np.array([s.normal for s in surfaces]).reshape(-1, 3),
                         np.array([s.offset for s in surfaces]))
-    regions, centroids = [], []
-    for s, fr in zip(surfaces, frames, strict=True):
-        tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
-        region = region_for(part.vertices, part.faces[tri_ids], fr, eps, extractor)
-        if len(s.faces) > 1:
-            region.rings = union_rings(region.rings)
-        regions.append(region)
-        centroids.append(part.vertices[part.faces[tri_ids]].reshape(-1, 3).mean(axis=0))
+    # each surface's corner centroid, all at once: triangle -> surface, then sums
+    tri_surface = np.empty(len(part.faces), dtype=np.int64)
+    for f in faces:
+        tri_surface[f.triangles] = f.surface
+    used_tris = np.concatenate([f.triangles for f in faces]) if faces else np.zeros(0, np.int64)
+    corners = part.vertices[part.faces[used_tris]].sum(axis=1)
+    n_s = len(surfaces)
+    counts = 3.0 * np.bincount(tri_surface[used_tris], minlength=n_s)
+    centroids = np.column_stack([
+        np.bincount(tri_surface[used_tris], weights=corners[:, k], minlength=n_s) for k in range(3)
+    ]) / np.maximum(counts, 1.0)[:, None]
     pairs = find_pairs(
         surfaces,
-        np.array(centroids).reshape(-1, 3),
+        centroids.reshape(-1, 3),
         angle_deg=settings.pair_angle_deg,
         min_area=settings.min_surface_area,
     )
+    # contours only where a grasp can be: a surface in no pair never holds one (a curved
+    # part's thousands of facets are mostly unpaired; they keep ``None``)
+    regions: list[Region | None] = [None] * n_s
+    for i in sorted({p.a for p in pairs} | {p.b for p in pairs}):
+        s = surfaces[i]
+        tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
+        region = region_for(part.vertices, part.faces[tri_ids], frames[i], eps, extractor)
+        if len(s.faces) > 1:
+            region.rings = union_rings(region.rings)
+        regions[i] = region
     # a pair whose faces do not overlap when projected can hold no grasp
     kept = []
     for p in pairs:
@@ -180,7 +195,9 @@ def pair_job(geom: PartGeometry, pair: FacePair, rev: bool, settings: RunSetting
     region_a = geom.regions[ia]
     region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
     placements = grid(region_a.bounds, settings.distance, settings.rotations)
-    placements = placements[region_a.contains(placements[:, :2])]
+    # the rotations of a grid point are consecutive rows: test each point once
+    inside = region_a.contains(placements[:: settings.rotations, :2])
+    placements = placements[np.repeat(inside, settings.rotations)]
     return PairJob(pair, rev, ia, ib, region_a, region_b, placements)
 
 

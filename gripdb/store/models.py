@@ -96,7 +96,8 @@ class SurfaceRow(Base):
     frame: Mapped[dict] = mapped_column(JSON)
     offset: Mapped[float] = mapped_column(Float)
     area: Mapped[float] = mapped_column(Float)
-    rings: Mapped[list] = mapped_column(JSON)
+    #: NULL for a surface in no pair: it cannot hold a grasp, so it is never contoured
+    rings: Mapped[list | None] = mapped_column(JSON(none_as_null=True), nullable=True)
 
 
 class PairRow(Base):
