@@ -104,3 +104,33 @@ def test_min_overlap_filter_says_the_same_in_sql_and_numpy(tmp_path, store, regi
             mask = f.apply({"min_overlap": np.array([r[1] for r in all_rows])}, t)
             assert by_sql == {r[0] for r, m in zip(all_rows, mask, strict=True) if m}
             assert len(api.query(store, part="box", min_overlap=t)) == len(by_sql)
+
+
+def test_only_surfaces_in_a_pair_are_contoured_and_they_come_back_from_the_database(store, registry):
+    """Object 1 has 102 surfaces, most in no antiparallel pair: those are never contoured
+    (``None``, NULL in the database); the paired ones are, and read back unchanged."""
+    from conftest import SAMPLES
+    from sqlalchemy.orm import Session
+
+    from gripdb.mesh import load_part
+    from gripdb.pipeline import analyse_part
+    from gripdb.store import repo
+    from gripdb.store.models import AnalysisRow, PartRow, SurfaceRow
+
+    path = str(SAMPLES / "object_1.stl")
+    geom = analyse_part(load_part(path), registry)
+    paired = {p.a for p in geom.pairs} | {p.b for p in geom.pairs}
+    contoured = {i for i, r in enumerate(geom.regions) if r is not None}
+    assert paired <= contoured and len(contoured) < len(geom.surfaces)
+    api.ingest(store, path, "jaw-20x30", registry=registry)
+    with Session(store.engine) as s:
+        arow = s.scalar(sa.select(AnalysisRow))
+        nulls = s.scalar(sa.select(sa.func.count()).select_from(SurfaceRow).where(SurfaceRow.rings.is_(None)))
+        back = repo.load_geometry(s, arow, s.get(PartRow, arow.part_id))
+    assert nulls == len(geom.surfaces) - len(contoured)
+    assert [r is None for r in back.regions] == [r is None for r in geom.regions]
+    for i in contoured:
+        assert len(back.regions[i].rings) == len(geom.regions[i].rings)
+        for a, b in zip(back.regions[i].rings, geom.regions[i].rings, strict=True):
+            assert np.array_equal(a, b)
+    assert [(p.a, p.b) for p in back.pairs] == [(p.a, p.b) for p in geom.pairs]
