@@ -10,7 +10,7 @@ import numpy as np
 import sqlalchemy as sa
 
 from . import __version__
-from .errors import NotFoundError, SettingsError
+from .errors import GripdbError, NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .mesh import load_part
 from .pipeline import AnalysisSettings, RunSettings, analyse_part, compute_grasps
@@ -57,9 +57,121 @@ def ingest(
     """Compute and store the grasp set of one part for one gripper.
 
     Stored faces, contours and pairs of the part are reused; the computation holds no
-    database lock, and the result is written in one short transaction (all or nothing)."""
+    database lock, and the result is written in one short transaction (all or nothing).
+    ``jobs`` > 1 spreads a large part's face pairs over processes."""
     t0 = time.perf_counter()
     reg = registry or get_registry()
+    grip, be = _check(store, gripper, backend, run, analysis, reg)
+    got = _compute(store, path, grip, be, run, analysis, units, force, reg, progress, jobs, t0)
+    return got if isinstance(got, IngestReport) else _write(store, got, force)
+
+
+def ingest_many(
+    store: Store,
+    paths: list[str],
+    gripper: str,
+    run: RunSettings = RunSettings(),
+    analysis: AnalysisSettings = AnalysisSettings(),
+    backend: str = "fast",
+    units: str = "mm",
+    force: bool = False,
+    registry: Registry | None = None,
+    jobs: int = 1,
+    progress=None,
+):
+    """Ingest several parts; yields ``(k, path, report or GripdbError)`` as each one ends.
+
+    With ``jobs`` > 1 the parts are computed in that many forked processes, one part per
+    process at a time (load, analysis and clipping: everything but the write), and each
+    result is written here, in this process, as it arrives -- the database sees one writer
+    per ingest and the same short transactions as one by one.  The stored grasps are the
+    same as with ``jobs=1``.  A single part is instead split by face pairs (``ingest``).
+    ``progress(done, total)`` counts parts.  Closing the generator early stops the workers.
+    """
+    reg = registry or get_registry()
+    grip, be = _check(store, gripper, backend, run, analysis, reg)
+    args = (grip, be, run, analysis, units, force, reg)
+    if jobs <= 1 or len(paths) < 2:
+        for k, path in enumerate(paths):
+            try:
+                t0 = time.perf_counter()
+                got = _compute(store, path, *args, None, 1, t0)
+                yield k, path, (got if isinstance(got, IngestReport) else _write(store, got, force))
+            except GripdbError as exc:
+                yield k, path, exc
+            if progress is not None:
+                progress(k + 1, len(paths))
+        return
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    _PARTS.update(store=store, args=args)
+    ex = ProcessPoolExecutor(max_workers=min(jobs, len(paths)), mp_context=mp.get_context("fork"),
+                             initializer=_part_worker_init, initargs=(os.getpid(),))
+    try:
+        futures = {ex.submit(_compute_in_worker, path): (k, path) for k, path in enumerate(paths)}
+        for n_done, f in enumerate(as_completed(futures)):
+            k, path = futures[f]
+            got = f.result()
+            if isinstance(got, _Computed):
+                try:
+                    got = _write(store, got, force)
+                except GripdbError as exc:
+                    got = exc
+            if isinstance(got, GripdbError) and got.path is None:
+                got.path = path
+            if progress is not None:
+                progress(n_done + 1, len(paths))
+            yield k, path, got
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+        _PARTS.clear()
+
+
+# what a forked part worker reads (set by ingest_many before it submits work)
+_PARTS: dict = {}
+
+
+def _part_worker_init(parent: int) -> None:
+    from .pipeline import _worker_init
+
+    _worker_init(parent)
+    # the parent's pooled database connections must not be used from a child
+    store = _PARTS["store"]
+    store.engine.dispose(close=False)
+    store.write_engine.dispose(close=False)
+
+
+def _compute_in_worker(path: str):
+    """One part in a worker: its computed result, a stored run's report, or the
+    GripdbError it raised (returned, not raised, so it comes back whole)."""
+    t0 = time.perf_counter()
+    try:
+        return _compute(_PARTS["store"], path, *_PARTS["args"], None, 1, t0)
+    except GripdbError as exc:
+        return exc
+
+
+@dataclass
+class _Computed:
+    """One part's computation, ready to be written."""
+
+    rep: IngestReport
+    part: object
+    geom: object
+    grip: object
+    run: RunSettings
+    analysis: AnalysisSettings
+    be: object
+    result: object
+    t0: float
+    #: when the computation ended (a write may wait for others: that is not its time)
+    t_done: float = 0.0
+
+
+def _check(store, gripper, backend, run, analysis, reg):
+    """Settings, gripper and backend, checked before any part is read."""
     run.validate()
     analysis.validate()
     grip = resolve_gripper(store, gripper, reg)
@@ -67,6 +179,12 @@ def ingest(
     reason = be.unavailable_reason()
     if reason:
         raise SettingsError(f"backend {backend!r} is unavailable: {reason}")
+    return grip, be
+
+
+def _compute(store, path, grip, be, run, analysis, units, force, reg, progress, jobs, t0):
+    """Everything of an ingest but the write: a stored run's report (a no-op), or a
+    :class:`_Computed`.  Reads the database, holds no lock."""
     loader = _loader_for(reg, path)
     if not force:
         done = _stored_run(store, path, units, analysis, grip, run, be.name)
@@ -96,12 +214,18 @@ def ingest(
             f"no face pair within the opening of gripper {grip.name!r} "
             f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
             f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
-    # one short write transaction (BEGIN IMMEDIATE on SQLite): part, analysis, run, grasps.
-    # On PostgreSQL two writers may insert the same new part or gripper at once: the loser's
-    # transaction rolls back whole, and it tries again, finding the winner's rows.
+    return _Computed(rep, part, geom, grip, run, analysis, be, result, t0, time.perf_counter())
+
+
+def _write(store, c: _Computed, force: bool) -> IngestReport:
+    """One short write transaction (BEGIN IMMEDIATE on SQLite): part, analysis, run,
+    grasps.  On PostgreSQL two writers may insert the same new part or gripper at once:
+    the loser's transaction rolls back whole, and it tries again, finding the winner's rows."""
+    t0 = c.t0 + (time.perf_counter() - c.t_done)  # not counting a wait for the writer
     for attempt in range(3):
         try:
-            return _write_run(store, rep, part, analysis, geom, grip, run, be, result, force, t0)
+            return _write_run(store, c.rep, c.part, c.analysis, c.geom, c.grip, c.run, c.be,
+                              c.result, force, t0)
         except sa.exc.IntegrityError:
             if attempt == 2:
                 raise

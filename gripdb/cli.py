@@ -93,11 +93,36 @@ class Progress:
 
         return show
 
+    def for_parts(self, n: int):
+        if not self.enabled:
+            return None
+
+        def show(done: int, total: int) -> None:
+            width = 30
+            filled = int(width * done / total) if total else width
+            sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} parts")
+            sys.stderr.flush()
+            self._shown = True
+
+        return show
+
     def done(self) -> None:
         if self._shown:
             sys.stderr.write("\r\033[K")
             sys.stderr.flush()
             self._shown = False
+
+
+def _one_by_one(api, obj, parts, gripper, settings, backend, units, force, reg, jobs, bar):
+    """Parts in turn, each spread over ``jobs`` processes by face pairs: yields like
+    ``api.ingest_many``."""
+    for k, path in enumerate(parts):
+        try:
+            yield k, path, api.ingest(obj.store, path, gripper, run=settings, backend=backend,
+                                      units=units, force=force, registry=reg,
+                                      progress=bar.for_part(path, k, len(parts)), jobs=jobs)
+        except GripdbError as exc:
+            yield k, path, exc
 
 
 def echo_json(obj) -> None:
@@ -145,7 +170,7 @@ def make_cli() -> click.Group:
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
     @click.option("--jobs", "-j", type=int, default=None,
-                  help="Processes for the face pairs of a large part [default: all cores].")
+                  help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
     def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
@@ -168,27 +193,34 @@ def make_cli() -> click.Group:
         reg = get_registry()
         api.resolve_gripper(obj.store, gripper, reg)  # fail before any work on an unknown name
         reg.get("backend", backend)
-        reports, failed = [], []
+        reports, failed = {}, []
         bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
-        for k, path in enumerate(parts):
-            try:
-                rep = api.ingest(obj.store, path, gripper, run=settings, backend=backend,
-                                 units=units, force=force, registry=reg,
-                                 progress=bar.for_part(path, k, len(parts)), jobs=jobs)
-            except GripdbError as exc:
+        if len(parts) > 1 and jobs > 1:
+            # whole parts over the processes; each part then runs on one
+            outcomes = api.ingest_many(obj.store, list(parts), gripper, run=settings,
+                                       backend=backend, units=units, force=force, registry=reg,
+                                       jobs=jobs, progress=bar.for_parts(len(parts)))
+        else:
+            outcomes = _one_by_one(api, obj, parts, gripper, settings, backend, units, force,
+                                   reg, jobs, bar)
+        for k, path, got in outcomes:
+            if isinstance(got, GripdbError):
                 bar.done()
-                if exc.path is None:
-                    exc.path = path
-                if obj.debug or exc.exit_code != EXIT_INPUT:
-                    raise  # a database or settings problem stops the batch (the group prints it)
-                _err(exc.one_line())
+                if got.path is None:
+                    got.path = path
+                if obj.debug or got.exit_code != EXIT_INPUT:
+                    outcomes.close()
+                    raise got  # a database or settings problem stops the batch (the group prints it)
+                _err(got.one_line())
                 failed.append(path)
                 continue
-            bar.done()
-            if not obj.quiet:
-                for w in rep.warnings:
+            if got.warnings and not obj.quiet:
+                bar.done()
+                for w in got.warnings:
                     click.echo(f"warning: {path}: {w}", err=True)
-            reports.append(rep)
+            reports[k] = got
+        bar.done()
+        reports = [reports[k] for k in sorted(reports)]
         rows = [
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,

@@ -167,3 +167,68 @@ def test_an_unavailable_backend_fails_clearly(tmp_path, monkeypatch):
     stages = json.loads(run(["plugins", "--format", "json"]).output)["stages"]
     obb = [s for s in stages if s["name"] == "obbtree"][0]
     assert obb["available"] is False and "VTK" in obb["reason"]
+
+
+def _grasp_rows(url):
+    import sqlalchemy as sa
+
+    e = sa.create_engine(url)
+    with e.connect() as c:
+        rows = c.exec_driver_sql(
+            "SELECT p.name, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a, g.overlap_b,"
+            " g.width FROM grasps g JOIN runs r ON g.run_id = r.id JOIN analyses a ON r.analysis_id = a.id"
+            " JOIN parts p ON a.part_id = p.id").all()
+    e.dispose()
+    return sorted(tuple(r) for r in rows)
+
+
+def test_parts_side_by_side_store_what_one_by_one_does(tmp_path):
+    """``ingest -j 2`` with several parts computes them in two processes and writes them
+    here: the same grasps as ``-j 1``, the table in the order given, and a bad file among
+    them is reported on one line while the others are stored (exit 3)."""
+    parts = [str(SAMPLES / f"object_{k}.stl") for k in (3, 1, 2)]
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    urls = {j: f"sqlite:///{tmp_path / f'j{j}.sqlite'}" for j in (1, 2)}
+    docs = {}
+    for j, url in urls.items():
+        res = CliRunner().invoke(cli, ["--db", url, "ingest", *parts[:2], str(empty), parts[2],
+                                       "-g", "jaw-20x30", "-j", str(j), "--format", "json"],
+                                 catch_exceptions=False)
+        assert res.exit_code == 3, res.output
+        errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+        assert errors == [f"error: {empty}: file is empty"]
+        docs[j] = json.loads(res.stdout)
+    for j in (1, 2):
+        assert [p["part"] for p in docs[j]["parts"]] == ["object_3", "object_1", "object_2"]
+        assert docs[j]["failed"] == [str(empty)]
+    strip = [{k: v for k, v in p.items() if k != "seconds"} for p in docs[1]["parts"]]
+    assert strip == [{k: v for k, v in p.items() if k != "seconds"} for p in docs[2]["parts"]]
+    one, two = _grasp_rows(urls[1]), _grasp_rows(urls[2])
+    assert len(one) == sum(p["stored"] for p in docs[1]["parts"]) > 0
+    assert one == two
+    # again side by side: every part is already stored, nothing is recomputed
+    again = json.loads(run(["--db", urls[2], "ingest", *parts, "-g", "jaw-20x30", "-j", "2",
+                            "--format", "json"]).output)
+    assert {p["status"] for p in again["parts"]} == {"already stored"}
+
+
+def test_a_database_error_stops_a_side_by_side_batch(tmp_path, monkeypatch):
+    """A write that fails for the database (not for the part) ends the batch with its
+    one-line error and exit 5, as it does one by one; the workers are stopped."""
+    from gripdb import api
+    from gripdb.errors import StoreError
+
+    def fail(store, c, force):
+        raise StoreError("database is locked")
+
+    monkeypatch.setattr(api, "_write", fail)
+    parts = [str(SAMPLES / f"object_{k}.stl") for k in (1, 2, 3)]
+    res = CliRunner().invoke(cli, ["--db", f"sqlite:///{tmp_path / 'x.sqlite'}", "ingest", *parts,
+                                   "-g", "jaw-20x30", "-j", "2"])
+    assert res.exit_code == 5, res.output
+    assert res.stderr.strip().splitlines()[-1].endswith("database is locked")
+    assert res.exception is None or isinstance(res.exception, SystemExit)
+    import multiprocessing
+
+    assert not multiprocessing.active_children()
