@@ -95,11 +95,15 @@ def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat
             want = refs if slow else full_refs
             best = np.inf
             got = None
-            for _ in range(max(1, repeat if not slow else 1)):
+            # best of `repeat` runs, and of as many more as fit in 0.3 s: a backend that
+            # takes 2 ms is otherwise timed by a handful of samples of a noisy machine
+            runs, spent = 0, 0.0
+            while runs < max(1, repeat if not slow else 1) or (not slow and spent < 0.3 and runs < 200):
                 t0 = time.perf_counter()
                 got = [(be.overlap_areas(j.region_a, jaw_a, pl), be.overlap_areas(j.region_b, jaw_b, pl))
                        for j, pl in zip(jobs, use, strict=True)]
-                best = min(best, time.perf_counter() - t0)
+                dt = time.perf_counter() - t0
+                best, spent, runs = min(best, dt), spent + dt, runs + 1
             n = 2 * sum(len(pl) for pl in use)
             ok = sum(int((np.abs(ga - wa) <= TOL * area_a).sum() + (np.abs(gb - wb) <= TOL * area_b).sum())
                      for (ga, gb), (wa, wb) in zip(got, want, strict=True))
@@ -107,7 +111,7 @@ def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat
             rows.append({
                 "object": part_name(path), "backend": be.name, "potential": potential,
                 "suitable": None if slow and any(len(pl) < len(j.placements) for j, pl in zip(jobs, use, strict=True)) else suitable,
-                "us_per_position": round(1e6 * best / max(n, 1), 2),
+                "us_per_position": float(f"{1e6 * best / max(n, 1):.4g}"),
                 "stability": round(100.0 * ok / max(n, 1), 2),
                 "measured": n, "reference": ref_name,
             })

@@ -13,10 +13,12 @@ from gripdb.geometry import Region, signed_area
 PROPERTY = settings(max_examples=150, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 JAWS = {"rect": RECT_JAW, "L": L_JAW}
-#: grid cell sizes (× jaw box) that must not change any area: the default, finer (pieces
-#: spanning many cells), coarser than the jaw (few cells), and so fine that the cell cap
-#: coarsens them again
-VARIANTS = [FastBackend(), FastBackend(cell=0.25), FastBackend(cell=3.0), FastBackend(cell=0.003)]
+#: grid cell sizes (× jaw box) and small-ring limits that must not change any area: the
+#: default, finer cells (pieces spanning many cells), coarser than the jaw (few cells),
+#: cells so fine that the cell cap coarsens them again, no ring kept whole, every ring
+#: kept whole (outlines too)
+VARIANTS = [FastBackend(), FastBackend(cell=0.25), FastBackend(cell=3.0), FastBackend(cell=0.003),
+            FastBackend(ring=0.0), FastBackend(cell=0.5, ring=100.0)]
 PLATE = region_from_shapely(shapely.box(0, 0, 100, 60).difference(shapely.box(60, 20, 80, 40)))
 
 
@@ -149,7 +151,8 @@ def test_empty_inputs_and_the_helpers():
 def test_cell_sizes_and_input_order_give_the_same_areas():
     pl = grid_placements(PLATE, 2.5, np.arange(6) * np.pi / 3)
     ref = FastBackend().overlap_areas(PLATE, RECT_JAW, pl)
-    for be in (FastBackend(cell=0.1), FastBackend(cell=1.0), FastBackend(cell=0.001)):
+    for be in (FastBackend(cell=0.1), FastBackend(cell=0.5), FastBackend(cell=0.001),
+               FastBackend(ring=0.0), FastBackend(ring=50.0)):
         assert np.abs(be.overlap_areas(PLATE, RECT_JAW, pl) - ref).max() <= 1e-9
     # placements of all angles interleaved and shuffled: each area stays with its row
     perm = np.random.default_rng(1).permutation(len(pl))
@@ -202,3 +205,21 @@ def test_every_sample_face_pair_against_the_oracle(sample_geometries):
             pl = pl[ra.contains(pl[:, :2])]
             for region in (ra, rb):
                 check(region, grip.jaw_a, pl, be)
+
+
+@pytest.mark.parametrize("jaw", JAWS.values(), ids=JAWS.keys())
+def test_small_rings_kept_whole_inside_across_and_beside_the_jaw(jaw):
+    """Holes and islands smaller than the jaw are kept whole: under the jaw they count as
+    their area, across its edge edge by edge, beside it (right of it too) as nothing."""
+    plate = shapely.box(0, 0, 120, 80)
+    for i in range(5):
+        for j in range(3):
+            c = (12 + 24 * i, 14 + 26 * j)
+            hole = shapely.Point(c).buffer(3 + i, quad_segs=8) if (i + j) % 2 else shapely.box(
+                c[0] - 4, c[1] - 3, c[0] + 4, c[1] + 3)
+            plate = plate.difference(hole)
+    islands = shapely.union_all([shapely.box(140 + 9 * k, 10, 145 + 9 * k, 16) for k in range(4)])
+    region = region_from_shapely(plate.union(islands))
+    pl = grid_placements(region, 2.5, np.arange(6) * np.pi / 3)
+    for be in (FastBackend(), FastBackend(ring=0.0)):
+        check(region, jaw, pl, be)

@@ -29,6 +29,12 @@ cdef struct Keyed:
     i64 i
 
 
+cdef struct Ring:
+    # a ring smaller than a grid cell, kept whole: box, signed area, vertices [start, start + n)
+    double xmin, ymin, xmax, ymax, area
+    i64 start, n
+
+
 cdef int _cmp_event(const void* p, const void* q) noexcept nogil:
     cdef double a = (<const Event*>p).y
     cdef double b = (<const Event*>q).y
@@ -46,11 +52,16 @@ cdef int _cmp_keyed(const void* p, const void* q) noexcept nogil:
 
 
 cdef inline double _relu_mean(double p, double q) noexcept nogil:
-    """Mean of max(s, 0) for s linear from p to q: (p⁺ + q⁺)² / (2 (|p| + |q|))."""
-    cdef double s = (p if p > 0.0 else 0.0) + (q if q > 0.0 else 0.0)
-    cdef double den = (p if p >= 0.0 else -p) + (q if q >= 0.0 else -q)
-    if den < 1e-300:
-        den = 1e-300
+    """Mean of max(s, 0) for s linear from p to q: (p⁺ + q⁺)² / (2 (|p| + |q|)), which is
+    (p + q) / 2 when neither is negative and 0 when neither is positive (those two, by far
+    the most common, skip the division)."""
+    cdef double s, den
+    if p >= 0.0 and q >= 0.0:
+        return 0.5 * (p + q)
+    if p <= 0.0 and q <= 0.0:
+        return 0.0
+    s = p if p > 0.0 else q
+    den = (p if p >= 0.0 else -p) + (q if q >= 0.0 else -q)
     return s * s / (2.0 * den)
 
 
@@ -92,6 +103,22 @@ cdef double _area_below(double v, const double* tr, int nt) noexcept nogil:
         w1 = t[5] - t[3]
         acc += (tt - t[0]) * (w0 + 0.5 * (w1 - w0) * (tt - t[0]) / (t[1] - t[0]))
     return acc
+
+
+cdef bint _box_in_jaw(double x0, double y0, double x1, double y1, const double* tr,
+                     int nt) noexcept nogil:
+    """Whether the box lies in one of the jaw's trapezoids (then in the jaw); the sides
+    are linear, so checking them at the box's bottom and top heights is enough."""
+    cdef int i
+    cdef const double* t
+    for i in range(nt):
+        t = tr + 8 * i
+        if y0 < t[0] or y1 > t[1]:
+            continue
+        if (t[2] + t[6] * (y0 - t[0]) <= x0 and t[2] + t[6] * (y1 - t[0]) <= x0
+                and t[4] + t[7] * (y0 - t[0]) >= x1 and t[4] + t[7] * (y1 - t[0]) >= x1):
+            return True
+    return False
 
 
 cdef inline i64 _cell(double v, double origin, double size) noexcept nogil:
@@ -138,6 +165,21 @@ cdef struct Angle:
     i64* estart
     Event* ev
     double* eP
+    # small rings, whole, in cell order (cell of the box's lower-left corner)
+    unsigned char* small
+    double* rslope
+    Ring* rings
+    i64* rcstart
+    i64 sxr, syr
+    const i64* nxt
+
+
+cdef void _null_angle(Angle* g) noexcept nogil:
+    g.rx = NULL; g.ry = NULL; g.ci = NULL; g.ri = NULL; g.first = NULL
+    g.vx = NULL; g.vy = NULL; g.vnext = NULL; g.vprev = NULL; g.pcol = NULL; g.cell = NULL
+    g.px0 = NULL; g.py0 = NULL; g.py1 = NULL; g.pslope = NULL; g.pxmax = NULL
+    g.cstart = NULL; g.fill = NULL; g.estart = NULL; g.ev = NULL; g.eP = NULL
+    g.small = NULL; g.rslope = NULL; g.rings = NULL; g.rcstart = NULL; g.nxt = NULL
 
 
 cdef void _free_angle(Angle* g) noexcept nogil:
@@ -145,21 +187,24 @@ cdef void _free_angle(Angle* g) noexcept nogil:
     free(g.vx); free(g.vy); free(g.vnext); free(g.vprev); free(g.pcol); free(g.cell)
     free(g.px0); free(g.py0); free(g.py1); free(g.pslope); free(g.pxmax)
     free(g.cstart); free(g.fill); free(g.estart); free(g.ev); free(g.eP)
-    g.rx = NULL; g.ry = NULL; g.ci = NULL; g.ri = NULL; g.first = NULL
-    g.vx = NULL; g.vy = NULL; g.vnext = NULL; g.vprev = NULL; g.pcol = NULL; g.cell = NULL
-    g.px0 = NULL; g.py0 = NULL; g.py1 = NULL; g.pslope = NULL; g.pxmax = NULL
-    g.cstart = NULL; g.fill = NULL; g.estart = NULL; g.ev = NULL; g.eP = NULL
+    free(g.small); free(g.rslope); free(g.rings); free(g.rcstart)
+    _null_angle(g)
 
 
-cdef int _build(Angle* g, const double* pts, const i64* nxt, i64 n_e, double c, double s,
-                double cw, double ch) noexcept nogil:
-    """Rotate the region by R(-a), cut its edges at the grid lines into pieces, file the
-    pieces by cell (column-major) and list the far-right chain ends per grid column.
-    Returns -1 when out of memory (the caller frees ``g``)."""
+cdef int _build(Angle* g, const double* pts, const i64* nxt, i64 n_e, const int* sizes,
+                i64 n_rings, double c, double s, double cw, double ch, double rw,
+                double rh) noexcept nogil:
+    """Rotate the region by R(-a); keep the rings within ``rw × rh`` whole; cut the other
+    rings' edges at the grid lines into pieces, file the pieces by cell (column-major) and
+    list the far-right chain ends per grid column.  Returns -1 when out of memory (the
+    caller frees ``g``)."""
     cdef i64 i, j, p, q, w, k, v, gg, nc, nr, kc, kr, dc, dr, n_v, n_cells, n_ev, c0, r0
-    cdef i64 cp, cn, lo, hi
-    cdef double ax, ay, bx, by, tc, tr, line, xmax, ymax, dy, sign
+    cdef i64 cp, cn, lo, hi, r, n_small, a0
+    cdef double ax, ay, bx, by, tc, tr, line, xmax, ymax, dy, sign, bx0, by0, bx1, by1, area
+    cdef bint small
+    cdef Ring* sorted_rings
     _free_angle(g)
+    g.nxt = nxt
     g.rx = <double*>malloc(n_e * sizeof(double))
     g.ry = <double*>malloc(n_e * sizeof(double))
     g.ci = <i64*>malloc(n_e * sizeof(i64))
@@ -191,13 +236,89 @@ cdef int _build(Angle* g, const double* pts, const i64* nxt, i64 n_e, double c, 
     for i in range(n_e):
         g.ci[i] = _cell(g.rx[i], g.ox, cw)
         g.ri[i] = _cell(g.ry[i], g.oy, ch)
+    # --- rings within rw x rh stay whole (a hole under the jaw is then O(1)) -------------
+    n_cells = g.ncol * g.nrow
+    g.small = <unsigned char*>malloc(n_e * sizeof(unsigned char))
+    g.rslope = <double*>malloc(n_e * sizeof(double))
+    g.rings = <Ring*>malloc((n_rings + 1) * sizeof(Ring))
+    g.rcstart = <i64*>malloc((n_cells + 1) * sizeof(i64))
+    g.fill = <i64*>malloc((n_cells + g.ncol + 1) * sizeof(i64))
+    g.cell = <i64*>malloc((n_e + n_rings + 1) * sizeof(i64))
+    if not (g.small and g.rslope and g.rings and g.rcstart and g.fill and g.cell):
+        return -1
+    for k in range(n_cells + 1):
+        g.rcstart[k] = 0
+    g.sxr = 0
+    g.syr = 0
+    a0 = 0
+    for r in range(n_rings):
+        bx0 = INFINITY
+        by0 = INFINITY
+        bx1 = -INFINITY
+        by1 = -INFINITY
+        area = 0.0
+        for i in range(a0, a0 + sizes[r]):
+            j = nxt[i]
+            bx0 = g.rx[i] if g.rx[i] < bx0 else bx0
+            by0 = g.ry[i] if g.ry[i] < by0 else by0
+            bx1 = g.rx[i] if g.rx[i] > bx1 else bx1
+            by1 = g.ry[i] if g.ry[i] > by1 else by1
+            area += g.rx[i] * g.ry[j] - g.rx[j] * g.ry[i]
+        small = bx1 - bx0 <= rw and by1 - by0 <= rh
+        for i in range(a0, a0 + sizes[r]):
+            g.small[i] = small
+        g.cell[r] = -1
+        if small:
+            for i in range(a0, a0 + sizes[r]):
+                j = nxt[i]
+                dy = g.ry[j] - g.ry[i]
+                g.rslope[i] = (g.rx[j] - g.rx[i]) / dy if (dy > 1e-150 or dy < -1e-150) else 0.0
+            c0 = _cell(bx0, g.ox, cw)
+            r0 = _cell(by0, g.oy, ch)
+            k = _cell(bx1, g.ox, cw) - c0
+            g.sxr = k if k > g.sxr else g.sxr
+            k = _cell(by1, g.oy, ch) - r0
+            g.syr = k if k > g.syr else g.syr
+            c0 = 0 if c0 < 0 else (g.ncol - 1 if c0 > g.ncol - 1 else c0)
+            r0 = 0 if r0 < 0 else (g.nrow - 1 if r0 > g.nrow - 1 else r0)
+            g.cell[r] = c0 * g.nrow + r0
+            g.rcstart[g.cell[r] + 1] += 1
+            # the ring's data, filed below once the cell counts are known
+            g.rings[r].xmin = bx0
+            g.rings[r].ymin = by0
+            g.rings[r].xmax = bx1
+            g.rings[r].ymax = by1
+            g.rings[r].area = 0.5 * area
+            g.rings[r].start = a0
+            g.rings[r].n = sizes[r]
+        a0 += sizes[r]
+    for k in range(n_cells):
+        g.rcstart[k + 1] += g.rcstart[k]
+    for k in range(n_cells):
+        g.fill[k] = g.rcstart[k]
+    # file in cell order, in place: a second array is not needed since rings are few
+    n_small = g.rcstart[n_cells]
+    sorted_rings = <Ring*>malloc((n_small + 1) * sizeof(Ring))
+    if not sorted_rings:
+        return -1
+    for r in range(n_rings):
+        if g.cell[r] >= 0:
+            sorted_rings[g.fill[g.cell[r]]] = g.rings[r]
+            g.fill[g.cell[r]] += 1
+    free(g.rings)
+    g.rings = sorted_rings
+    free(g.fill)
+    free(g.cell)
+    g.fill = NULL
+    g.cell = NULL
     # --- pieces: each edge cut at the column and row lines it crosses, in order along it
     g.first[0] = 0
     for i in range(n_e):
         j = nxt[i]
         nc = g.ci[j] - g.ci[i]
         nr = g.ri[j] - g.ri[i]
-        g.first[i + 1] = g.first[i] + 1 + (nc if nc >= 0 else -nc) + (nr if nr >= 0 else -nr)
+        g.first[i + 1] = g.first[i] + (
+            0 if g.small[i] else 1 + (nc if nc >= 0 else -nc) + (nr if nr >= 0 else -nr))
     n_v = g.first[n_e]
     g.vx = <double*>malloc(n_v * sizeof(double))
     g.vy = <double*>malloc(n_v * sizeof(double))
@@ -208,6 +329,8 @@ cdef int _build(Angle* g, const double* pts, const i64* nxt, i64 n_e, double c, 
     if not (g.vx and g.vy and g.vnext and g.vprev and g.pcol and g.cell):
         return -1
     for i in range(n_e):
+        if g.small[i]:
+            continue
         j = nxt[i]
         ax = g.rx[i]
         ay = g.ry[i]
@@ -425,7 +548,8 @@ cdef void _placements(const Angle* g, const double* pl, const i64* order, i64 g0
                       double c, double s, const double* tr, int nt, const double* jbox,
                       double jaw_area, double* out) noexcept nogil:
     cdef i64 n, i, gc, a0, b0, i0, i1, k, c_lo, c_hi, r_lo, r_hi, cc, base, q
-    cdef double x, y, tx, ty, ylo, yhi, xlo, acc, y0, y1
+    cdef double x, y, tx, ty, ylo, yhi, xlo, xhi, acc, y0, y1
+    cdef const Ring* ring
     for n in range(g0, g1):
         i = order[n]
         x = pl[3 * i]
@@ -467,16 +591,38 @@ cdef void _placements(const Angle* g, const double* pl, const i64* order, i64 g0
                     if (y0 >= yhi and y1 >= yhi) or (y0 <= ylo and y1 <= ylo):
                         continue
                     acc += _edge_integral(g.px0[q] - tx, y0 - ty, y1 - ty, g.pslope[q], tr, nt)
+        # small rings: 0 when apart from the jaw's box (a closed ring right of the jaw
+        # telescopes to 0 too), their signed area when inside the jaw, else edge by edge
+        c_lo = _cell(xlo, g.ox, g.cw) - g.sxr
+        c_lo = c_lo if c_lo > 0 else 0
+        r_lo = _cell(ylo, g.oy, g.ch) - g.syr
+        r_lo = r_lo if r_lo > 0 else 0
+        xhi = tx + jbox[2]
+        if r_lo <= r_hi:
+            for cc in range(c_lo, c_hi + 1):
+                base = cc * g.nrow
+                for q in range(g.rcstart[base + r_lo], g.rcstart[base + r_hi + 1]):
+                    ring = &g.rings[q]
+                    if ring.xmax <= xlo or ring.xmin >= xhi or ring.ymax <= ylo or ring.ymin >= yhi:
+                        continue
+                    if _box_in_jaw(ring.xmin - tx, ring.ymin - ty, ring.xmax - tx, ring.ymax - ty,
+                                   tr, nt):
+                        acc += ring.area
+                        continue
+                    for k in range(ring.start, ring.start + ring.n):
+                        acc += _edge_integral(g.rx[k] - tx, g.ry[k] - ty, g.ry[g.nxt[k]] - ty,
+                                              g.rslope[k], tr, nt)
         out[i] = acc
 
 
 def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:, ::1] pl,
                   const double[:, ::1] traps, const double[::1] jbox, double jaw_area,
-                  double cw, double ch, double[::1] out):
+                  double cw, double ch, double rw, double rh, double[::1] out):
     """``out[i]`` = area of the jaw at placement ``pl[i] = (x, y, angle)`` ∩ the region
     whose rings are the rows of ``pts`` split by ``sizes`` (non-zero rule, outer rings
     counter-clockwise, holes clockwise); ``traps`` from ``fast.jaw_trapezoids``, ``jbox``
-    the jaw's ``(xmin, ymin, xmax, ymax)``, ``cw, ch`` the grid cell size."""
+    the jaw's ``(xmin, ymin, xmax, ymax)``, ``cw, ch`` the grid cell size; rings whose
+    box (at an angle) is within ``rw × rh`` are kept whole instead of cut into pieces."""
     cdef i64 n_e = pts.shape[0], n = pl.shape[0], start = 0, r, q, g0, g1
     cdef int nt = traps.shape[0], failed = 0
     cdef double c, s
@@ -491,10 +637,7 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
     if pl.shape[1] != 3 or pts.shape[1] != 2 or traps.shape[1] != 8 or jbox.shape[0] != 4 \
             or out.shape[0] != n:
         raise ValueError("overlap_areas: array shapes do not match")
-    g.rx = NULL; g.ry = NULL; g.ci = NULL; g.ri = NULL; g.first = NULL
-    g.vx = NULL; g.vy = NULL; g.vnext = NULL; g.vprev = NULL; g.pcol = NULL; g.cell = NULL
-    g.px0 = NULL; g.py0 = NULL; g.py1 = NULL; g.pslope = NULL; g.pxmax = NULL
-    g.cstart = NULL; g.fill = NULL; g.estart = NULL; g.ev = NULL; g.eP = NULL
+    _null_angle(&g)
     nxt = <i64*>malloc(n_e * sizeof(i64))
     order = <i64*>malloc(n * sizeof(i64))
     gstart = <i64*>malloc((n + 1) * sizeof(i64))
@@ -514,7 +657,8 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
                 g1 = gstart[r + 1]
                 c = cos(gangle[r])
                 s = sin(gangle[r])
-                if _build(&g, &pts[0, 0], nxt, n_e, c, s, cw, ch) != 0:
+                if _build(&g, &pts[0, 0], nxt, n_e, &sizes[0], sizes.shape[0], c, s, cw, ch,
+                          rw, rh) != 0:
                     failed = 1
                     break
                 _placements(&g, &pl[0, 0], order, g0, g1, c, s, &traps[0, 0], nt, &jbox[0],

@@ -35,7 +35,13 @@ listed once per angle and grid column, sorted by height with running sums of the
 ends above the jaw add ``± area(J)`` (one binary search and a running sum), ends below it
 add 0, and only the few within the jaw's height range are evaluated.
 
-The region's edges are cut at the lines of a grid (cells half the jaw's size) into
+*Small rings.*  A ring whose box (at an angle) is within 1.5 × the jaw's box is kept
+whole: it adds 0 when its box is apart from the jaw's (a closed ring right of the jaw
+telescopes to 0 as well), its signed area when its box lies in one of the jaw's
+trapezoids (``φ`` is ``x`` plus a function of ``y`` there), and otherwise its edges one
+by one.  A plate's holes under the jaw then cost O(1) each.
+
+The other rings' edges are cut at the lines of a grid (cells the jaw's size) into
 *pieces* (the cut points are new vertices, a perturbation of one rounding error), and
 each piece is filed under the cell of its lower-left corner ``(κ(x_min), ρ(y_min))`` with
 monotone cell functions ``κ, ρ``.  "Far right" means ``κ(x_min) > κ(x_max(J) + τ_x)``: an
@@ -125,9 +131,13 @@ class FastBackend(ClippingBackend):
     description = "batched exact areas (Green's theorem, compiled): all placements of a face at once"
     exact = True
 
-    def __init__(self, cell: float = 0.5):
+    # defaults measured on the samples (bench: cell 0.5-1.5 x ring 0-2); 1.0 / 1.5 was
+    # fastest there by 10-15 %, and 30 % slower than cell 0.5 on a 10,000-vertex disc
+    def __init__(self, cell: float = 1.0, ring: float = 1.5):
         #: grid cell size as a multiple of the jaw's bounding box
         self.cell = float(cell)
+        #: rings up to this multiple of the jaw's box are kept whole (O(1) when inside)
+        self.ring = float(ring)
         self._jaws: dict[bytes, tuple] = {}
 
     def unavailable_reason(self) -> str | None:
@@ -144,10 +154,11 @@ class FastBackend(ClippingBackend):
             traps = jaw_trapezoids(jaw)
             box = np.array([*jaw.min(axis=0), *jaw.max(axis=0)], dtype=np.float64)
             area = float(_kernel().area_below(np.inf, traps))
-            cw, ch = self.cell * (box[2] - box[0]), self.cell * (box[3] - box[1])
+            size = (box[2] - box[0], box[3] - box[1])
+            cells = (self.cell * size[0], self.cell * size[1], self.ring * size[0], self.ring * size[1])
             if len(self._jaws) > 64:
                 self._jaws.clear()
-            got = self._jaws[key] = (traps, box, area, cw, ch)
+            got = self._jaws[key] = (traps, box, area, cells)
         return got
 
     def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
@@ -158,6 +169,6 @@ class FastBackend(ClippingBackend):
             return out
         pts = np.ascontiguousarray(np.concatenate(rings), dtype=np.float64)
         sizes = np.array([len(r) for r in rings], dtype=np.int32)
-        traps, box, area, cw, ch = self._jaw(np.asarray(jaw, dtype=np.float64))
-        _kernel().overlap_areas(pts, sizes, pl, traps, box, area, cw, ch, out)
+        traps, box, area, (cw, ch, rw, rh) = self._jaw(np.asarray(jaw, dtype=np.float64))
+        _kernel().overlap_areas(pts, sizes, pl, traps, box, area, cw, ch, rw, rh, out)
         return out
