@@ -176,6 +176,28 @@ def grid(bounds, distance: float, rotations: int) -> np.ndarray:
     return np.column_stack([gx.ravel(), gy.ravel(), ga.ravel()])
 
 
+def grid_inside(region: Region, distance: float, eps: float = 1e-9) -> np.ndarray:
+    """``region.contains`` for the points of :func:`grid` over the region's own bounds
+    (one per centre, in grid order), computed by the compiled kernel row by row: the same
+    answers, in time proportional to the edges' rows plus the points, not their product."""
+    from .clipping.fast import _kernel
+
+    xmin, ymin, xmax, ymax = region.bounds
+    nx, ny = grid_shape(region.bounds, distance)
+    kernel = _kernel()
+    if kernel is None:  # a checkout without the compiled kernel
+        centres = grid(region.bounds, distance, 1)
+        return region.contains(centres[:, :2], eps)
+    rings = [r for r in region.rings if len(r) >= 2]
+    out = np.zeros(nx * ny, dtype=np.uint8)
+    if rings:
+        tol = eps * max(xmax - xmin, ymax - ymin, 1.0)
+        pts = np.ascontiguousarray(np.concatenate(rings), dtype=np.float64)
+        sizes = np.array([len(r) for r in rings], dtype=np.int32)
+        kernel.grid_in_region(pts, sizes, float(xmin), float(ymin), float(distance), nx, ny, tol, out)
+    return out.astype(bool)
+
+
 @dataclass
 class PairJob:
     """One (pair, which face finger A is on) of a run: both regions in finger A's face
@@ -196,7 +218,7 @@ def pair_job(geom: PartGeometry, pair: FacePair, rev: bool, settings: RunSetting
     region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
     placements = grid(region_a.bounds, settings.distance, settings.rotations)
     # the rotations of a grid point are consecutive rows: test each point once
-    inside = region_a.contains(placements[:: settings.rotations, :2])
+    inside = grid_inside(region_a, settings.distance)
     placements = placements[np.repeat(inside, settings.rotations)]
     return PairJob(pair, rev, ia, ib, region_a, region_b, placements)
 

@@ -223,3 +223,27 @@ def test_small_rings_kept_whole_inside_across_and_beside_the_jaw(jaw):
     pl = grid_placements(region, 2.5, np.arange(6) * np.pi / 3)
     for be in (FastBackend(), FastBackend(ring=0.0)):
         check(region, jaw, pl, be)
+
+
+# --- grid points in a face (the "centre in face A" test before clipping) -----------------
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(region=regions(), step=st.sampled_from([1.0, 2.5, 5.0, 7.0, 0.9]),
+       angle=st.sampled_from([0.0, 0.3, np.pi / 4]), disc=st.integers(0, 40))
+def test_grid_inside_answers_as_region_contains(region, step, angle, disc):
+    """The compiled row-by-row test gives exactly ``Region.contains`` on every grid point:
+    snapped regions put grid points on edges and vertices (the closed test), turned ones
+    put edges at every slope, and tessellated discs add many short edges."""
+    from gripdb.pipeline import grid, grid_inside
+
+    c, s = np.cos(angle), np.sin(angle)
+    rings = [r @ np.array([[c, s], [-s, c]]) for r in region.rings]
+    if disc:
+        t = 2 * np.pi * np.arange(disc + 3) / (disc + 3)
+        rings.append(np.column_stack([100 + 9 * np.cos(t), 9 * np.sin(t)]))
+    reg = Region(rings=rings)
+    want = reg.contains(grid(reg.bounds, step, 1)[:, :2])
+    got = grid_inside(reg, step)
+    assert got.shape == want.shape
+    assert np.array_equal(got, want), np.flatnonzero(got != want)[:5]

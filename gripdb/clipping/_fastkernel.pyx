@@ -685,3 +685,110 @@ def edge_integral(double x0, double y0, double y1, double slope, const double[:,
     if traps.shape[0] == 0:
         return 0.0
     return _edge_integral(x0, y0, y1, slope, &traps[0, 0], traps.shape[0])
+
+
+# ---- grid points in a region --------------------------------------------------------------
+
+
+def grid_in_region(const double[:, ::1] pts, const int[::1] sizes, double x0, double y0,
+                   double d, i64 nx, i64 ny, double tol, unsigned char[::1] out):
+    """``out[i * ny + j]`` = whether the grid point ``(x0 + d i, y0 + d j)`` lies in the
+    closed region: winding number != 0, or within ``tol`` of a ring's edge.
+
+    The same predicate as ``Region.contains`` (and the same point coordinates as
+    ``pipeline.grid``), output-sensitive: each edge adds a difference entry per grid row it
+    crosses (the points left of it, along the row), and tests exactly only the few points
+    that may lie within ``tol`` of it.  A point more than ``tol`` from every edge has a
+    robust side test, so the row-crossing shortcut cannot change its answer; the others
+    are on an edge and in the region whatever their winding number."""
+    cdef i64 r, a0, i, i2, j, k, q, jlo, ilo, ihi, cut
+    cdef double ax, ay, bx, by, py, px, xint, seg2, L, cross, t, w, lo, hi, lo2, hi2, dy
+    cdef int up
+    cdef int* diff
+    if nx <= 0 or ny <= 0:
+        return
+    if out.shape[0] != nx * ny or pts.shape[1] != 2:
+        raise ValueError("grid_in_region: array shapes do not match")
+    diff = <int*>malloc(ny * (nx + 1) * sizeof(int))
+    if diff == NULL:
+        raise MemoryError()
+    with nogil:
+        for q in range(ny * (nx + 1)):
+            diff[q] = 0
+        for q in range(nx * ny):
+            out[q] = 0
+        a0 = 0
+        for r in range(sizes.shape[0]):
+            for i in range(a0, a0 + sizes[r]):
+                k = i + 1 if i + 1 < a0 + sizes[r] else a0
+                ax = pts[i, 0]
+                ay = pts[i, 1]
+                bx = pts[k, 0]
+                by = pts[k, 1]
+                dy = by - ay
+                # --- winding: rows with ay <= y < by (up, +1) or by <= y < ay (down, -1);
+                #     the points strictly left of the edge along the row
+                if dy != 0.0:
+                    up = 1 if dy > 0.0 else -1
+                    lo = ay if dy > 0.0 else by
+                    hi = by if dy > 0.0 else ay
+                    jlo = <i64>((lo - y0) / d) - 1
+                    jlo = jlo if jlo > 0 else 0
+                    for j in range(jlo, ny):
+                        py = y0 + d * j
+                        if py >= hi:
+                            break
+                        if py < lo:
+                            continue
+                        xint = ax + (bx - ax) * (py - ay) / dy
+                        t = (xint - x0) / d
+                        if t <= 0.0:
+                            continue
+                        cut = <i64>t + 1 if t < nx else nx
+                        while cut > 0 and x0 + d * (cut - 1) >= xint:
+                            cut -= 1
+                        while cut < nx and x0 + d * cut < xint:
+                            cut += 1
+                        diff[j * (nx + 1)] += up
+                        diff[j * (nx + 1) + cut] -= up
+                # --- on the edge: the candidates within 2 tol of the segment's box and of
+                #     its line, tested exactly as Region.contains does
+                seg2 = (bx - ax) * (bx - ax) + dy * dy
+                L = seg2 ** 0.5
+                lo = (ay if ay < by else by) - 2.0 * tol
+                hi = (ay if ay > by else by) + 2.0 * tol
+                jlo = <i64>((lo - y0) / d) - 1
+                jlo = jlo if jlo > 0 else 0
+                for j in range(jlo, ny):
+                    py = y0 + d * j
+                    if py > hi:
+                        break
+                    if py < lo:
+                        continue
+                    lo2 = (ax if ax < bx else bx) - 2.0 * tol
+                    hi2 = (ax if ax > bx else bx) + 2.0 * tol
+                    if dy != 0.0:
+                        xint = ax + (bx - ax) * (py - ay) / dy
+                        w = tol * L / (dy if dy > 0.0 else -dy) + 2.0 * tol
+                        lo2 = lo2 if lo2 > xint - w else xint - w
+                        hi2 = hi2 if hi2 < xint + w else xint + w
+                    if hi2 < lo2:
+                        continue
+                    ilo = <i64>((lo2 - x0) / d) - 1
+                    ilo = ilo if ilo > 0 else 0
+                    ihi = <i64>((hi2 - x0) / d) + 2
+                    ihi = ihi if ihi < nx else nx
+                    for i2 in range(ilo, ihi):
+                        px = x0 + d * i2
+                        cross = (bx - ax) * (py - ay) - (px - ax) * (by - ay)
+                        t = ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / (seg2 if seg2 > 0.0 else 1.0)
+                        if (cross if cross >= 0.0 else -cross) <= tol * L and 0.0 <= t <= 1.0:
+                            out[i2 * ny + j] = 1
+            a0 += sizes[r]
+        for j in range(ny):
+            q = 0
+            for i in range(nx):
+                q += diff[j * (nx + 1) + i]
+                if q != 0:
+                    out[i * ny + j] = 1
+    free(diff)
