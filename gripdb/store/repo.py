@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 
 import numpy as np
 import sqlalchemy as sa
@@ -56,7 +57,27 @@ def find_analysis(s: Session, part_id: int, settings: AnalysisSettings) -> Analy
     )
 
 
+def _bulk_insert(s: Session, table: str, columns: list[str], rows: list[tuple], step: int = 20000) -> None:
+    """Many rows in one driver-level executemany with a positional statement.
+
+    Why not ``conn.execute(table.insert(), dicts)``: SQLAlchemy builds and type-processes a
+    parameter dict per row (about 7 µs each), which was most of a small part's ingest and
+    3.7 s of storing the 84k-triangle plate's 110k face and surface rows.  JSON columns
+    are passed here already serialized (``json.dumps``), as SQLAlchemy's JSON type would.
+    """
+    if not rows:
+        return
+    conn = s.connection()
+    quote = conn.dialect.identifier_preparer.quote
+    mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"  # sqlite3 / psycopg
+    sql = (f"INSERT INTO {quote(table)} ({', '.join(map(quote, columns))}) "
+           f"VALUES ({', '.join([mark] * len(columns))})")
+    for k in range(0, len(rows), step):
+        conn.exec_driver_sql(sql, rows[k : k + step])
+
+
 def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: PartGeometry) -> AnalysisRow:
+    dumps = json.dumps
     row = AnalysisRow(
         part_id=part_id,
         settings_hash=settings.hash,
@@ -66,42 +87,26 @@ def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: Par
     )
     s.add(row)
     s.flush()
-    s.execute(
-        sa.insert(FaceRow),
-        [
-            {
-                "analysis_id": row.id, "idx": f.index, "surface_idx": f.surface,
-                "normal": f.normal.tolist(), "offset": f.offset, "area": f.area,
-                "triangles": f.triangles.tolist(),
-            }
-            for f in geom.faces
-        ],
-    ) if geom.faces else None
+    aid = row.id
+    _bulk_insert(s, FaceRow.__tablename__,
+                 ["analysis_id", "idx", "surface_idx", "normal", "offset", "area", "triangles"],
+                 [(aid, f.index, f.surface, dumps(f.normal.tolist()), float(f.offset), float(f.area),
+                   dumps(f.triangles.tolist())) for f in geom.faces])
     if geom.surfaces:
-        s.execute(
-            sa.insert(SurfaceRow),
-            [
-                {
-                    "analysis_id": row.id, "idx": sf.index, "faces": sf.faces,
-                    "frame": geom.frames[sf.index].as_dict(), "offset": sf.offset,
-                    "area": sf.area,
-                    "rings": None if geom.regions[sf.index] is None
-                    else [r.tolist() for r in geom.regions[sf.index].rings],
-                }
-                for sf in geom.surfaces
-            ],
-        )
-    if geom.pairs:
-        s.execute(
-            sa.insert(PairRow),
-            [
-                {
-                    "analysis_id": row.id, "idx": p.index, "surface_a": p.a, "surface_b": p.b,
-                    "separation": p.separation, "angle_deg": p.angle_deg,
-                }
-                for p in geom.pairs
-            ],
-        )
+        # the frames' four vectors as lists, all at once (Frame.as_dict per row was slow)
+        vecs = {k: np.array([getattr(fr, k) for fr in geom.frames]).tolist()
+                for k in ("origin", "e1", "e2", "normal")}
+        _bulk_insert(s, SurfaceRow.__tablename__,
+                     ["analysis_id", "idx", "faces", "frame", "offset", "area", "rings"],
+                     [(aid, sf.index, dumps(list(sf.faces)),
+                       dumps({k: vecs[k][sf.index] for k in ("origin", "e1", "e2", "normal")}),
+                       float(sf.offset), float(sf.area),
+                       None if geom.regions[sf.index] is None
+                       else dumps([r.tolist() for r in geom.regions[sf.index].rings]))
+                      for sf in geom.surfaces])
+    _bulk_insert(s, PairRow.__tablename__,
+                 ["analysis_id", "idx", "surface_a", "surface_b", "separation", "angle_deg"],
+                 [(aid, p.index, p.a, p.b, float(p.separation), float(p.angle_deg)) for p in geom.pairs])
     return row
 
 
@@ -180,18 +185,7 @@ def add_run(
             "overlap_a": c["overlap_a"].tolist(), "overlap_b": c["overlap_b"].tolist(),
             "min_overlap": ov_min.tolist(), "width": c["width"].tolist(),
         }
-        rows = list(zip(*cols.values(), strict=True))
-        # One driver-level executemany with a positional statement: SQLAlchemy's Core
-        # insert builds a parameter dict per row (7 µs each), which was most of a small
-        # part's ingest in a profile; the driver does the same insert in a fifth of that.
-        conn = s.connection()
-        quote = conn.dialect.identifier_preparer.quote
-        mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"  # sqlite3 / psycopg
-        sql = (f"INSERT INTO {quote(GraspRow.__tablename__)} ({', '.join(map(quote, cols))}) "
-               f"VALUES ({', '.join([mark] * len(cols))})")
-        step = 20000
-        for k in range(0, n, step):
-            conn.exec_driver_sql(sql, rows[k : k + step])
+        _bulk_insert(s, GraspRow.__tablename__, list(cols), list(zip(*cols.values(), strict=True)))
     return row
 
 
