@@ -113,21 +113,28 @@ def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: Par
 def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartGeometry:
     """Rebuild a part's geometry from the database, with no clustering or contouring."""
     vertices, tri = mesh_from_blob(part_row.mesh)
+    # Core selects of the columns (rows, not ORM objects: the plate's 110k rows cost 1.4 s
+    # of instance bookkeeping that way)
+    f_t, s_t = FaceRow.__table__.c, SurfaceRow.__table__.c
     faces = [
-        PlanarFace(r.idx, np.asarray(r.triangles, dtype=np.int64), np.asarray(r.normal), r.offset, r.area, r.surface_idx)
-        for r in s.scalars(sa.select(FaceRow).where(FaceRow.analysis_id == analysis.id).order_by(FaceRow.idx))
+        PlanarFace(idx, np.asarray(t, dtype=np.int64), np.asarray(n), off, area, surf)
+        for idx, t, n, off, area, surf in s.execute(
+            sa.select(f_t.idx, f_t.triangles, f_t.normal, f_t.offset, f_t.area, f_t.surface_idx)
+            .where(f_t.analysis_id == analysis.id).order_by(f_t.idx))
     ]
     surfaces, frames, regions = [], [], []
-    for r in s.scalars(sa.select(SurfaceRow).where(SurfaceRow.analysis_id == analysis.id).order_by(SurfaceRow.idx)):
-        fr = Frame.from_dict(r.frame)
-        surfaces.append(Surface(r.idx, list(r.faces), fr.normal, r.offset, r.area))
+    for idx, face_ids, frame, off, area, rings in s.execute(
+            sa.select(s_t.idx, s_t.faces, s_t.frame, s_t.offset, s_t.area, s_t.rings)
+            .where(s_t.analysis_id == analysis.id).order_by(s_t.idx)):
+        fr = Frame.from_dict(frame)
+        surfaces.append(Surface(idx, list(face_ids), fr.normal, off, area))
         frames.append(fr)
-        if r.rings is None:  # in no pair: never contoured
+        if rings is None:  # in no pair: never contoured
             regions.append(None)
             continue
-        tri_ids = np.concatenate([faces[f].triangles for f in r.faces])
+        tri_ids = np.concatenate([faces[f].triangles for f in face_ids])
         regions.append(
-            Region(rings=[np.asarray(x, dtype=np.float64) for x in r.rings],
+            Region(rings=[np.asarray(x, dtype=np.float64) for x in rings],
                    triangles=fr.to_2d(vertices[tri[tri_ids]]))
         )
     pairs = [
