@@ -129,6 +129,45 @@ def _ratios(rows: list[dict]) -> None:
             r[f"{ref}_ratio"] = round(b / r["us_per_position"], 2) if b and r["us_per_position"] else None
 
 
+def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20x30") -> list[dict]:
+    """Whole ingests, each in a child process with its own empty database: wall time and
+    that process's peak resident memory (the bench process's own peak mixes every
+    measurement it made).  One row per part × grid step."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    rows = []
+    for path in paths:
+        for d in distances:
+            with tempfile.TemporaryDirectory() as tmp:
+                db = os.path.join(tmp, "bench.sqlite")
+                cmd = [sys.executable, "-m", "gripdb", "--quiet", "--db", db, "ingest", path,
+                       "-g", gripper, "--distance", str(d), "--jobs", "1", "--format", "json"]
+                out_path, err_path = os.path.join(tmp, "out"), os.path.join(tmp, "err")
+                t0 = time.perf_counter()
+                with open(out_path, "w") as out_f, open(err_path, "w") as err_f:
+                    proc = subprocess.Popen(cmd, stdout=out_f, stderr=err_f)
+                    # wait4: this child's own peak memory (RUSAGE_CHILDREN keeps the maximum
+                    # over every child so far)
+                    _, status, usage = os.wait4(proc.pid, 0)
+                seconds = time.perf_counter() - t0
+                proc.returncode = os.waitstatus_to_exitcode(status)
+                with open(out_path) as f:
+                    out = f.read()
+                with open(err_path) as f:
+                    err = f.read()
+                if proc.returncode != 0:
+                    raise InputError(f"ingest failed: {err.strip() or out.strip()}", path=path)
+                rep = json.loads(out)["parts"][0]
+                rows.append({"part": rep["part"], "distance mm": d, "potential": rep["potential"],
+                             "stored": rep["stored"], "seconds": round(seconds, 2),
+                             "peak RSS MB": round(usage.ru_maxrss / 1024, 1)})
+    return rows
+
+
 def peak_rss_mb() -> float:
     """This process's peak resident memory so far, in MB (Linux reports KiB)."""
     import resource

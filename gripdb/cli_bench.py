@@ -16,9 +16,14 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--repeat", type=int, default=3, show_default=True,
                   help="Best of N timings per backend and part.")
     @click.option("--seed", type=int, default=0, show_default=True)
+    @click.option("--ingest", "ingests", multiple=True, type=click.Path(exists=True, dir_okay=False),
+                  help="Also ingest this mesh whole (repeatable), in a child process per grid "
+                       "step, and report its time and peak resident memory.")
+    @click.option("--ingest-distance", "distances", multiple=True, type=float,
+                  help="Grid steps for --ingest (repeatable) [default: 5 and 1 mm].")
     @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
     @click.pass_obj
-    def bench(obj, parts, backends, gripper, subset, repeat, seed, as_json):
+    def bench(obj, parts, backends, gripper, subset, repeat, seed, ingests, distances, as_json):
         """Measure clipping backends on PARTS [default: the shipped samples]: potential and
         suitable positions, µs per position, and stability (share of placements whose
         overlap matches the exact reference within 1e-6 of the jaw's area)."""
@@ -27,9 +32,19 @@ def add_commands(cli: click.Group) -> None:
 
         rows = run_bench(parts=list(parts) or None, backends=list(backends) or None,
                          gripper=gripper, subset=subset, repeat=repeat, seed=seed)
+        whole = []
+        if ingests:
+            from .bench import ingest_memory
+
+            whole = ingest_memory(list(ingests), tuple(distances) or (5.0, 1.0), gripper)
         if as_json:
             from .bench import peak_rss_mb
 
-            echo_json({"rows": rows, "peak_rss_mb": peak_rss_mb()})
+            echo_json({"rows": rows, "peak_rss_mb": peak_rss_mb(), "ingest": whole})
         else:
             click.echo(render(rows))
+            if whole:
+                from .cli import render_table
+
+                click.echo("\nwhole ingests, each in its own process (--jobs 1, empty database):\n"
+                           + render_table(whole, list(whole[0])))

@@ -45,3 +45,25 @@ def test_bench_table_names_the_reference(tmp_path):
 def test_bench_unknown_backend():
     res = CliRunner().invoke(cli, ["bench", str(SAMPLES / "object_1.stl"), "--backend", "nope"])
     assert res.exit_code == 4 and "unknown backend 'nope'" in res.output
+
+
+def test_bench_ingest_reports_each_whole_ingest_in_its_own_process(tmp_path):
+    """``--ingest``: a child process per part × grid step, its own peak memory (wait4),
+    the same counts as an ingest here."""
+    from gripdb import api
+    from gripdb.pipeline import RunSettings
+    from gripdb.store import open_store
+
+    part = str(SAMPLES / "object_3.stl")
+    res = CliRunner().invoke(cli, ["bench", part, "--backend", "fast", "--repeat", "1",
+                                   "--ingest", part, "--ingest-distance", "5",
+                                   "--ingest-distance", "10", "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    whole = json.loads(res.output)["ingest"]
+    assert [(w["part"], w["distance mm"]) for w in whole] == [("object_3", 5.0), ("object_3", 10.0)]
+    store = open_store(f"sqlite:///{tmp_path / 'here.sqlite'}")
+    for w in whole:
+        here = api.ingest(store, part, "jaw-20x30", run=RunSettings(distance=w["distance mm"]))
+        assert (w["potential"], w["stored"]) == (here.potential, here.stored)
+        assert 20 < w["peak RSS MB"] < 4096 and w["seconds"] > 0
+    store.dispose()
