@@ -1,4 +1,4 @@
-"""Batched overlap areas by Green's theorem: all placements of a face in one numpy pass.
+"""Batched overlap areas by Green's theorem: all placements of a face in one compiled pass.
 
 Method
 ------
