@@ -78,6 +78,7 @@ def ingest_many(
     registry: Registry | None = None,
     jobs: int = 1,
     progress=None,
+    pair_progress=None,
 ):
     """Ingest several parts; yields ``(k, path, report or GripdbError)`` as each one ends.
 
@@ -85,8 +86,10 @@ def ingest_many(
     process at a time (load, analysis and clipping: everything but the write), and each
     result is written here, in this process, as it arrives -- the database sees one writer
     per ingest and the same short transactions as one by one.  The stored grasps are the
-    same as with ``jobs=1``.  A single part is instead split by face pairs (``ingest``).
-    ``progress(done, total)`` counts parts.  Closing the generator early stops the workers.
+    same as with ``jobs=1``.  One part, or ``jobs=1``: parts in turn, each one's face pairs
+    spread over ``jobs`` processes (as ``ingest``), with ``pair_progress(k, path)`` giving
+    that part's ``progress(done, total)`` in pairs.  ``progress(done, total)`` counts parts.
+    Closing the generator early stops the workers.
     """
     reg = registry or get_registry()
     grip, be = _check(store, gripper, backend, run, analysis, reg)
@@ -95,7 +98,8 @@ def ingest_many(
         for k, path in enumerate(paths):
             try:
                 t0 = time.perf_counter()
-                got = _compute(store, path, *args, None, 1, t0)
+                pairs = pair_progress(k, path) if pair_progress is not None else None
+                got = _compute(store, path, *args, pairs, jobs, t0)
                 yield k, path, (got if isinstance(got, IngestReport) else _write(store, got, force))
             except GripdbError as exc:
                 yield k, path, exc

@@ -79,28 +79,22 @@ class Progress:
         self._shown = False
 
     def for_part(self, path: str, k: int, n: int):
-        if not self.enabled:
-            return None
+        """The callback for one part's face pairs."""
         name = os.path.basename(path)
-
-        def show(done: int, total: int) -> None:
-            width = 30
-            filled = int(width * done / total) if total else width
-            sys.stderr.write(f"\r[{k + 1}/{n}] {name[:30]:<30} [{'#' * filled}{'.' * (width - filled)}] "
-                             f"{done}/{total} pairs")
-            sys.stderr.flush()
-            self._shown = True
-
-        return show
+        return self._callback(f"[{k + 1}/{n}] {name[:30]:<30} ", "pairs")
 
     def for_parts(self, n: int):
+        """The callback for parts done, when parts run side by side."""
+        return self._callback("", "parts")
+
+    def _callback(self, label: str, unit: str):
         if not self.enabled:
             return None
 
         def show(done: int, total: int) -> None:
             width = 30
             filled = int(width * done / total) if total else width
-            sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} parts")
+            sys.stderr.write(f"\r{label}[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {unit}")
             sys.stderr.flush()
             self._shown = True
 
@@ -111,18 +105,6 @@ class Progress:
             sys.stderr.write("\r\033[K")
             sys.stderr.flush()
             self._shown = False
-
-
-def _one_by_one(api, obj, parts, gripper, settings, backend, units, force, reg, jobs, bar):
-    """Parts in turn, each spread over ``jobs`` processes by face pairs: yields like
-    ``api.ingest_many``."""
-    for k, path in enumerate(parts):
-        try:
-            yield k, path, api.ingest(obj.store, path, gripper, run=settings, backend=backend,
-                                      units=units, force=force, registry=reg,
-                                      progress=bar.for_part(path, k, len(parts)), jobs=jobs)
-        except GripdbError as exc:
-            yield k, path, exc
 
 
 def echo_json(obj) -> None:
@@ -195,14 +177,13 @@ def make_cli() -> click.Group:
         reg.get("backend", backend)
         reports, failed = {}, []
         bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
-        if len(parts) > 1 and jobs > 1:
-            # whole parts over the processes; each part then runs on one
-            outcomes = api.ingest_many(obj.store, list(parts), gripper, run=settings,
-                                       backend=backend, units=units, force=force, registry=reg,
-                                       jobs=jobs, progress=bar.for_parts(len(parts)))
-        else:
-            outcomes = _one_by_one(api, obj, parts, gripper, settings, backend, units, force,
-                                   reg, jobs, bar)
+        # several parts with jobs > 1: whole parts over the processes, each then on one;
+        # otherwise parts in turn, each one's face pairs over the processes
+        outcomes = api.ingest_many(
+            obj.store, list(parts), gripper, run=settings, backend=backend, units=units,
+            force=force, registry=reg, jobs=jobs,
+            progress=bar.for_parts(len(parts)) if len(parts) > 1 and jobs > 1 else None,
+            pair_progress=lambda k, path: bar.for_part(path, k, len(parts)))
         for k, path, got in outcomes:
             if isinstance(got, GripdbError):
                 bar.done()

@@ -180,7 +180,7 @@ def grid_inside(region: Region, distance: float, eps: float = 1e-9) -> np.ndarra
     """``region.contains`` for the points of :func:`grid` over the region's own bounds
     (one per centre, in grid order), computed by the compiled kernel row by row: the same
     answers, in time proportional to the edges' rows plus the points, not their product."""
-    from .clipping.fast import _kernel
+    from .clipping.fast import _kernel, ring_arrays
 
     xmin, ymin, xmax, ymax = region.bounds
     nx, ny = grid_shape(region.bounds, distance)
@@ -188,12 +188,10 @@ def grid_inside(region: Region, distance: float, eps: float = 1e-9) -> np.ndarra
     if kernel is None:  # a checkout without the compiled kernel
         centres = grid(region.bounds, distance, 1)
         return region.contains(centres[:, :2], eps)
-    rings = [r for r in region.rings if len(r) >= 2]
+    pts, sizes = ring_arrays(region)
     out = np.zeros(nx * ny, dtype=np.uint8)
-    if rings:
+    if len(sizes):
         tol = eps * max(xmax - xmin, ymax - ymin, 1.0)
-        pts = np.ascontiguousarray(np.concatenate(rings), dtype=np.float64)
-        sizes = np.array([len(r) for r in rings], dtype=np.int32)
         kernel.grid_in_region(pts, sizes, float(xmin), float(ymin), float(distance), nx, ny, tol, out)
     return out.astype(bool)
 

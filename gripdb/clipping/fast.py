@@ -100,6 +100,16 @@ def jaw_trapezoids(jaw: np.ndarray) -> np.ndarray:
     return np.array(rows, dtype=np.float64).reshape(-1, 8)
 
 
+def ring_arrays(region: Region) -> tuple[np.ndarray, np.ndarray]:
+    """A region's rings (those with 2 or more vertices) as the kernel takes them: all
+    vertices ``(n, 2)`` float64, contiguous, and each ring's length as int32."""
+    rings = [r for r in region.rings if len(r) >= 2]
+    if not rings:
+        return np.zeros((0, 2)), np.zeros(0, dtype=np.int32)
+    pts = np.ascontiguousarray(np.concatenate(rings), dtype=np.float64)
+    return pts, np.array([len(r) for r in rings], dtype=np.int32)
+
+
 def _kernel():
     """The compiled module (``None`` in a checkout whose extension was never built)."""
     try:
@@ -164,11 +174,9 @@ class FastBackend(ClippingBackend):
     def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
         pl = np.ascontiguousarray(placements, dtype=np.float64).reshape(-1, 3)
         out = np.zeros(len(pl))
-        rings = [r for r in region.rings if len(r) >= 2]
-        if len(pl) == 0 or not rings:
+        pts, sizes = ring_arrays(region)
+        if len(pl) == 0 or not len(sizes):
             return out
-        pts = np.ascontiguousarray(np.concatenate(rings), dtype=np.float64)
-        sizes = np.array([len(r) for r in rings], dtype=np.int32)
         traps, box, area, (cw, ch, rw, rh) = self._jaw(np.asarray(jaw, dtype=np.float64))
         _kernel().overlap_areas(pts, sizes, pl, traps, box, area, cw, ch, rw, rh, out)
         return out
