@@ -20,6 +20,7 @@ def add_commands(cli: click.Group) -> None:
         from . import api
         from .cli import grasps_csv
         from .errors import SettingsError
+        from .files import write_atomic
 
         ext = output.rsplit(".", 1)[-1].lower() if "." in output else ""
         if ext not in ("json", "csv"):
@@ -27,12 +28,7 @@ def add_commands(cli: click.Group) -> None:
         grasps = api.query(obj.store, part=part, gripper=gripper, min_overlap=min_overlap)
         text = (json.dumps({"count": len(grasps), "grasps": grasps}, indent=2) + "\n"
                 if ext == "json" else grasps_csv(grasps))
-        tmp = output + ".part"
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        import os
-
-        os.replace(tmp, output)  # never a half-written export
+        write_atomic(output, text)  # never a half-written export, never through a link
         if not obj.quiet:
             click.echo(f"wrote {len(grasps)} grasps to {output}", err=True)
 

@@ -13,7 +13,9 @@ matplotlib is imported inside the functions (Agg backend), so ``import gripdb`` 
 
 from __future__ import annotations
 
+import io
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +23,7 @@ import sqlalchemy as sa
 
 from .contours import Frame
 from .errors import GripdbError, NotFoundError, SettingsError
+from .files import write_atomic
 from .geometry import Region, place, signed_area
 from .pipeline import project_region
 from .store.models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
@@ -330,7 +333,12 @@ def plot_grasps(
         fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
         height = fig.get_figheight()
         fig.tight_layout(rect=(0, legend_in / height, 1, 1 - title_in / height))
-        fig.savefig(out, dpi=dpi)
+        fmt = out.rsplit(".", 1)[-1].lower() if "." in os.path.basename(out) else "png"
+        if fmt not in fig.canvas.get_supported_filetypes():
+            raise SettingsError(f"cannot draw a plot as .{fmt}", hint="use .png, .svg or .pdf")
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=dpi, format=fmt)
+        write_atomic(out, buf.getvalue())
     finally:
         plt.close(fig)
     data.panels = panels
@@ -424,12 +432,9 @@ def export_scene(store, part: str, gripper: str, out: str, top: int = 20,
                             hint="use .glb or .html")
     scene, grasps = build_scene(store, part, gripper, top, min_overlap)
     if ext == "glb":
-        data = scene.export(file_type="glb")
-        with open(out, "wb") as fh:
-            fh.write(data)
+        write_atomic(out, scene.export(file_type="glb"))
     else:
         from trimesh.viewer import scene_to_html
 
-        with open(out, "w", encoding="utf-8") as fh:
-            fh.write(scene_to_html(scene))
+        write_atomic(out, scene_to_html(scene))
     return grasps

@@ -6,6 +6,7 @@ import shapely
 from geometries import L_JAW, RECT_JAW, oracle_areas, placements, region_from_shapely, regions
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.integrate import trapezoid  # numpy >= 2 only has np.trapezoid
 
 from gripdb.clipping.fast import FastBackend, area_below, edge_integrals, jaw_trapezoids
 from gripdb.geometry import Region, signed_area
@@ -144,7 +145,7 @@ def test_empty_inputs_and_the_helpers():
     # a unit-slope segment crossing the whole jaw: ∫ (clamp(x) + 10) dy over y -15..15
     v = edge_integrals(np.array([-30.0]), np.array([-30.0]), np.array([30.0]), np.array([1.0]),
                        jaw_trapezoids(RECT_JAW))
-    assert v[0] == pytest.approx(np.trapezoid(np.clip(np.linspace(-15, 15, 30001), -10, 10) + 10,
+    assert v[0] == pytest.approx(trapezoid(np.clip(np.linspace(-15, 15, 30001), -10, 10) + 10,
                                               np.linspace(-15, 15, 30001)), rel=1e-8)
 
 

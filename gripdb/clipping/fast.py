@@ -150,7 +150,7 @@ class FastBackend(ClippingBackend):
         self.ring = float(ring)
         self._jaws: dict[bytes, tuple] = {}
 
-    def unavailable_reason(self) -> str | None:
+    def missing(self) -> str | None:
         if _kernel() is None:
             return ("its compiled kernel is not built in this checkout; "
                     "run: python -m pip install -e .")

@@ -1,4 +1,11 @@
-"""manifold3d's ``CrossSection`` (Clipper2 inside) as a clipping backend."""
+"""manifold3d's ``CrossSection`` (Clipper2 inside) as a clipping backend.
+
+Works on manifold3d 3.x and 4.x.  3.x takes a fill rule with the contours
+(``CrossSection(contours, FillRule.NonZero)``); 4.0 dropped ``FillRule`` and always fills by
+the Positive rule.  A :class:`~gripdb.geometry.Region` has outer rings counter-clockwise and
+holes clockwise, rings not crossing, so every point's winding number is 0 or 1 and the
+Positive and non-zero rules fill the same set: both versions give the same areas.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +15,18 @@ from ..geometry import Region, place_many
 from .base import ClippingBackend
 
 
+def cross_section(m3d, rings: list[np.ndarray]):
+    """A ``CrossSection`` of ``rings`` under the non-zero rule, on manifold3d 3.x or 4.x."""
+    fill = getattr(m3d, "FillRule", None)
+    if fill is not None:  # manifold3d < 4: the rule is named
+        return m3d.CrossSection(rings, fill.NonZero)
+    return m3d.CrossSection(rings)  # manifold3d >= 4: Positive, the same for our regions
+
+
 class ManifoldBackend(ClippingBackend):
     name = "manifold"
     description = "manifold3d CrossSection intersection (Clipper2), one call per placement"
+    requires = ("manifold3d",)
 
     def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
         import manifold3d as m3d
@@ -19,13 +35,10 @@ class ManifoldBackend(ClippingBackend):
         out = np.zeros(len(placements))
         if len(placements) == 0 or not region.rings:
             return out
-        # the region's rings follow the non-zero rule explicitly (holes wind clockwise);
-        # CrossSection's default fill rule (Positive) would give the same answer here, but
-        # the rule is the contract, so it is named
         cs = region.cache.get("manifold")
         if cs is None:
-            cs = m3d.CrossSection([np.asarray(r) for r in region.rings], m3d.FillRule.NonZero)
+            cs = cross_section(m3d, [np.asarray(r) for r in region.rings])
             region.cache["manifold"] = cs
         for k, poly in enumerate(place_many(jaw, placements)):
-            out[k] = (cs ^ m3d.CrossSection([poly], m3d.FillRule.NonZero)).area()
+            out[k] = (cs ^ cross_section(m3d, [poly])).area()
         return out

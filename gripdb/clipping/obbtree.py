@@ -185,7 +185,9 @@ class ObbTreeBackend(ClippingBackend):
     exact = False
     slow = True
 
-    def unavailable_reason(self) -> str | None:
+    requires = ("vtk", "manifold3d")
+
+    def missing(self) -> str | None:
         try:
             _vtk()
         except ImportError:

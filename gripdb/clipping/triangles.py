@@ -81,6 +81,7 @@ def padded_area(polys: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 class TrianglesBackend(ClippingBackend):
     name = "triangles"
+    requires = ("manifold3d",)
     description = "the paper's triangle-triangle reference: face triangles against jaw triangles"
     slow = True
 

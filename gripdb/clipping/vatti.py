@@ -30,6 +30,7 @@ def to_int_paths(rings, scale: float) -> list:
 
 class VattiBackend(ClippingBackend):
     name = "vatti"
+    requires = ("pyclipper",)
     description = "Vatti clipping (pyclipper), one library call per placement (the paper's method)"
 
     def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:

@@ -112,6 +112,10 @@ def operational_error(exc: sa.exc.OperationalError, where: str) -> StoreError:
     return StoreError(f"database error: {msg}", path=where)
 
 
+#: the databases gripdb is tested on (CI runs the suite on both)
+SUPPORTED_BACKENDS = ("sqlite", "postgresql")
+
+
 def _describe(url: str) -> str:
     u = make_url(url)
     return u.database if u.get_backend_name() == "sqlite" else u.render_as_string(hide_password=True)
@@ -124,8 +128,16 @@ def open_store(url: str | None = None, migrate: bool = True) -> Store:
     from alembic.script import ScriptDirectory
 
     url = resolve_url(url)
+    try:
+        backend = make_url(url).get_backend_name()
+    except sa.exc.ArgumentError:
+        raise StoreError(f"not a database URL: {url!r}",
+                         hint="use sqlite:///FILE or postgresql://USER@HOST/DB") from None
+    if backend not in SUPPORTED_BACKENDS:
+        raise StoreError(f"unsupported database {backend!r} in {_describe(url)}",
+                         hint="gripdb stores in sqlite:///FILE or postgresql://USER@HOST/DB")
     where = _describe(url)
-    is_sqlite = make_url(url).get_backend_name() == "sqlite"
+    is_sqlite = backend == "sqlite"
     if is_sqlite:
         path = make_url(url).database
         if path and path != ":memory:":
@@ -142,7 +154,12 @@ def open_store(url: str | None = None, migrate: bool = True) -> Store:
         engine = _sqlite_engine(url, immediate=False)
         write_engine = _sqlite_engine(url, immediate=True)
     else:
-        engine = write_engine = sa.create_engine(url, pool_pre_ping=True)
+        try:
+            engine = write_engine = sa.create_engine(url, pool_pre_ping=True)
+        except ModuleNotFoundError as exc:
+            raise StoreError(f"no driver for {backend}: {exc.name} is not installed", path=where,
+                             hint="pip install 'gripdb[postgresql]'" if exc.name.startswith("psycopg")
+                             else f"pip install {exc.name}") from None
     try:
         with engine.connect() as conn:
             current = MigrationContext.configure(conn).get_current_revision()
