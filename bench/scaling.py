@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gripdb.bench import markdown
 from gripdb.clipping.fast import FastBackend
 from gripdb.geometry import Region
+from gripdb.tables import markdown
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -50,7 +50,7 @@ def disc(n: int, r: float = 60.0) -> Region:
 
 
 def placements_for(region, step: float, rotations: int = 6) -> np.ndarray:
-    from gripdb.pipeline import grid
+    from gripdb.placement import grid
 
     pl = grid(region.bounds, step, rotations)
     return pl[region.contains(pl[:, :2])]

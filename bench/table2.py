@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from gripdb.bench import markdown
+from gripdb.tables import markdown
 
 ROOT = Path(__file__).resolve().parent.parent
 

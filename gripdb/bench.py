@@ -55,8 +55,10 @@ def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat
               distance=5.0, rotations=6) -> list[dict]:
     from .geometry import signed_area
     from .mesh import load_part, part_name
-    from .pipeline import RunSettings, analyse_part, orientations, pair_job
+    from .pipeline import analyse_part
+    from .placement import orientations, pair_job
     from .plugins import get_registry
+    from .settings import RunSettings
 
     reg = get_registry()
     grip = reg.get("gripper", gripper)
@@ -175,16 +177,8 @@ def peak_rss_mb() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
-def markdown(table: list[dict]) -> str:
-    """Rows of dicts as a markdown table (the bench scripts print these for the README)."""
-    cols = list(table[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in table]
-    return "\n".join(lines)
-
-
 def render(rows: list[dict]) -> str:
-    from .cli import render_table
+    from .tables import render_table
 
     shown = []
     for r in rows:

@@ -16,11 +16,15 @@ class GripdbError(Exception):
 
     exit_code = EXIT_INTERNAL
 
-    def __init__(self, message: str, *, hint: str | None = None, path: str | None = None):
+    def __init__(self, message: str, *, hint: str | None = None, path: str | None = None,
+                 field: str | None = None):
         super().__init__(message)
         self.message = message
         self.hint = hint
         self.path = path
+        #: the setting the error is about (``distance``, ``units``, ...), for a caller that
+        #: names settings its own way (the CLI says ``--distance``)
+        self.field = field
 
     def one_line(self) -> str:
         text = f"{self.path}: {self.message}" if self.path else self.message

@@ -2,8 +2,9 @@
 
 Grippers come from three places: gripdb's own (:func:`builtin_grippers`), plugins (the
 ``register_grippers`` hook) and the database (``gripdb gripper add``: rows of the
-``grippers`` table whose ``source`` is ``user``).  :func:`resolve` looks a name up in that
-order of the first two, then the third.
+``grippers`` table whose ``source`` is ``user``).  This module is the model and the parsing
+of what a user types; keeping user grippers in the database, and looking a name up in all
+three places, is :mod:`gripdb.store.grippers`.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError, NotFoundError, SettingsError
+from .errors import InputError, SettingsError
 from .geometry import orient, signed_area
 
 #: ``source`` of the grippers a user added to the database (``gripdb gripper add``)
@@ -417,7 +418,7 @@ def _vec(v) -> str:
     return "(" + ", ".join(f"{float(x):.4g}" for x in np.asarray(v) + 0.0) + ")"
 
 
-# --- user grippers in the database ----------------------------------------------------
+# --- user grippers: the model ------------------------------------------------------------
 
 
 def is_user_source(source: str | None) -> bool:
@@ -461,108 +462,6 @@ def user_source(g: Gripper) -> str:
     return text
 
 
-def gripper_from_row(row) -> Gripper:
-    """A :class:`Gripper` back from a ``grippers`` row."""
-    extra = {}
-    if row.source and row.source.startswith(USER_SOURCE + " {"):
-        try:
-            extra = json.loads(row.source[len(USER_SOURCE) + 1:])
-        except ValueError:
-            extra = {}
-    g = Gripper(name=row.name, jaw_a=np.asarray(row.jaw_a, dtype=np.float64),
-                jaw_b=None if row.jaw_b is None else np.asarray(row.jaw_b, dtype=np.float64),
-                opening_min=row.opening_min, opening_max=row.opening_max,
-                source=USER_SOURCE if is_user_source(row.source) else row.source,
-                description=extra.get("description", ""), finger_mesh=extra.get("finger_mesh"))
-    return g
-
-
-def resolve(store, name: str, registry=None) -> Gripper:
-    """The gripper called ``name``: from the registry (built-in and plugins), else from the
-    database's user-added grippers; :class:`NotFoundError` (exit 4) naming both."""
-    from .plugins import get_registry
-
-    reg = registry or get_registry()
-    if name in reg.entries["gripper"]:
-        return reg.get("gripper", name)
-    rows = []
-    if store is not None:
-        from .store import repo
-
-        with store.read() as s:
-            row = repo.find_user_gripper(s, name)
-            if row is not None:
-                return gripper_from_row(row)
-            rows = repo.user_gripper_rows(s)
-    known = sorted(set(reg.names("gripper")) | {r.name for r in rows})
-    raise NotFoundError(f"unknown gripper {name!r}", hint="known: " + (", ".join(known) or "none"))
-
-
-def add_user_gripper(store, g: Gripper, replace: bool = False, cascade: bool = False,
-                     registry=None) -> str:
-    """Store user gripper ``g``; returns ``added``, ``unchanged`` or ``replaced``.
-
-    Refused: a name a built-in or plugin gripper has; a name a non-user row has (a
-    plugin's gripper that was used in a run); a definition another gripper already has
-    (runs are found by definition); a different definition under an existing user name
-    without ``replace``; replacing a definition that stored runs use without ``cascade``
-    (those runs and their grasps are then deleted with it, in the same transaction)."""
-    from .plugins import get_registry
-    from .store import repo
-
-    reg = registry or get_registry()
-    if g.name in reg.entries["gripper"]:
-        plugin = reg.entries["gripper"][g.name].plugin
-        raise SettingsError(f"gripper {g.name!r} is already defined by {plugin}",
-                            hint="pick another name")
-    for e in reg.all("gripper"):
-        if e.obj.definition_hash == g.definition_hash:
-            raise SettingsError(f"gripper {g.name!r} has the same definition as {e.name!r} ({e.plugin})",
-                                hint=f"use {e.name!r}")
-    with store.write() as s:
-        same = repo.find_gripper_by_hash(s, g.definition_hash)
-        if same is not None and same.name != g.name:
-            raise SettingsError(f"gripper {g.name!r} has the same definition as the stored gripper {same.name!r}",
-                                hint=f"use {same.name!r}")
-        others = repo.gripper_rows_named(s, g.name)
-        foreign = [r for r in others if not is_user_source(r.source)]
-        if foreign:
-            raise SettingsError(f"a gripper named {g.name!r} from {foreign[0].source!r} is stored with runs",
-                                hint="pick another name")
-        if same is not None:
-            return "unchanged"  # the very definition under this name: nothing to do
-        if others and not replace:
-            raise SettingsError(f"user gripper {g.name!r} exists with a different definition",
-                                hint="pass --replace to replace it")
-        for old in others:
-            repo.delete_gripper(s, old, cascade=cascade)
-        repo.add_user_gripper(s, g, user_source(g))
-        return "replaced" if others else "added"
-
-
-def remove_user_gripper(store, name: str, cascade: bool = False, registry=None) -> dict:
-    """Delete user gripper ``name``; with ``cascade`` also the runs (and grasps) that use
-    it, all in one transaction.  Returns ``{"name", "runs", "grasps"}`` deleted."""
-    from .plugins import get_registry
-    from .store import repo
-
-    reg = registry or get_registry()
-    with store.write() as s:
-        rows = repo.gripper_rows_named(s, name)
-        mine = [r for r in rows if is_user_source(r.source)]
-        if not mine:
-            if name in reg.entries["gripper"]:
-                raise SettingsError(f"gripper {name!r} comes from {reg.entries['gripper'][name].plugin}, "
-                                    "not from the database", hint="only grippers added with 'gripdb gripper add' can be removed")
-            raise NotFoundError(f"no user gripper {name!r} in the database",
-                                hint="'gripdb gripper list' shows the grippers known")
-        runs = grasps = 0
-        for row in mine:
-            r, g = repo.delete_gripper(s, row, cascade=cascade)
-            runs, grasps = runs + r, grasps + g
-        return {"name": name, "runs": runs, "grasps": grasps}
-
-
 def describe(g: Gripper, origin: str) -> dict:
     """What ``gripdb gripper show`` and ``list`` print about a gripper."""
     return {
@@ -574,36 +473,3 @@ def describe(g: Gripper, origin: str) -> dict:
         "description": g.description, "finger_mesh": g.finger_mesh,
         "definition_hash": g.definition_hash,
     }
-
-
-def list_all_grippers(store, registry=None) -> list[dict]:
-    """Every gripper known: the registry's (built-in and plugins) and the database's
-    user-added ones (``plugin`` is ``database`` for those), sorted by name."""
-    from .plugins import get_registry
-    from .store import repo
-
-    reg = registry or get_registry()
-    out = [describe(e.obj, e.plugin) for e in reg.all("gripper")]
-    if store is not None:
-        with store.read() as s:
-            for row in repo.user_gripper_rows(s):
-                if row.name not in reg.entries["gripper"]:
-                    out.append(describe(gripper_from_row(row), "database"))
-    return sorted(out, key=lambda r: r["name"])
-
-
-def show(store, name: str, registry=None) -> dict:
-    """One gripper, as :func:`describe`, plus the number of stored runs that use it."""
-    from .plugins import get_registry
-    from .store import repo
-
-    reg = registry or get_registry()
-    g = resolve(store, name, reg)
-    origin = reg.entries["gripper"][name].plugin if name in reg.entries["gripper"] else "database"
-    d = describe(g, origin)
-    d["runs"] = 0
-    if store is not None:
-        with store.read() as s:
-            row = repo.find_gripper_by_hash(s, g.definition_hash)
-            d["runs"] = 0 if row is None else repo.run_count(s, row.id)
-    return d

@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import GripdbError, InputError, SettingsError
+from . import settings
+from .errors import GripdbError, InputError
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -20,7 +21,7 @@ MAX_COORDINATE_MM = 1e9
 METRES_SUSPECT_DIAGONAL_MM = 1.0
 
 #: factors from a unit name to millimetres
-UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4, "ft": 304.8, "um": 1e-3}
+UNITS = settings.UNITS  # kept here too: plugins written against 0.1 import it from gripdb.mesh
 
 
 @dataclass
@@ -272,6 +273,7 @@ def load_part(
     units: str = "mm",
     tol: Tolerances = DEFAULT,
     limits: Limits | None = None,
+    content_hash: str | None = None,
 ) -> Part:
     """Load ``path`` as a :class:`Part` in millimetres.
 
@@ -283,8 +285,7 @@ def load_part(
     :mod:`gripdb.limits` before the heavy work.
     """
     limits = limits or current_limits()
-    if units not in UNITS:
-        raise SettingsError(f"--units {units!r} is unknown", hint="use one of " + ", ".join(UNITS))
+    settings.unit_scale(units)
     if not os.path.exists(path):
         raise InputError("no such file", path=path)
     if os.path.isdir(path):
@@ -324,7 +325,7 @@ def load_part(
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            return _clean(path, vertices, faces, units, tol, warns)
+            return _clean(path, vertices, faces, units, tol, warns, content_hash)
     except GripdbError:
         raise
     except MemoryError as exc:
@@ -372,7 +373,7 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
     return vertices, faces
 
 
-def _clean(path, vertices, faces, units, tol, warns) -> Part:
+def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     import trimesh
 
     vertices = vertices * UNITS[units]
@@ -414,7 +415,7 @@ def _clean(path, vertices, faces, units, tol, warns) -> Part:
     return Part(
         name=part_name(path),
         path=path,
-        content_hash=file_hash(path),
+        content_hash=content_hash or file_hash(path),
         units=units,
         vertices=np.asarray(mesh.vertices, dtype=np.float64),
         faces=np.asarray(mesh.faces, dtype=np.int64),

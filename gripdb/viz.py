@@ -19,14 +19,12 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import sqlalchemy as sa
 
-from .contours import Frame
 from .errors import GripdbError, NotFoundError, SettingsError
 from .files import write_atomic
 from .geometry import Region, place, signed_area
-from .pipeline import project_region
-from .store.models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
+from .placement import project_region
+from .store import reads, repo
 from .tolerances import DEFAULT
 
 #: colours (RGB 0..1); the tests look for INTERSECTION_RGB in the pictures
@@ -79,72 +77,36 @@ class PlotData:
     total: int
 
 
-def newest_run(s, part: str, gripper: str) -> tuple[RunRow, PartRow, GripperRow]:
-    """The newest stored run of ``part`` × ``gripper``; NotFoundError names what is missing."""
-    parts = list(s.scalars(sa.select(PartRow).where(PartRow.name == part)))
-    if not parts:
-        raise NotFoundError(f"unknown part {part!r}",
-                            hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
-    row = s.execute(
-        sa.select(RunRow, PartRow, GripperRow)
-        .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
-        .join(PartRow, AnalysisRow.part_id == PartRow.id)
-        .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .where(PartRow.name == part, GripperRow.name == gripper)
-        .order_by(RunRow.id.desc())
-        .limit(1)
-    ).first()
-    if row is None:
-        raise NotFoundError(f"no stored grasps for part {part!r} and gripper {gripper!r}",
-                            hint=f"run 'gripdb ingest ... --gripper {gripper}' first")
-    return row[0], row[1], row[2]
-
-
-def _check_threshold(run: RunRow, min_overlap: float) -> None:
-    if not (0 <= min_overlap <= 100):
-        raise SettingsError(f"--min-overlap must be within 0..100, got {min_overlap}")
-    if min_overlap < run.store_min_overlap - DEFAULT.overlap_eps:
-        raise SettingsError(
-            f"--min-overlap {min_overlap:g} is below the storage floor {run.store_min_overlap:g} "
-            f"of the stored run {run.id}",
-            hint="re-ingest with a lower --store-min-overlap and --force",
-        )
-
-
 def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -> PlotData:
-    """Every (pair, way round) of the newest run of ``part`` × ``gripper`` that has grasps at
-    ``min_overlap``, most grasps first; from the database only."""
+    """Every (pair, way round) of the run that answers for ``part`` × ``gripper``
+    (:func:`gripdb.store.reads.answering_runs`) that has grasps at ``min_overlap``, most
+    grasps first; from the database only."""
     with store.read() as s:
-        run, prow, grow = newest_run(s, part, gripper)
-        _check_threshold(run, min_overlap)
-        rows = s.execute(
-            sa.select(GraspRow.pair_idx, GraspRow.reversed, GraspRow.x, GraspRow.y,
-                      GraspRow.angle_deg, GraspRow.overlap_a, GraspRow.overlap_b)
-            .where(GraspRow.run_id == run.id,
-                   GraspRow.min_overlap >= min_overlap - DEFAULT.overlap_eps)
-            .order_by(GraspRow.min_overlap.desc(), GraspRow.id)
-        ).all()
-        pairs = {p.idx: p for p in s.scalars(sa.select(PairRow).where(PairRow.analysis_id == run.analysis_id))}
-        surfaces = {r.idx: r for r in s.scalars(sa.select(SurfaceRow).where(SurfaceRow.analysis_id == run.analysis_id))}
-        jaw_a = np.asarray(grow.jaw_a, dtype=np.float64)
-        jaw_b = jaw_a if grow.jaw_b is None else np.asarray(grow.jaw_b, dtype=np.float64)
-        groups: dict[tuple[int, bool], list] = {}
-        for r in rows:
-            groups.setdefault((int(r[0]), bool(r[1])), []).append(r)
-        panels = []
-        for (pidx, rev), grp in groups.items():
-            p = pairs[pidx]
-            ia, ib = (p.surface_b, p.surface_a) if rev else (p.surface_a, p.surface_b)
-            sa_row, sb_row = surfaces[ia], surfaces[ib]
-            fa, fb = Frame.from_dict(sa_row.frame), Frame.from_dict(sb_row.frame)
-            reg_a = Region(rings=[np.asarray(x, dtype=np.float64) for x in sa_row.rings])
-            reg_b = project_region(Region(rings=[np.asarray(x, dtype=np.float64) for x in sb_row.rings]), fb, fa)
-            arr = np.asarray([g[2:] for g in grp], dtype=np.float64)
-            placements = np.column_stack([arr[:, 0], arr[:, 1], np.radians(arr[:, 2])])
-            panels.append(Panel(pidx, rev, ia, ib, float(p.separation), reg_a, reg_b, jaw_a, jaw_b,
-                                placements, arr[:, 3], arr[:, 4]))
-        panels.sort(key=lambda x: (-x.count, x.pair, x.reversed))
-        return PlotData(prow.name, grow.name, float(min_overlap), panels, len(rows))
+        answering = reads.answering_runs(s, part, gripper)
+        reads.check_threshold(answering, min_overlap)
+        a = answering[-1]
+        geo = reads.run_geometry(s, a)
+        cols = reads.grasp_columns(s, [a.run.id],
+                                   [reads.GraspRow.min_overlap >= min_overlap - DEFAULT.overlap_eps])
+    groups: dict[tuple[int, bool], np.ndarray] = {}
+    keys = list(zip(cols["pair"].tolist(), cols["reversed"].tolist(), strict=True))
+    for k, key in enumerate(keys):
+        groups.setdefault((int(key[0]), bool(key[1])), []).append(k)
+    panels = []
+    for (pidx, rev), rows in groups.items():
+        ia, ib = geo.faces(pidx, rev)
+        fa, fb = geo.frame(ia), geo.frame(ib)
+        reg_a = Region(rings=[np.asarray(x, dtype=np.float64) for x in geo.surfaces[ia].rings])
+        reg_b = project_region(Region(rings=[np.asarray(x, dtype=np.float64)
+                                             for x in geo.surfaces[ib].rings]), fb, fa)
+        rows = np.asarray(rows)
+        placements = np.column_stack([cols["x"][rows], cols["y"][rows],
+                                      np.radians(cols["angle_deg"][rows])])
+        panels.append(Panel(pidx, rev, ia, ib, float(geo.pairs[pidx].separation), reg_a, reg_b,
+                            geo.jaw_a, geo.jaw_b, placements, cols["overlap_a"][rows],
+                            cols["overlap_b"][rows]))
+    panels.sort(key=lambda x: (-x.count, x.pair, x.reversed))
+    return PlotData(a.part.name, a.gripper.name, float(min_overlap), panels, len(keys))
 
 
 def spread_out(points: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
@@ -192,7 +154,7 @@ def intersection(region: Region, polygons: list[np.ndarray]) -> list[np.ndarray]
     with pyclipper."""
     import pyclipper
 
-    from .clipping.vatti import clipper_scale, to_int_paths
+    from .clipping.clipper import clipper_scale, to_int_paths
 
     if not region.rings or not len(polygons):
         return []
@@ -284,7 +246,8 @@ def plot_grasps(
     with ``all_pairs``, one panel per pair that has grasps at the threshold.
     """
     if max_footprints < 0:
-        raise SettingsError(f"--max-footprints must be >= 0, got {max_footprints}")
+        raise SettingsError(f"the footprints to draw must be >= 0, got {max_footprints}",
+                            field="max_footprints")
     data = load_plot_data(store, part, gripper, min_overlap)
     if not data.panels:
         raise NotFoundError(f"no grasps of part {part!r} with gripper {gripper!r} at "
@@ -387,22 +350,15 @@ def _colour(k: int, n: int) -> list[int]:
     return [int(255 * r), int(255 * g), int(255 * b), 255]
 
 
-def build_scene(store, part: str, gripper: str, top: int = 20, min_overlap: float = 100.0):
-    """The part's mesh (geometry ``part``) and, for each of the ``top`` best grasps, plates
-    ``grasp_<k>_a`` and ``grasp_<k>_b`` on its two contact polygons.  Returns
-    ``(scene, grasps)``."""
+def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap: float = 100.0):
+    """The part's mesh (geometry ``part``) and, for each of ``grasps`` (query records,
+    best first), plates ``grasp_<k>_a`` and ``grasp_<k>_b`` on its two contact polygons."""
     import trimesh
 
-    from . import api
-    from .store import repo
-
-    if top < 0:
-        raise SettingsError(f"--top must be >= 0, got {top}")
     with store.read() as s:
-        run, prow, _grow = newest_run(s, part, gripper)
-        _check_threshold(run, min_overlap)
-        vertices, faces = repo.mesh_from_blob(prow.mesh)
-    grasps = api.query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=top) if top else []
+        answering = reads.answering_runs(s, part, gripper)
+        reads.check_threshold(answering, min_overlap)
+        vertices, faces = repo.mesh_from_blob(answering[-1].part.mesh)
     scene = trimesh.Scene()
     body = trimesh.Trimesh(vertices, faces, process=False)
     body.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
@@ -419,10 +375,10 @@ def build_scene(store, part: str, gripper: str, top: int = 20, min_overlap: floa
                 name=f"grasp_{k}", baseColorFactor=colour, metallicFactor=0.0, roughnessFactor=0.6))
             name = f"grasp_{k}_{side}"
             scene.add_geometry(mesh, geom_name=name, node_name=name)
-    return scene, grasps
+    return scene
 
 
-def export_scene(store, part: str, gripper: str, out: str, top: int = 20,
+def export_scene(store, part: str, gripper: str, out: str, grasps: list[dict],
                  min_overlap: float = 100.0) -> list[dict]:
     """Write :func:`build_scene` to ``out``: ``.glb`` (binary glTF) or ``.html`` (trimesh's
     three.js viewer, with three.js and the scene inlined: no network needed)."""
@@ -430,7 +386,7 @@ def export_scene(store, part: str, gripper: str, out: str, top: int = 20,
     if ext not in ("glb", "html"):
         raise SettingsError(f"cannot write a scene as {ext or 'a file without extension'!r}",
                             hint="use .glb or .html")
-    scene, grasps = build_scene(store, part, gripper, top, min_overlap)
+    scene = build_scene(store, part, gripper, grasps, min_overlap)
     if ext == "glb":
         write_atomic(out, scene.export(file_type="glb"))
     else:

@@ -265,15 +265,15 @@ def test_no_pair_in_reach_says_so(seeded_db, name, words):
 # ------------------------------------------------------ settings, names and databases
 
 SETTINGS = [
-    (["ingest", "{good}", *GRIP, "--distance", "0"], 2, "--distance must be > 0, got 0.0"),
-    (["ingest", "{good}", *GRIP, "--distance", "-2"], 2, "--distance must be > 0"),
-    (["ingest", "{good}", *GRIP, "--distance", "nan"], 2, "--distance must be > 0"),
-    (["ingest", "{good}", *GRIP, "--rotations", "0"], 2, "--rotations must be >= 1, got 0"),
-    (["ingest", "{good}", *GRIP, "--rotations", "-3"], 2, "--rotations must be >= 1"),
-    (["ingest", "{good}", *GRIP, "--store-min-overlap", "-1"], 2, "--store-min-overlap must be within 0..100"),
-    (["ingest", "{good}", *GRIP, "--store-min-overlap", "100.5"], 2, "--store-min-overlap must be within 0..100"),
-    (["query", "--min-overlap", "101"], 2, "--min-overlap must be within 0..100"),
-    (["query", "--min-overlap", "-5"], 2, "--min-overlap must be within 0..100"),
+    (["ingest", "{good}", *GRIP, "--distance", "0"], 2, "--distance: the grid step must be > 0, got 0.0"),
+    (["ingest", "{good}", *GRIP, "--distance", "-2"], 2, "--distance: the grid step must be > 0"),
+    (["ingest", "{good}", *GRIP, "--distance", "nan"], 2, "--distance: the grid step must be > 0"),
+    (["ingest", "{good}", *GRIP, "--rotations", "0"], 2, "--rotations: the rotations per grid point must be >= 1, got 0"),
+    (["ingest", "{good}", *GRIP, "--rotations", "-3"], 2, "--rotations: the rotations per grid point must be >= 1"),
+    (["ingest", "{good}", *GRIP, "--store-min-overlap", "-1"], 2, "--store-min-overlap: the storage floor must be within 0..100"),
+    (["ingest", "{good}", *GRIP, "--store-min-overlap", "100.5"], 2, "--store-min-overlap: the storage floor must be within 0..100"),
+    (["query", "--min-overlap", "101"], 2, "--min-overlap: the overlap threshold must be within 0..100"),
+    (["query", "--min-overlap", "-5"], 2, "--min-overlap: the overlap threshold must be within 0..100"),
     (["ingest", "{good}", "-g", "no-such-gripper"], 4, "unknown gripper 'no-such-gripper'"),
     (["ingest", "{good}", *GRIP, "--backend", "nope"], 4, "unknown backend 'nope'"),
     (["query", "--part", "nothing"], 4, "no stored grasps for part 'nothing'"),
@@ -291,7 +291,7 @@ def test_bad_settings_and_names(seeded_db, args, code, words):
 
 
 def test_unknown_units_are_a_usage_error():
-    with pytest.raises(SettingsError, match="--units 'parsec' is unknown"):
+    with pytest.raises(SettingsError, match="unknown units 'parsec'"):
         load_part(bad("good.stl"), units="parsec")
 
 

@@ -51,7 +51,7 @@ def test_bench_ingest_reports_each_whole_ingest_in_its_own_process(tmp_path):
     """``--ingest``: a child process per part × grid step, its own peak memory (wait4),
     the same counts as an ingest here."""
     from gripdb import api
-    from gripdb.pipeline import RunSettings
+    from gripdb.settings import RunSettings
     from gripdb.store import open_store
 
     part = str(SAMPLES / "object_3.stl")

@@ -95,8 +95,8 @@ def test_listings(tmp_path, db_url):
     [
         (["ingest", "{box}", "-g", "no-such-gripper"], 4, "unknown gripper 'no-such-gripper'"),
         (["ingest", "{box}", "-g", "jaw-20x30", "--backend", "nope"], 4, "unknown backend 'nope'"),
-        (["ingest", "{box}", "-g", "jaw-20x30", "--distance", "0"], 2, "--distance must be > 0"),
-        (["ingest", "{box}", "-g", "jaw-20x30", "--rotations", "0"], 2, "--rotations must be >= 1"),
+        (["ingest", "{box}", "-g", "jaw-20x30", "--distance", "0"], 2, "--distance: the grid step must be > 0"),
+        (["ingest", "{box}", "-g", "jaw-20x30", "--rotations", "0"], 2, "--rotations: the rotations per grid point must be >= 1"),
         (["ingest", "{missing}", "-g", "jaw-20x30"], 3, "no such file"),
         (["ingest", "{empty}", "-g", "jaw-20x30"], 3, "file is empty"),
         (["query", "--part", "nothing"], 4, "no stored grasps for part 'nothing'"),

@@ -7,7 +7,8 @@ from conftest import plate_with_hole, regular_polygon_area, write_mesh
 from gripdb.contours import Frame, boundary_edges, string_rings
 from gripdb.geometry import signed_area
 from gripdb.mesh import load_part
-from gripdb.pipeline import analyse_part, project_region
+from gripdb.pipeline import analyse_part
+from gripdb.placement import project_region
 
 
 def test_plate_hole_ring_on_both_faces(tmp_path, registry):

@@ -180,20 +180,18 @@ def sample_geometries():
 def test_fast_is_built_in_and_the_default():
     """Identical grasp sets to vatti on the samples are checked for every exact backend in
     tests/test_clipping.py; here: fast is registered by gripdb itself and ingest's default."""
-    import inspect
-
-    from gripdb import api
     from gripdb.plugins import get_registry
+    from gripdb.settings import IngestPlan
 
     reg = get_registry()
     assert reg.entries["backend"]["fast"].plugin == "gripdb.builtin"
     assert reg.get("backend", "fast").exact
-    assert inspect.signature(api.ingest).parameters["backend"].default == "fast"
+    assert IngestPlan(gripper="jaw-20x30").backend == "fast"
 
 
 def test_every_sample_face_pair_against_the_oracle(sample_geometries):
     """Beyond the stored candidates: every potential placement of every pair."""
-    from gripdb.pipeline import grid, orientations, project_region
+    from gripdb.placement import grid, orientations, project_region
     from gripdb.plugins import get_registry
 
     grip = get_registry().get("gripper", "jaw-20x30")
@@ -236,7 +234,7 @@ def test_grid_inside_answers_as_region_contains(region, step, angle, disc):
     """The compiled row-by-row test gives exactly ``Region.contains`` on every grid point:
     snapped regions put grid points on edges and vertices (the closed test), turned ones
     put edges at every slope, and tessellated discs add many short edges."""
-    from gripdb.pipeline import grid, grid_inside
+    from gripdb.placement import grid, grid_inside
 
     c, s = np.cos(angle), np.sin(angle)
     rings = [r @ np.array([[c, s], [-s, c]]) for r in region.rings]

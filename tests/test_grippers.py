@@ -19,7 +19,7 @@ from gripdb import api
 from gripdb.cli import cli
 from gripdb.errors import InputError, NotFoundError, SettingsError
 from gripdb.grippers import Gripper, jaw_from_mesh, rectangle, user_gripper
-from gripdb.pipeline import RunSettings
+from gripdb.settings import RunSettings
 from gripdb.store.models import GraspRow, GripperRow, RunRow
 
 #: an L-shaped pad: a bar u in [-10, -2] the whole length, a foot v in [-15, -7] the whole
@@ -176,7 +176,7 @@ def test_add_from_toml(tmp_path, db_url):
 
 
 def test_user_gripper_resolves_after_the_registry(tmp_path, store, registry):
-    from gripdb.grippers import add_user_gripper
+    from gripdb.store.grippers import add_user_gripper
 
     with pytest.raises(NotFoundError, match="unknown gripper 'L'"):
         api.resolve_gripper(store, "L", registry)
@@ -193,7 +193,7 @@ def test_user_gripper_resolves_after_the_registry(tmp_path, store, registry):
 
 
 def test_remove_refuses_while_runs_use_it_unless_cascade(tmp_path, db_url, store, registry):
-    from gripdb.grippers import add_user_gripper
+    from gripdb.store.grippers import add_user_gripper
 
     add_user_gripper(store, user_gripper("L", L_JAW, opening_max=100), registry=registry)
     path = write_mesh(box_mesh((40, 60, 80)), tmp_path / "box.stl")
@@ -269,7 +269,7 @@ def check_grasps(grasps, mesh, jaw_a, jaw_b):
 
 def test_l_shaped_jaw_alike_fingers(tmp_path, store, registry):
     path, mesh = pocket_plate(tmp_path)
-    from gripdb.grippers import add_user_gripper
+    from gripdb.store.grippers import add_user_gripper
 
     add_user_gripper(store, user_gripper("L", L_JAW, opening_min=8, opening_max=12), registry=registry)
     api.ingest(store, path, "L", run=RunSettings(store_min_overlap=0), registry=registry)

@@ -13,7 +13,7 @@ import trimesh
 from conftest import SAMPLES, box_mesh, plate_with_hole, write_mesh
 
 from gripdb import api
-from gripdb.pipeline import RunSettings
+from gripdb.settings import RunSettings
 
 SAMPLE_FILES = sorted(SAMPLES.glob("object_*.stl"))
 

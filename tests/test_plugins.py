@@ -130,7 +130,8 @@ def test_hook_register_clusterers(tmp_path):
 
     from gripdb.faces import Clusterer
     from gripdb.mesh import load_part
-    from gripdb.pipeline import AnalysisSettings, analyse_part
+    from gripdb.pipeline import analyse_part
+    from gripdb.settings import AnalysisSettings
 
     class EveryTriangle(Clusterer):
         name = "triangles"
@@ -153,7 +154,8 @@ def test_hook_register_contour_extractors(tmp_path):
 
     from gripdb.contours import ContourExtractor
     from gripdb.mesh import load_part
-    from gripdb.pipeline import AnalysisSettings, analyse_part
+    from gripdb.pipeline import analyse_part
+    from gripdb.settings import AnalysisSettings
 
     calls = []
 

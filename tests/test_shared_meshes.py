@@ -9,7 +9,8 @@ from conftest import need_shared
 
 from gripdb.geometry import signed_area
 from gripdb.mesh import load_part
-from gripdb.pipeline import RunSettings, analyse_part, compute_grasps
+from gripdb.pipeline import analyse_part, compute_grasps
+from gripdb.settings import RunSettings
 
 
 def run(registry, name, units="mm", distance=5.0):
@@ -74,8 +75,8 @@ def test_box_assembly_in_inches_grips_across_bodies(registry):
 
 def test_sloping_hole_projected_overlap(registry):
     """The hole's openings are offset, so the pair's common area is smaller than a face."""
-    from gripdb.clipping.vatti import region_intersection_area
-    from gripdb.pipeline import project_region
+    from gripdb.clipping.clipper import region_intersection_area
+    from gripdb.placement import project_region
 
     _, geom, _ = run(registry, "prusaslicer_sloping_hole.obj")
     p = max(geom.pairs, key=lambda q: geom.surfaces[q.a].area)

@@ -166,8 +166,8 @@ def test_export_scene_html_is_self_contained(db, tmp_path):
 @pytest.mark.parametrize(
     ("args", "code", "words"),
     [
-        (["plot", "no_such_part", "-g", GRIPPER, "-o", "x.png"], 4, "unknown part"),
-        (["export-scene", "no_such_part", "-g", GRIPPER, "-o", "x.glb"], 4, "unknown part"),
+        (["plot", "no_such_part", "-g", GRIPPER, "-o", "x.png"], 4, "no part of that name is stored"),
+        (["export-scene", "no_such_part", "-g", GRIPPER, "-o", "x.glb"], 4, "no part of that name is stored"),
         (["plot", "object_1", "-g", "no-such-gripper", "-o", "x.png"], 4, "no stored grasps"),
         (["plot", "object_1", "-g", GRIPPER, "--pair", "99", "-o", "x.png"], 4, "pair 99"),
         (["plot", "object_1", "-g", GRIPPER, "--pair", "0", "--all-pairs", "-o", "x.png"], 2, "exclude"),

@@ -119,6 +119,23 @@ def _kernel():
     return _fastkernel
 
 
+def grid_in_region(region: Region, distance: float, nx: int, ny: int,
+                   eps: float = 1e-9) -> np.ndarray | None:
+    """Which points of an ``nx × ny`` grid from the region's bounds minimum, step
+    ``distance``, lie in the closed region (as ``Region.contains`` with ``eps``): ``(nx·ny,)``
+    bool in grid order, computed row by row by the kernel; ``None`` when it is not built."""
+    kernel = _kernel()
+    if kernel is None:
+        return None
+    xmin, ymin, xmax, ymax = region.bounds
+    pts, sizes = ring_arrays(region)
+    out = np.zeros(nx * ny, dtype=np.uint8)
+    if len(sizes):
+        tol = eps * max(xmax - xmin, ymax - ymin, 1.0)
+        kernel.grid_in_region(pts, sizes, float(xmin), float(ymin), float(distance), nx, ny, tol, out)
+    return out.astype(bool)
+
+
 def area_below(t, traps: np.ndarray) -> np.ndarray:
     """Jaw area below each height in ``t``, from its trapezoids (the kernel's own formula)."""
     k = _kernel()

@@ -1,4 +1,5 @@
-"""Reading and writing parts, analyses, grippers, runs and grasps."""
+"""Writing parts, analyses, grippers, runs and grasps, and the reads an ingest makes to find
+what is stored already (the reads that answer requests are :mod:`.reads`)."""
 
 from __future__ import annotations
 
@@ -10,12 +11,14 @@ import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
 from ..contours import Frame
+from ..errors import SettingsError
 from ..faces import PlanarFace, Surface
 from ..geometry import Region
-from ..grippers import Gripper
+from ..grippers import USER_SOURCE, Gripper, is_user_source
 from ..mesh import Part
 from ..pairs import FacePair
-from ..pipeline import AnalysisSettings, PartGeometry, RunResult, RunSettings
+from ..results import PartGeometry, RunResult
+from ..settings import AnalysisSettings, RunSettings
 from .models import AnalysisRow, FaceRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
 
 
@@ -206,8 +209,6 @@ def gripper_rows_named(s: Session, name: str) -> list[GripperRow]:
 
 def user_gripper_rows(s: Session) -> list[GripperRow]:
     """The grippers a user added (``source`` ``user``), by name."""
-    from ..grippers import USER_SOURCE
-
     return list(s.scalars(
         sa.select(GripperRow)
         .where(sa.or_(GripperRow.source == USER_SOURCE, GripperRow.source.like(USER_SOURCE + " {%")))
@@ -216,8 +217,6 @@ def user_gripper_rows(s: Session) -> list[GripperRow]:
 
 
 def find_user_gripper(s: Session, name: str) -> GripperRow | None:
-    from ..grippers import is_user_source
-
     rows = [r for r in gripper_rows_named(s, name) if is_user_source(r.source)]
     return rows[-1] if rows else None
 
@@ -241,8 +240,6 @@ def delete_gripper(s: Session, row: GripperRow, cascade: bool = False) -> tuple[
     """Delete a gripper row; with ``cascade`` first the runs that use it and their grasps
     (in the caller's transaction).  Without it, a gripper that runs use is refused.
     Returns the numbers of runs and grasps deleted."""
-    from ..errors import SettingsError
-
     run_ids = list(s.scalars(sa.select(RunRow.id).where(RunRow.gripper_id == row.id)))
     grasps = 0
     if run_ids:
@@ -256,3 +253,8 @@ def delete_gripper(s: Session, row: GripperRow, cascade: bool = False) -> tuple[
     s.delete(row)
     s.flush()
     return len(run_ids), grasps
+
+
+def surface_count(s: Session, analysis_id: int) -> int:
+    return int(s.scalar(sa.select(sa.func.count()).select_from(SurfaceRow)
+                        .where(SurfaceRow.analysis_id == analysis_id)))

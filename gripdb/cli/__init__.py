@@ -1,4 +1,6 @@
-"""The ``gripdb`` command line: parses options, calls :mod:`gripdb.api`, prints.
+"""The ``gripdb`` command line: parses options, calls :mod:`gripdb.api`, prints
+(:mod:`.output`); the command groups live beside it (:mod:`.bench`, :mod:`.gripper`,
+:mod:`.store`, :mod:`.viz`).
 
 Errors gripdb expects (:class:`gripdb.errors.GripdbError`) become one line on stderr and a
 non-zero exit code; ``--debug`` shows the traceback instead.
@@ -6,16 +8,24 @@ non-zero exit code; ``--debug`` shows the traceback instead.
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import os
 import sys
 
 import click
 
-from . import __version__
-from .errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError, SettingsError
+from .. import __version__
+from ..errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError
+from .output import (
+    Progress,
+    echo_json,
+    emit,
+    err,
+    flag_for,
+    format_option,
+    grasps_csv,
+    print_grippers,
+)
+from .output import render_table as render_table
 
 
 class Context:
@@ -28,7 +38,7 @@ class Context:
     @property
     def store(self):
         if self._store is None:
-            from .store import open_store
+            from ..store import open_store
 
             self._store = open_store(self.db_url)
         return self._store
@@ -38,81 +48,11 @@ class Context:
             self._store.dispose()
 
 
-def format_option(*choices: str):
-    """``--format`` with the given choices, the first being the default."""
-    return click.option("--format", "fmt", type=click.Choice(choices), default=choices[0],
-                        show_default=True, help="Output format.")
-
-
-def render_table(rows: list[dict], columns: list[str]) -> str:
-    if not rows:
-        return "(none)"
-    cells = [[_cell(r.get(c)) for c in columns] for r in rows]
-    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
-    out = ["  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)).rstrip()]
-    out.append("  ".join("-" * w for w in widths))
-    for row in cells:
-        out.append("  ".join(v.rjust(w) if _numeric(v) else v.ljust(w)
-                             for v, w in zip(row, widths, strict=True)).rstrip())
-    return "\n".join(out)
-
-
-def _cell(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1e6 else f"{v:.4g}"
-    return "" if v is None else str(v)
-
-
-def _numeric(v: str) -> bool:
-    try:
-        float(v)
-        return True
-    except ValueError:
-        return False
-
-
-class Progress:
-    """A one-line progress bar on stderr (never stdout), only when stderr is a terminal."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self._shown = False
-
-    def for_part(self, path: str, k: int, n: int):
-        """The callback for one part's face pairs."""
-        name = os.path.basename(path)
-        return self._callback(f"[{k + 1}/{n}] {name[:30]:<30} ", "pairs")
-
-    def for_parts(self, n: int):
-        """The callback for parts done, when parts run side by side."""
-        return self._callback("", "parts")
-
-    def _callback(self, label: str, unit: str):
-        if not self.enabled:
-            return None
-
-        def show(done: int, total: int) -> None:
-            width = 30
-            filled = int(width * done / total) if total else width
-            sys.stderr.write(f"\r{label}[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {unit}")
-            sys.stderr.flush()
-            self._shown = True
-
-        return show
-
-    def done(self) -> None:
-        if self._shown:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
-            self._shown = False
-
-
-def echo_json(obj) -> None:
-    click.echo(json.dumps(obj, indent=2))
-
-
-def _err(msg: str) -> None:
-    click.echo(f"error: {msg}", err=True)
+def one_line(exc: GripdbError) -> str:
+    """The error's line, naming the flag of the setting it is about."""
+    text = exc.one_line()
+    flag = flag_for(exc.field)
+    return f"{flag}: {text}" if flag and not text.startswith(flag) else text
 
 
 class GripdbGroup(click.Group):
@@ -124,7 +64,7 @@ class GripdbGroup(click.Group):
         except GripdbError as exc:
             if ctx.obj is not None and ctx.obj.debug:
                 raise
-            _err(exc.one_line())
+            err(one_line(exc))
             ctx.exit(exc.exit_code)
 
 
@@ -157,31 +97,21 @@ def make_cli() -> click.Group:
     @click.pass_obj
     def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper."""
-        from . import api
-        from .pipeline import RunSettings
+        from .. import api
+        from ..settings import IngestPlan, RunSettings
 
-        settings = RunSettings(distance=distance, rotations=rotations, store_min_overlap=store_min_overlap)
-        settings.validate()
         if jobs is None:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        if jobs < 1:
-            raise SettingsError(f"--jobs must be >= 1, got {jobs}")
-        from .mesh import UNITS
-        from .plugins import get_registry
-
-        if units not in UNITS:
-            raise SettingsError(f"--units {units!r} is unknown", hint="use one of " + ", ".join(UNITS))
-
-        reg = get_registry()
-        api.resolve_gripper(obj.store, gripper, reg)  # fail before any work on an unknown name
-        reg.get("backend", backend)
+        plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
+                          run=RunSettings(distance=distance, rotations=rotations,
+                                          store_min_overlap=store_min_overlap))
         reports, failed = {}, []
         bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
         # several parts with jobs > 1: whole parts over the processes, each then on one;
-        # otherwise parts in turn, each one's face pairs over the processes
+        # otherwise parts in turn, each one's face pairs over the processes (the plan is
+        # validated and its gripper and backend resolved before any part is read)
         outcomes = api.ingest_many(
-            obj.store, list(parts), gripper, run=settings, backend=backend, units=units,
-            force=force, registry=reg, jobs=jobs,
+            obj.store, list(parts), plan=plan,
             progress=bar.for_parts(len(parts)) if len(parts) > 1 and jobs > 1 else None,
             pair_progress=lambda k, path: bar.for_part(path, k, len(parts)))
         for k, path, got in outcomes:
@@ -192,7 +122,7 @@ def make_cli() -> click.Group:
                 if obj.debug or got.exit_code != EXIT_INPUT:
                     outcomes.close()
                     raise got  # a database or settings problem stops the batch (the group prints it)
-                _err(got.one_line())
+                err(one_line(got))
                 failed.append(path)
                 continue
             if got.warnings and not obj.quiet:
@@ -209,11 +139,10 @@ def make_cli() -> click.Group:
              "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
             for r in reports
         ]
-        if fmt == "json":
-            echo_json({"parts": rows, "failed": failed})
-        else:
-            click.echo(render_table(rows, ["part", "faces", "surfaces", "pairs", "potential",
-                                           "suitable", "stored", "seconds", "status", "reused"]))
+        emit(fmt, {"parts": rows, "failed": failed}, rows,
+             ["part", "faces", "surfaces", "pairs", "potential", "suitable", "stored", "seconds",
+              "status", "reused"])
+        if fmt != "json":
             if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
         if failed:
@@ -234,7 +163,7 @@ def make_cli() -> click.Group:
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order, limit, fmt):
         """Grasps from the database, best first (no geometry is recomputed)."""
-        from . import api
+        from .. import api
 
         grasps = api.query(
             obj.store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
@@ -257,15 +186,12 @@ def make_cli() -> click.Group:
     @click.pass_obj
     def parts(obj: Context, fmt):
         """The stored parts, each once."""
-        from .listing import list_parts
+        from .. import api
 
-        rows = list_parts(obj.store)
-        if fmt == "json":
-            echo_json({"parts": rows})
-        else:
-            table = [{**r, "runs": len(r["runs"]),
-                      "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
-            click.echo(render_table(table, ["name", "units", "triangles", "runs", "grippers", "content_hash"]))
+        rows = api.list_parts(obj.store)
+        table = [{**r, "runs": len(r["runs"]),
+                  "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
+        emit(fmt, {"parts": rows}, table, ["name", "units", "triangles", "runs", "grippers", "content_hash"])
 
     @cli.command()
     @format_option("table", "json")
@@ -278,51 +204,21 @@ def make_cli() -> click.Group:
     @format_option("table", "json")
     def plugins(fmt):
         """The stages in use and the plugins that provide them."""
-        from .listing import list_stages
+        from .. import api
 
-        rows = list_stages()
-        if fmt == "json":
-            echo_json({"stages": rows})
-        else:
-            click.echo(render_table(rows, ["kind", "name", "plugin", "available", "description"]))
+        rows = api.list_stages()
+        emit(fmt, {"stages": rows}, rows, ["kind", "name", "plugin", "available", "description"])
 
-    from .cli_bench import add_commands as add_bench_commands
-    from .cli_gripper import add_commands as add_gripper_commands
-    from .cli_store import add_commands as add_store_commands
-    from .cli_viz import add_commands
+    from .bench import add_commands as add_bench_commands
+    from .gripper import add_commands as add_gripper_commands
+    from .store import add_commands as add_store_commands
+    from .viz import add_commands
 
     add_commands(cli)
     add_bench_commands(cli)
     add_store_commands(cli)
     add_gripper_commands(cli)
     return cli
-
-
-def print_grippers(obj: Context, fmt: str) -> None:
-    """``gripdb grippers`` and ``gripdb gripper list``."""
-    from .grippers import list_all_grippers
-
-    rows = list_all_grippers(obj.store)
-    if fmt == "json":
-        echo_json({"grippers": rows})
-    else:
-        click.echo(render_table(rows, ["name", "opening_min", "opening_max", "jaw_a_area",
-                                       "symmetric", "plugin", "description"]))
-
-
-def grasps_csv(grasps: list[dict]) -> str:
-    cols = ["part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
-            "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw"]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(cols)
-    for g in grasps:
-        px, py, pz = g["position"]
-        o = g["orientation"]
-        w.writerow([g["part"], g["gripper"], g["pair"], g["face_a"], g["face_b"], g["x"], g["y"],
-                    g["angle_deg"], g["overlap_a"], g["overlap_b"], g["width"], px, py, pz,
-                    o["x"], o["y"], o["z"], o["w"]])
-    return buf.getvalue()
 
 
 cli = make_cli()
@@ -346,7 +242,7 @@ def main(argv=None) -> None:
     except GripdbError as exc:
         if debug:
             raise
-        _err(exc.one_line())
+        err(one_line(exc))
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)
@@ -355,5 +251,5 @@ def main(argv=None) -> None:
         if debug:
             raise
         text = " ".join(str(exc).split())[:300]
-        _err(f"internal error: {type(exc).__name__}: {text} (run with --debug for the traceback)")
+        err(f"internal error: {type(exc).__name__}: {text} (run with --debug for the traceback)")
         sys.exit(EXIT_INTERNAL)

@@ -27,24 +27,24 @@ def add_commands(cli: click.Group) -> None:
         """Measure clipping backends on PARTS [default: the shipped samples]: potential and
         suitable positions, µs per position, and stability (share of placements whose
         overlap matches the exact reference within 1e-6 of the jaw's area)."""
-        from .bench import render, run_bench
-        from .cli import echo_json
+        from ..bench import render, run_bench
+        from .output import echo_json
 
         rows = run_bench(parts=list(parts) or None, backends=list(backends) or None,
                          gripper=gripper, subset=subset, repeat=repeat, seed=seed)
         whole = []
         if ingests:
-            from .bench import ingest_memory
+            from ..bench import ingest_memory
 
             whole = ingest_memory(list(ingests), tuple(distances) or (5.0, 1.0), gripper)
         if as_json:
-            from .bench import peak_rss_mb
+            from ..bench import peak_rss_mb
 
             echo_json({"rows": rows, "peak_rss_mb": peak_rss_mb(), "ingest": whole})
         else:
             click.echo(render(rows))
             if whole:
-                from .cli import render_table
+                from .output import render_table
 
                 click.echo("\nwhole ingests, each in its own process (--jobs 1, empty database):\n"
                            + render_table(whole, list(whole[0])))

@@ -2,7 +2,7 @@
 group by :func:`add_commands`.
 
 A user gripper is a row of the ``grippers`` table with source ``user``; ``--gripper NAME``
-finds it after the built-in and plugin grippers (:func:`gripdb.api.resolve_gripper`).
+finds it after the built-in and plugin grippers (:func:`gripdb.store.grippers.resolve`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import click
 
 def add_commands(cli: click.Group) -> None:
     """Add the ``gripper`` command group to ``cli``."""
-    from .cli import echo_json, format_option
+    from .output import echo_json, format_option
 
     @cli.group()
     def gripper():
@@ -51,9 +51,10 @@ def add_commands(cli: click.Group) -> None:
         definition changes nothing; a name a built-in or plugin gripper has is refused."""
         import os
 
-        from . import grippers as G
-        from .errors import SettingsError
-        from .plugins import get_registry
+        from .. import grippers as G
+        from ..errors import SettingsError
+        from ..plugins import get_registry
+        from ..store.grippers import add_user_gripper
 
         given = [k for k, v in (("--rect", rect), ("--polygon", polygon), ("--from", from_file),
                                 ("--from-mesh", from_mesh)) if v is not None]
@@ -93,7 +94,7 @@ def add_commands(cli: click.Group) -> None:
         if not obj.quiet:
             for n in notes:
                 click.echo(f"note: {n}", err=True)
-        status = G.add_user_gripper(obj.store, g, replace=replace, cascade=cascade, registry=reg)
+        status = add_user_gripper(obj.store, g, replace=replace, cascade=cascade, registry=reg)
         d = G.describe(g, "database")
         d["status"] = status
         if fmt == "json":
@@ -109,7 +110,7 @@ def add_commands(cli: click.Group) -> None:
     @click.pass_obj
     def show(obj, name, fmt):
         """One gripper (built-in, plugin or database): polygons, opening, source, hash."""
-        from .grippers import show as show_gripper
+        from ..store.grippers import show as show_gripper
 
         d = show_gripper(obj.store, name)
         if fmt == "json":
@@ -128,7 +129,7 @@ def add_commands(cli: click.Group) -> None:
     def list_cmd(obj, fmt):
         """Every gripper known: built-in, from plugins and from the database (the same as
         'gripdb grippers')."""
-        from .cli import print_grippers
+        from .output import print_grippers
 
         print_grippers(obj, fmt)
 
@@ -139,7 +140,7 @@ def add_commands(cli: click.Group) -> None:
     def remove(obj, name, cascade):
         """Delete user gripper NAME from the database.  Refused while stored runs use it,
         unless --cascade (then they go too, in one transaction)."""
-        from .grippers import remove_user_gripper
+        from ..store.grippers import remove_user_gripper
 
         r = remove_user_gripper(obj.store, name, cascade=cascade)
         if not obj.quiet:

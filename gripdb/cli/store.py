@@ -17,10 +17,10 @@ def add_commands(cli: click.Group) -> None:
     @click.pass_obj
     def export(obj, part, gripper, min_overlap, output):
         """Write a part's grasps for one gripper to a file, in the query's schema."""
-        from . import api
-        from .cli import grasps_csv
-        from .errors import SettingsError
-        from .files import write_atomic
+        from .. import api
+        from ..errors import SettingsError
+        from ..files import write_atomic
+        from .output import grasps_csv
 
         ext = output.rsplit(".", 1)[-1].lower() if "." in output else ""
         if ext not in ("json", "csv"):
@@ -37,10 +37,10 @@ def add_commands(cli: click.Group) -> None:
     @click.pass_obj
     def stats(obj, fmt):
         """Counts per part and gripper, and the database's size."""
-        from .cli import echo_json, render_table
-        from .listing import stats as get_stats
+        from .. import api
+        from .output import echo_json, render_table
 
-        st = get_stats(obj.store)
+        st = api.stats(obj.store)
         if fmt == "json":
             echo_json(st)
             return

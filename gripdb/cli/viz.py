@@ -26,15 +26,15 @@ def add_commands(cli: click.Group) -> None:
     def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output):
         """Draw PART's stored grasps for one gripper, face pair by face pair (like the
         paper's Fig. 6): faces, grasp centres, jaw footprints, jaw-face intersections (red)."""
-        from .errors import SettingsError
-        from .viz import plot_grasps
+        from .. import api
+        from ..errors import SettingsError
 
         if pair is not None and all_pairs:
             raise SettingsError("--pair and --all-pairs exclude each other")
         _check_ext(output, ("png", "svg", "pdf"))
         if dpi <= 0:
-            raise SettingsError(f"--dpi must be > 0, got {dpi}")
-        data = plot_grasps(obj.store, part, gripper, output, pair=pair, all_pairs=all_pairs,
+            raise SettingsError(f"the resolution must be > 0 dpi, got {dpi}", field="dpi")
+        data = api.plot(obj.store, part, gripper, output, pair=pair, all_pairs=all_pairs,
                            min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi)
         if not obj.quiet:
             pairs = ", ".join(str(p.pair) for p in data.panels)
@@ -53,17 +53,17 @@ def add_commands(cli: click.Group) -> None:
     def export_scene_cmd(obj, part, gripper, top, min_overlap, output):
         """Write PART's mesh with its best grasps' contact polygons as thin plates on both
         faces (mm)."""
-        from .viz import export_scene
+        from .. import api
 
         _check_ext(output, ("glb", "html"))
-        grasps = export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap)
+        grasps = api.export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap)
         if not obj.quiet:
             click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates)",
                        err=True)
 
 
 def _check_ext(path: str, allowed: tuple[str, ...]) -> None:
-    from .errors import SettingsError
+    from ..errors import SettingsError
 
     ext = path.rsplit(".", 1)[-1].lower() if "." in path else ""
     if ext not in allowed:

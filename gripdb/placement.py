@@ -1,0 +1,106 @@
+"""Where the jaws are laid: the paper's grid of placements on face A, which face pairs a
+gripper can reach, and face B seen in face A's frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .clipping.fast import grid_in_region
+from .contours import Frame
+from .geometry import Region, signed_area
+from .pairs import FacePair
+from .results import PartGeometry
+from .settings import RunSettings
+
+
+def project_region(region: Region, src: Frame, dst: Frame) -> Region:
+    """A region of one plane projected orthogonally into another (antiparallel) plane's
+    frame.  Seen from the other side, orientation flips: rings are reversed so outer rings
+    stay counter-clockwise."""
+    rings = [dst.to_2d(src.to_3d(r))[::-1].copy() for r in region.rings]
+    tris = None
+    if region.triangles is not None:
+        t = dst.to_2d(src.to_3d(region.triangles))
+        tris = t[:, ::-1].copy()
+    if rings and sum(signed_area(r) for r in rings) < 0:  # same-facing planes: undo the flip
+        rings = [r[::-1].copy() for r in rings]
+        tris = None if tris is None else tris[:, ::-1].copy()
+    return Region(rings=rings, triangles=tris)
+
+
+def grid_shape(bounds, distance: float) -> tuple[int, int]:
+    """Grid points along x and y from the bbox minimum, step ``distance``, up to the max."""
+    xmin, ymin, xmax, ymax = bounds
+    return (int(np.floor((xmax - xmin) / distance + 1e-9)) + 1,
+            int(np.floor((ymax - ymin) / distance + 1e-9)) + 1)
+
+
+def grid(bounds, distance: float, rotations: int) -> np.ndarray:
+    """The paper's grid: from the contour's bbox minimum, step ``distance``, and
+    ``rotations`` angles every 360°/rotations.  Returns ``(n, 3)`` placements."""
+    xmin, ymin, xmax, ymax = bounds
+    nx, ny = grid_shape(bounds, distance)
+    xs = xmin + distance * np.arange(nx)
+    ys = ymin + distance * np.arange(ny)
+    angles = 2 * np.pi * np.arange(rotations) / rotations
+    gx, gy, ga = np.meshgrid(xs, ys, angles, indexing="ij")
+    return np.column_stack([gx.ravel(), gy.ravel(), ga.ravel()])
+
+
+def grid_inside(region: Region, distance: float, eps: float = 1e-9) -> np.ndarray:
+    """``region.contains`` for the points of :func:`grid` over the region's own bounds
+    (one per centre, in grid order), computed by the compiled kernel row by row: the same
+    answers, in time proportional to the edges' rows plus the points, not their product."""
+    nx, ny = grid_shape(region.bounds, distance)
+    got = grid_in_region(region, distance, nx, ny, eps)
+    if got is None:  # a checkout without the compiled kernel
+        return region.contains(grid(region.bounds, distance, 1)[:, :2], eps)
+    return got
+
+
+@dataclass
+class PairJob:
+    """One (pair, which face finger A is on) of a run: both regions in finger A's face
+    frame and the potential placements (grid points in face A × rotations)."""
+
+    pair: FacePair
+    reversed: bool
+    ia: int
+    ib: int
+    region_a: Region
+    region_b: Region
+    placements: np.ndarray
+
+
+def pair_job(geom: PartGeometry, pair: FacePair, rev: bool, settings: RunSettings) -> PairJob:
+    ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
+    region_a = geom.regions[ia]
+    region_b = project_region(geom.regions[ib], geom.frames[ib], geom.frames[ia])
+    placements = grid(region_a.bounds, settings.distance, settings.rotations)
+    # the rotations of a grid point are consecutive rows: test each point once
+    inside = grid_inside(region_a, settings.distance)
+    placements = placements[np.repeat(inside, settings.rotations)]
+    return PairJob(pair, rev, ia, ib, region_a, region_b, placements)
+
+
+def orientations(geom: PartGeometry, gripper):
+    """(pair, reversed) combinations to evaluate: with alike fingers, finger A on face
+    ``a`` covers every grasp; with different fingers, both ways round."""
+    for p in geom.pairs:
+        if not (gripper.opening_min <= p.separation <= gripper.opening_max):
+            continue
+        yield p, False
+        if not gripper.symmetric:
+            yield p, True
+
+
+def count_placements(geom: PartGeometry, gripper, settings: RunSettings) -> int:
+    """Grid points × rotations over every pair the run evaluates, before the "centre in
+    face A" test: what :func:`grid` would allocate, counted without allocating it."""
+    total = 0
+    for pair, rev in orientations(geom, gripper):
+        nx, ny = grid_shape(geom.regions[pair.b if rev else pair.a].bounds, settings.distance)
+        total += nx * ny * settings.rotations
+    return total

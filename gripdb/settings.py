@@ -1,0 +1,114 @@
+"""What a run is computed with: the part's analysis settings, the paper's Table 1 run
+settings, and the frozen :class:`IngestPlan` that carries both through an ingest.
+
+Settings are checked once, where the library is entered (:meth:`IngestPlan.validate`, called
+by :func:`gripdb.api.ingest`); the errors speak of settings, not of command-line flags:
+each :class:`~gripdb.errors.SettingsError` names its ``field``, and the CLI maps fields to
+its flags (``distance`` → ``--distance``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+from .errors import SettingsError
+from .tolerances import DEFAULT, Tolerances
+
+#: length units a mesh file may be in, and their size in mm
+UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4, "ft": 304.8, "um": 1e-3}
+
+
+def unit_scale(units: str) -> float:
+    """Millimetres per unit; :class:`~gripdb.errors.SettingsError` for unknown units."""
+    try:
+        return UNITS[units]
+    except (KeyError, TypeError):
+        raise SettingsError(f"unknown units {units!r}", field="units",
+                            hint="use one of " + ", ".join(UNITS)) from None
+
+
+def settings_hash(d: dict) -> str:
+    """The 16-hex-digit hash the database keys settings by."""
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """What the part's faces, contours and pairs depend on."""
+
+    clusterer: str = "plane"
+    contours: str = "boundary"
+    pair_angle_deg: float = 1.0
+    min_surface_area: float = 1.0  # mm²: smaller surfaces are never paired
+    tolerances: Tolerances = DEFAULT
+
+    def validate(self) -> None:
+        if not (0 <= self.pair_angle_deg < 90):
+            raise SettingsError(f"the pair angle must be in 0..90 degrees, got {self.pair_angle_deg}",
+                                field="pair_angle_deg")
+        if not self.min_surface_area >= 0:
+            raise SettingsError("the minimum surface area must be >= 0", field="min_surface_area")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def hash(self) -> str:
+        return settings_hash(self.as_dict())
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The paper's Table 1 restrictions that shape the stored candidates."""
+
+    distance: float = 5.0
+    rotations: int = 6
+    store_min_overlap: float = 50.0
+
+    def validate(self) -> None:
+        if not (self.distance > 0 and math.isfinite(self.distance)):
+            raise SettingsError(f"the grid step must be > 0, got {self.distance}", field="distance")
+        if self.rotations < 1:
+            raise SettingsError(f"the rotations per grid point must be >= 1, got {self.rotations}",
+                                field="rotations")
+        if not (0 <= self.store_min_overlap <= 100):
+            raise SettingsError(
+                f"the storage floor must be within 0..100 %, got {self.store_min_overlap}",
+                field="store_min_overlap")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def hash(self) -> str:
+        return settings_hash(self.as_dict())
+
+
+@dataclass(frozen=True)
+class IngestPlan:
+    """Everything an ingest is asked to do but the files: one value, validated once.
+
+    ``gripper`` and ``backend`` are names (resolved by :func:`gripdb.api.ingest`);
+    ``jobs`` > 1 spreads several parts, or one part's face pairs, over processes.
+    """
+
+    gripper: str
+    backend: str = "fast"
+    run: RunSettings = field(default_factory=RunSettings)
+    analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
+    units: str = "mm"
+    force: bool = False
+    jobs: int = 1
+
+    def validate(self) -> None:
+        """Raise :class:`~gripdb.errors.SettingsError` (naming its field) for anything off."""
+        if not isinstance(self.gripper, str) or not self.gripper:
+            raise SettingsError("a gripper name is needed", field="gripper")
+        self.run.validate()
+        self.analysis.validate()
+        unit_scale(self.units)
+        if not (isinstance(self.jobs, int) and self.jobs >= 1):
+            raise SettingsError(f"the number of processes must be >= 1, got {self.jobs}", field="jobs")
