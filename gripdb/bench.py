@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .geometry import place_many, signed_area
 
 TOL = 1e-6  # of the jaw's area
 
@@ -34,11 +35,9 @@ def _reference():
     except ImportError:
         return "vatti", None
 
-    from .geometry import place_many
-
     def areas(region, jaw, placements):
-        outers = [shapely.Polygon(r) for r in region.rings if _sa(r) > 0]
-        holes = [shapely.Polygon(r) for r in region.rings if _sa(r) < 0]
+        outers = [shapely.Polygon(r) for r in region.rings if signed_area(r) > 0]
+        holes = [shapely.Polygon(r) for r in region.rings if signed_area(r) < 0]
         poly = shapely.union_all(outers).difference(shapely.union_all(holes))
         jaws = shapely.polygons(place_many(jaw, placements))
         return shapely.area(shapely.intersection(poly, jaws))
@@ -46,14 +45,8 @@ def _reference():
     return "shapely", areas
 
 
-def _sa(r):
-    x, y = r[:, 0], r[:, 1]
-    return 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
 def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat=3, seed=0,
               distance=5.0, rotations=6) -> list[dict]:
-    from .geometry import signed_area
     from .mesh import load_part, part_name
     from .pipeline import analyse_part
     from .placement import orientations, pair_job

@@ -381,7 +381,7 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     biggest = float(np.abs(used).max())
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
-                         path=path, hint=f"check --units (now {units})")
+                         path=path, hint=f"check the units (now {units})")
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
     mesh.merge_vertices()
     diag = float(np.linalg.norm(np.ptp(mesh.vertices[np.unique(mesh.faces)], axis=0)))

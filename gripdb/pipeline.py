@@ -146,7 +146,7 @@ def compute_grasps(
         raise InputError(
             f"{n_placements:,} jaw placements (grid x rotations) exceed the limit of "
             f"{limits.max_placements:,}",
-            hint="raise --distance, lower --rotations, or raise GRIPDB_MAX_PLACEMENTS",
+            hint="use a larger grid step or fewer rotations, or raise GRIPDB_MAX_PLACEMENTS",
         )
     t0 = time.perf_counter()
     jaw_a, jaw_b = gripper.jaw_a, gripper.finger_b

@@ -35,8 +35,19 @@ def settings_hash(d: dict) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
+class _Keyed:
+    """Settings the database keys by: their fields as a dict, and its hash."""
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def hash(self) -> str:
+        return settings_hash(self.as_dict())
+
+
 @dataclass(frozen=True)
-class AnalysisSettings:
+class AnalysisSettings(_Keyed):
     """What the part's faces, contours and pairs depend on."""
 
     clusterer: str = "plane"
@@ -52,16 +63,9 @@ class AnalysisSettings:
         if not self.min_surface_area >= 0:
             raise SettingsError("the minimum surface area must be >= 0", field="min_surface_area")
 
-    def as_dict(self) -> dict:
-        return asdict(self)
-
-    @property
-    def hash(self) -> str:
-        return settings_hash(self.as_dict())
-
 
 @dataclass(frozen=True)
-class RunSettings:
+class RunSettings(_Keyed):
     """The paper's Table 1 restrictions that shape the stored candidates."""
 
     distance: float = 5.0
@@ -78,13 +82,6 @@ class RunSettings:
             raise SettingsError(
                 f"the storage floor must be within 0..100 %, got {self.store_min_overlap}",
                 field="store_min_overlap")
-
-    def as_dict(self) -> dict:
-        return asdict(self)
-
-    @property
-    def hash(self) -> str:
-        return settings_hash(self.as_dict())
 
 
 @dataclass(frozen=True)

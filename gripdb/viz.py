@@ -251,7 +251,7 @@ def plot_grasps(
     data = load_plot_data(store, part, gripper, min_overlap)
     if not data.panels:
         raise NotFoundError(f"no grasps of part {part!r} with gripper {gripper!r} at "
-                            f"{min_overlap:g} % overlap", hint="try a lower --min-overlap")
+                            f"{min_overlap:g} % overlap", hint="try a lower overlap threshold")
     if all_pairs:
         panels = data.panels
     elif pair is not None:
@@ -325,8 +325,7 @@ def plate(polygon: np.ndarray, normal: np.ndarray, thickness: float = PLATE_THIC
     u /= np.linalg.norm(u)
     v = np.cross(n, u)
     p2 = np.column_stack([(poly - poly[0]) @ u, (poly - poly[0]) @ v])
-    if sum(p2[i, 0] * p2[(i + 1) % len(p2), 1] - p2[(i + 1) % len(p2), 0] * p2[i, 1]
-           for i in range(len(p2))) < 0:
+    if signed_area(p2) < 0:
         poly, p2 = poly[::-1].copy(), p2[::-1].copy()
     m = len(poly)
     tris = np.asarray(manifold3d.triangulate([p2]), dtype=np.int64).reshape(-1, 3)  # CCW

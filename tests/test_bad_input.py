@@ -304,7 +304,7 @@ def test_a_file_that_is_not_a_database(tmp_path):
         assert res.exit_code == 5, res.output
         lines = stderr_lines(res)
         assert len(lines) == 1 and lines[0] == (
-            f"error: {db}: not a SQLite database (pass --db with another file, or move this one away)")
+            f"error: {db}: not a SQLite database (use another database file, or move this one away)")
     res = invoke(["--db", str(db), "ingest", bad("good.stl"), *GRIP])
     assert res.exit_code == 5 and "not a SQLite database" in res.stderr
     assert snapshot(db) == before

@@ -103,7 +103,7 @@ from functools import cmp_to_key
 
 import numpy as np
 
-from ..geometry import Region, place_many
+from ..geometry import Region, place_many, signed_area
 from .base import ClippingBackend
 
 __all__ = ["WeilerAthertonBackend", "intersection", "intersection_area"]
@@ -269,8 +269,7 @@ def _clean_rings(rings) -> list[np.ndarray]:
             r = r[keep]
         if len(r) < 3:
             continue
-        x, y = r[:, 0], r[:, 1]
-        if np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) == 0.0:
+        if signed_area(r) == 0.0:
             continue
         out.append(np.ascontiguousarray(r) + 0.0)  # + 0.0 turns -0.0 into 0.0
     return out
@@ -831,8 +830,7 @@ def _split_ring(pts, tol: float) -> list[np.ndarray]:
                 work.append(snapped)
                 continue
             r = np.array(loop, dtype=np.float64)
-            x, y = r[:, 0], r[:, 1]
-            a2 = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+            a2 = 2.0 * signed_area(r)
             span = float(np.ptp(r, axis=0).max())
             if abs(a2) <= tol * span:  # narrower than the tolerance everywhere
                 continue
@@ -997,12 +995,11 @@ class WeilerAthertonBackend(ClippingBackend):
         if k == 0 or len(A.V) == 0 or not jaw_rings:
             return areas
         jaw0 = jaw_rings[0]
-        x, y = jaw0[:, 0], jaw0[:, 1]
-        if np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) < 0:
+        if signed_area(jaw0) < 0:
             jaw0 = jaw0[::-1].copy()
         template = _Poly([jaw0], normalize=False)
         placed = place_many(jaw0, placements) + 0.0  # (k, m, 2)
-        jaw_area = 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+        jaw_area = abs(signed_area(jaw0))
         ax0, ay0, ax1, ay1 = A.bbox
         chunk = max(1, min(_CHUNK, _CHUNK_CELLS // len(A.V)))  # bounds the (chunk, n) mask
         for lo in range(0, k, chunk):

@@ -149,7 +149,7 @@ def open_store(url: str | None = None, migrate: bool = True) -> Store:
                     if fh.read(16) != b"SQLite format 3\x00":
                         raise StoreError(
                             "not a SQLite database", path=path,
-                            hint="pass --db with another file, or move this one away",
+                            hint="use another database file, or move this one away",
                         )
         engine = _sqlite_engine(url, immediate=False)
         write_engine = _sqlite_engine(url, immediate=True)

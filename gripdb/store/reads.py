@@ -78,7 +78,7 @@ def check_threshold(runs: list[Answering], min_overlap: float) -> None:
             raise SettingsError(
                 f"the overlap threshold {min_overlap:g} is below the storage floor {floor:g} "
                 f"of the stored run {a.run.id}", field="min_overlap",
-                hint="re-ingest with a lower --store-min-overlap and --force")
+                hint="re-ingest with a lower storage floor, forced")
 
 
 #: the grasp columns a query reads, in this order
