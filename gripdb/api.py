@@ -13,13 +13,15 @@ import numpy as np
 import sqlalchemy as sa
 
 from . import __version__
+from .collision import PartSolid
 from .errors import GripdbError, InputError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .grippers import Gripper
 from .mesh import Part, file_hash, load_part, part_name
-from .pipeline import analyse_part, compute_grasps
+from .pipeline import analyse_part, body_collisions, compute_grasps
 from .plugins import Registry, get_registry
 from .pool import fork_map
+from .poses import PoseWarning, RestingPose, down_in_part, stable_poses
 from .results import PartGeometry, RunResult
 from .settings import AnalysisSettings, IngestPlan, RunSettings
 from .store import grippers as stored_grippers
@@ -47,6 +49,10 @@ class IngestReport:
     reused_analysis: bool = False
     #: seconds the reused analysis took when it was computed (what reuse saved)
     saved_seconds: float = 0.0
+    #: stored candidates whose body meets nothing (None: the gripper has no body)
+    reachable: int | None = None
+    #: seconds the body's collision check took
+    body_seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
 
 
@@ -170,6 +176,8 @@ class _Computed:
     part: Part
     geom: PartGeometry
     result: RunResult
+    #: resting poses to store with the analysis (None: stored already)
+    poses: list | None
     t0: float
     #: when the computation ended (a write may wait for others: that is not its time)
     t_done: float = 0.0
@@ -190,7 +198,8 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
                      content_hash=digest)
     rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
     # read what is stored already; no lock is held while computing
-    geom = None
+    geom, poses, new_poses, shared = None, None, None, None
+    grip = prep.gripper
     with store.read() as s:
         prow = repo.find_part(s, part.content_hash, part.units)
         arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
@@ -198,21 +207,61 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             geom = repo.load_geometry(s, arow, prow)
             rep.reused_analysis = True
             rep.saved_seconds = arow.seconds
+            poses = [pose_from_row(r) for r in repo.poses_of(s, arow.id)] or None
+            if grip.body is not None:
+                shared = repo.shared_overlaps(s, arow.id, grip, plan.run, prep.backend.name)
+                shared = shared and repo.run_candidates(s, shared)
     if geom is None:
         geom = analyse_part(part, prep.registry, plan.analysis)
+    if poses is None:  # a new analysis, or one stored before gripdb kept resting poses
+        poses = new_poses = _resting_poses(part, rep)
     rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
-    grip = prep.gripper
     if not geom.pairs:
         rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
-    result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
-                            progress=progress, jobs=jobs)
+    if shared is not None:  # the same pads on this part: only the body is new
+        result = shared
+    else:
+        downs = (np.array([down_in_part(p) for p in poses]).reshape(-1, 3)
+                 if grip.body is not None else None)
+        result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
+                                progress=progress, jobs=jobs, downs=downs)
+    if grip.body is not None:
+        t = time.perf_counter()
+        mask = body_collisions(PartSolid.from_part(part), geom, grip, result.candidates)
+        result.candidates["collision"] = mask
+        rep.reachable = int((mask == 0).sum())
+        rep.body_seconds = time.perf_counter() - t
     if geom.pairs and not result.pairs_used:
         seps = [p.separation for p in geom.pairs]
         rep.warnings.append(
             f"no face pair within the opening of gripper {grip.name!r} "
             f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
             f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
-    return _Computed(rep, part, geom, result, t0, time.perf_counter())
+    return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter())
+
+
+def _resting_poses(part: Part, rep: IngestReport) -> list:
+    """The part's resting poses; what they had to assume becomes a warning of the report,
+    and a part with none (a flat one) gets a warning and no poses."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PoseWarning)
+        try:
+            poses = stable_poses(part.vertices, part.faces)
+        except GripdbError as exc:
+            rep.warnings.append(f"no resting poses: {exc.message}")
+            return []
+    rep.warnings.extend(str(w.message) for w in caught if issubclass(w.category, PoseWarning))
+    return poses
+
+
+def pose_from_row(row) -> RestingPose:
+    t = np.asarray(row.transform, dtype=np.float64)
+    down = np.linalg.inv(t)[:3, :3] @ np.array([0.0, 0.0, -1.0])
+    # the stored pose keeps its transform; the centre of mass it was computed for is not kept
+    return RestingPose(index=row.idx, probability=row.probability, transform=t,
+                       normal=down, center_mass=np.full(3, np.nan), com_source=row.com_source)
 
 
 def _hash_file(path: str) -> str | None:
@@ -245,6 +294,8 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
         prow = repo.find_part(s, c.part.content_hash, c.part.units) or repo.add_part(s, c.part)
         arow = (repo.find_analysis(s, prow.id, plan.analysis)
                 or repo.add_analysis(s, prow.id, plan.analysis, c.geom))
+        if c.poses and not repo.poses_of(s, arow.id):
+            repo.add_poses(s, arow.id, c.poses)
         grow = repo.gripper_row(s, prep.gripper)
         existing = repo.find_run(s, arow.id, grow.id, plan.run, prep.backend.name)
         if existing is not None and not plan.force:
@@ -263,6 +314,8 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
         rep.potential, rep.suitable = result.potential, result.suitable
         rep.stored = len(result.candidates["x"])
         rep.clip_seconds, rep.clipped = result.clip_seconds, result.clipped
+        if "collision" in result.candidates:
+            rep.reachable = int((result.candidates["collision"] == 0).sum())
     rep.seconds = time.perf_counter() - t0
     return rep
 

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import SettingsError
+from .geometry import signed_area
 
 #: the largest body dimension accepted, in mm (10 m)
 MAX_BODY_MM = 1e4
@@ -191,14 +192,9 @@ def _convex_hull(points: np.ndarray, what: str) -> np.ndarray:
     except (QhullError, ValueError):
         raise SettingsError(f"the {what} is flat in x-z (its projection has no area)") from None
     ring = points[hull.vertices]  # counter-clockwise for 2-D input
-    if _area(ring) < 0:
+    if signed_area(ring) < 0:
         ring = ring[::-1]
     return np.ascontiguousarray(ring, dtype=np.float64)
-
-
-def _area(ring: np.ndarray) -> float:
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
 def _check_number(value, what: str, *, positive: bool = False, allow_negative: bool = False) -> float:

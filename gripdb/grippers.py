@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .body import GripperBody
 from .errors import InputError, SettingsError
 from .geometry import orient, signed_area
 
@@ -32,8 +33,13 @@ class Gripper:
     along the closing direction of finger A.  ``jaw_b=None`` means both fingers alike.
     A jaw polygon is one simple ring; it need not be convex (an L-shaped pad is fine).
 
-    ``finger_mesh`` optionally names a mesh of the finger body, kept for collision checks
-    to come; it is part of the definition (and its hash) only when given.
+    ``finger_mesh`` optionally names a mesh of the finger body (kept from gripdb 0.1; a
+    body for collision checks is ``body``); it is part of the definition only when given.
+
+    ``body`` (a :class:`~gripdb.body.GripperBody`: fingers, palm, pre-grasp clearance, TCP)
+    makes the stored grasps checked for collision with the part.  It is part of the
+    definition (and its hash) only when given; :attr:`pads_hash` leaves it out, so that
+    grippers with the same pads and openings share their overlaps.
     """
 
     name: str
@@ -45,6 +51,7 @@ class Gripper:
     description: str = ""
     extra: dict = field(default_factory=dict)
     finger_mesh: str | None = None
+    body: GripperBody | None = None
 
     def __post_init__(self):
         self.jaw_a = _check_jaw(self.name, self.jaw_a)
@@ -63,6 +70,8 @@ class Gripper:
             )
         if self.finger_mesh is not None:
             self.finger_mesh = str(self.finger_mesh)
+        if self.body is not None and not isinstance(self.body, GripperBody):
+            raise SettingsError(f"gripper {self.name!r}: body must be a GripperBody")
 
     @property
     def finger_b(self) -> np.ndarray:
@@ -72,7 +81,8 @@ class Gripper:
     def symmetric(self) -> bool:
         return self.jaw_b is None
 
-    def definition(self) -> dict:
+    def pads_definition(self) -> dict:
+        """The pads and the opening range: what the overlaps depend on."""
         d = {
             "jaw_a": np.round(self.jaw_a, 9).tolist(),
             "jaw_b": None if self.jaw_b is None else np.round(self.jaw_b, 9).tolist(),
@@ -83,14 +93,29 @@ class Gripper:
             d["finger_mesh"] = self.finger_mesh
         return d
 
+    def definition(self) -> dict:
+        """The whole definition: the pads and, when there is one, the body."""
+        d = self.pads_definition()
+        if self.body is not None:  # only then: hashes of grippers without a body stay
+            d["body"] = self.body.definition()
+        return d
+
     @property
     def definition_hash(self) -> str:
-        blob = json.dumps(self.definition(), sort_keys=True).encode()
-        return hashlib.sha256(blob).hexdigest()
+        return _hash(self.definition())
+
+    @property
+    def pads_hash(self) -> str:
+        """The hash of :meth:`pads_definition`: equal for grippers whose overlaps are."""
+        return _hash(self.pads_definition())
 
     @property
     def is_user(self) -> bool:
         return is_user_source(self.source)
+
+
+def _hash(d: dict) -> str:
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
 def _check_jaw(name: str, jaw) -> np.ndarray:
@@ -426,13 +451,14 @@ def is_user_source(source: str | None) -> bool:
 
 
 def user_gripper(name, jaw_a, jaw_b=None, opening_min=0.0, opening_max=200.0,
-                 description: str = "", finger_mesh: str | None = None) -> Gripper:
+                 description: str = "", finger_mesh: str | None = None,
+                 body: GripperBody | None = None) -> Gripper:
     """A gripper a user adds, its jaws rounded as the database keeps them (so its
     definition hash is the same before and after a round trip)."""
     check_name(name)
     g = Gripper(name=name, jaw_a=jaw_a, jaw_b=jaw_b, opening_min=opening_min,
                 opening_max=opening_max, source=USER_SOURCE, description=description,
-                finger_mesh=finger_mesh)
+                finger_mesh=finger_mesh, body=body)
     g.jaw_a = _canonical(g.jaw_a)
     if g.jaw_b is not None:
         g.jaw_b = _canonical(g.jaw_b)
@@ -471,5 +497,6 @@ def describe(g: Gripper, origin: str) -> dict:
         "jaw_b_area": round(signed_area(g.finger_b), 6),
         "symmetric": g.symmetric, "plugin": origin, "source": g.source,
         "description": g.description, "finger_mesh": g.finger_mesh,
-        "definition_hash": g.definition_hash,
+        "body": None if g.body is None else g.body.definition(),
+        "definition_hash": g.definition_hash, "pads_hash": g.pads_hash,
     }

@@ -12,6 +12,7 @@ import numpy as np
 
 from .clipping.base import ClippingBackend
 from .clipping.clipper import region_intersection_area, union_rings
+from .collision import PartSolid, collision_mask
 from .contours import Frame, region_for
 from .errors import InputError
 from .faces import group_surfaces
@@ -24,9 +25,13 @@ from .mesh import Part
 from .pairs import FacePair, find_pairs
 from .placement import count_placements, orientations, pair_job, project_region
 from .pool import fork_map
+from .poses import topdown_angles
 from .results import PairOutcome, PartGeometry, RunResult
 from .settings import AnalysisSettings, RunSettings
 from .tolerances import DEFAULT, Tolerances
+
+#: penetration (mm) up to which a body touching the part counts as free (grazing)
+COLLISION_TOL = 1e-3
 
 
 def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSettings()) -> PartGeometry:
@@ -77,22 +82,53 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     return PartGeometry(faces, surfaces, frames, regions, kept, time.perf_counter() - t0)
 
 
+def topdown_placements(frame_a: Frame, grid_placements: np.ndarray, settings: RunSettings,
+                       downs: np.ndarray | None) -> np.ndarray:
+    """The extra placements of a pair for a part resting on a table: at every grid centre
+    in face A, the angle whose approach points straight down in each resting pose
+    (``downs`` ``(p, 3)``: the table's down direction in the part's frame), where that angle
+    is not one of the grid's.  ``(k, 3)``; none when face A is level in every pose."""
+    if downs is None or not len(downs) or not len(grid_placements):
+        return np.zeros((0, 3))
+    grid_angles = 2 * np.pi * np.arange(settings.rotations) / settings.rotations
+    extra = []
+    for down in downs:
+        theta = topdown_angles(frame_a, down)
+        if theta is None:
+            continue
+        gap = np.abs((grid_angles - theta + np.pi) % (2 * np.pi) - np.pi)
+        if gap.min() > 1e-9 and all(abs(theta - t) > 1e-9 for t in extra):
+            extra.append(theta)
+    if not extra:
+        return np.zeros((0, 3))
+    centres = grid_placements[:: settings.rotations, :2]
+    return np.column_stack([np.repeat(centres, len(extra), axis=0),
+                            np.tile(np.asarray(extra), len(centres))])
+
+
 def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarray,
                   jaw_b: np.ndarray, backend: ClippingBackend, settings: RunSettings,
-                  suitable_overlap: float, tol: Tolerances) -> PairOutcome:
+                  suitable_overlap: float, tol: Tolerances,
+                  downs: np.ndarray | None = None) -> PairOutcome:
     """Clip every potential placement of one pair: overlap on face A, then — where A
-    reaches the storage floor — on face B at the same placement (the paper's counterpart)."""
+    reaches the storage floor — on face B at the same placement (the paper's counterpart).
+
+    With ``downs`` (resting poses' down directions), the top-down placements of
+    :func:`topdown_placements` are clipped too and kept as candidates; the paper's
+    potential and suitable counts stay those of the grid."""
     job = pair_job(geom, pair, rev, settings)
-    placements = job.placements
-    n_pot = len(placements)
+    n_pot = len(job.placements)
     if n_pot == 0:
         return PairOutcome(pair.index, rev, 0, 0, 0, 0.0, None)
+    extra = topdown_placements(geom.frames[job.ia], job.placements, settings, downs)
+    placements = np.concatenate([job.placements, extra]) if len(extra) else job.placements
+    n_all = len(placements)
     floor = settings.store_min_overlap - tol.overlap_eps
     t = time.perf_counter()
     area_a, area_b = signed_area(jaw_a), signed_area(jaw_b)
     ov_a = np.clip(100.0 * backend.overlap_areas(job.region_a, jaw_a, placements) / area_a, 0, 100)
     sel = np.flatnonzero(ov_a >= floor)
-    ov_b = np.zeros(n_pot)
+    ov_b = np.zeros(n_all)
     if len(sel):
         ov_b[sel] = np.clip(
             100.0 * backend.overlap_areas(job.region_b, jaw_b, placements[sel]) / area_b, 0, 100
@@ -100,7 +136,7 @@ def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarr
     clip_t = time.perf_counter() - t
     keep = (ov_a >= floor) & (ov_b >= floor)
     full = suitable_overlap - tol.overlap_eps
-    n_suit = int(((ov_a >= full) & (ov_b >= full)).sum())
+    n_suit = int(((ov_a[:n_pot] >= full) & (ov_b[:n_pot] >= full)).sum())
     cols = None
     if keep.any():
         kp = placements[keep]
@@ -112,13 +148,13 @@ def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarr
             "x": kp[:, 0], "y": kp[:, 1], "angle": kp[:, 2],
             "overlap_a": ov_a[keep], "overlap_b": ov_b[keep], "width": fr["width"],
         }
-    return PairOutcome(pair.index, rev, n_pot, n_suit, n_pot + len(sel), clip_t, cols)
+    return PairOutcome(pair.index, rev, n_pot, n_suit, n_all + len(sel), clip_t, cols)
 
 
 def _evaluate_in_worker(w: dict, k: int) -> PairOutcome:
     pair, rev = w["todo"][k]
     return evaluate_pair(w["geom"], pair, rev, w["jaw_a"], w["jaw_b"], w["backend"],
-                         w["settings"], w["suitable"], w["tol"])
+                         w["settings"], w["suitable"], w["tol"], w["downs"])
 
 
 def compute_grasps(
@@ -132,14 +168,16 @@ def compute_grasps(
     limits: Limits | None = None,
     jobs: int = 1,
     parallel_min: int = 20_000,
+    downs: np.ndarray | None = None,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
     both overlaps ≥ the storage floor.
 
     ``jobs`` > 1 spreads the face pairs over that many forked processes when the grid has
     at least ``parallel_min`` placements (below that, starting processes costs more than it
-    saves); the result is the same as with one (pairs are put back in their order).  ``progress``, if given, is called
-    as ``progress(done, total)`` in face pairs."""
+    saves); the result is the same as with one (pairs are put back in their order).
+    ``progress``, if given, is called as ``progress(done, total)`` in face pairs.  ``downs``
+    adds each pair's top-down placements (:func:`topdown_placements`)."""
     limits = limits or current_limits()
     n_placements = count_placements(geom, gripper, settings)
     if n_placements > limits.max_placements:
@@ -154,7 +192,7 @@ def compute_grasps(
     outcomes: list[PairOutcome] = []
     if jobs > 1 and len(todo) > 1 and n_placements >= parallel_min:
         work = dict(geom=geom, todo=todo, jaw_a=jaw_a, jaw_b=jaw_b, backend=backend,
-                    settings=settings, suitable=suitable_overlap, tol=tol)
+                    settings=settings, suitable=suitable_overlap, tol=tol, downs=downs)
         # largest pairs first; put back in their order afterwards
         sizes = [geom.surfaces[p.b if rev else p.a].area for p, rev in todo]
         order = sorted(range(len(todo)), key=lambda k: -sizes[k])
@@ -169,9 +207,32 @@ def compute_grasps(
             if progress is not None:
                 progress(n_done, len(todo))
             outcomes.append(evaluate_pair(geom, pair, rev, jaw_a, jaw_b, backend, settings,
-                                          suitable_overlap, tol))
+                                          suitable_overlap, tol, downs))
     if progress is not None:
         progress(len(todo), len(todo))
     res = RunResult.gather(outcomes)
     res.seconds = time.perf_counter() - t0
     return res
+
+
+def body_collisions(solid: PartSolid, geom: PartGeometry, gripper: Gripper,
+                    candidates: dict[str, np.ndarray], tol: float = COLLISION_TOL) -> np.ndarray:
+    """For a gripper with a body: which volumes of the body meet the part at each
+    candidate (0 free; bits 1 finger A, 2 finger B, 4 palm; see :mod:`gripdb.collision`),
+    one batch per (pair, way round)."""
+    n = len(candidates["x"])
+    out = np.zeros(n, dtype=np.int64)
+    if n == 0:
+        return out
+    keys = np.column_stack([candidates["pair"].astype(np.int64), candidates["reversed"].astype(np.int64)])
+    pairs = {p.index: p for p in geom.pairs}
+    for key in np.unique(keys, axis=0):
+        rows = np.flatnonzero((keys == key).all(axis=1))
+        pair = pairs[int(key[0])]
+        ia, ib = (pair.b, pair.a) if key[1] else (pair.a, pair.b)
+        fa, fb = geom.frames[ia], geom.frames[ib]
+        pl = np.column_stack([candidates["x"][rows], candidates["y"][rows], candidates["angle"][rows]])
+        out[rows] = collision_mask(solid, fa, fb.normal, float(fb.normal @ fb.origin), pl,
+                                   gripper.jaw_a, gripper.finger_b, gripper.body,
+                                   gripper.opening_max, tol=tol)
+    return out

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 
+from ..body import GripperBody
 from ..errors import NotFoundError, SettingsError
 from ..grippers import USER_SOURCE, Gripper, describe, is_user_source, user_source
 from ..plugins import get_registry
@@ -25,7 +26,8 @@ def gripper_from_row(row) -> Gripper:
                 jaw_b=None if row.jaw_b is None else np.asarray(row.jaw_b, dtype=np.float64),
                 opening_min=row.opening_min, opening_max=row.opening_max,
                 source=USER_SOURCE if is_user_source(row.source) else row.source,
-                description=extra.get("description", ""), finger_mesh=extra.get("finger_mesh"))
+                description=extra.get("description", ""), finger_mesh=extra.get("finger_mesh"),
+                body=None if row.body is None else GripperBody.from_definition(row.body))
     return g
 
 

@@ -125,7 +125,26 @@ class GripperRow(Base):
     opening_min: Mapped[float] = mapped_column(Float)
     opening_max: Mapped[float] = mapped_column(Float)
     source: Mapped[str] = mapped_column(String(1024))
+    #: the body (fingers, palm, clearance, TCP) as GripperBody.definition(); NULL: pads only
+    body: Mapped[dict | None] = mapped_column(JSON(none_as_null=True), nullable=True)
+    #: the hash of the pads and openings alone: grippers that share it share overlaps
+    pads_hash: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
+
+
+class PoseRow(Base):
+    """A resting pose of an analysed part on a table (z = 0, up +z)."""
+
+    __tablename__ = "poses"
+    __table_args__ = (UniqueConstraint("analysis_id", "idx"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))
+    idx: Mapped[int] = mapped_column(Integer)
+    probability: Mapped[float] = mapped_column(Float)
+    #: the 4 × 4 transform from the part's frame to the table's
+    transform: Mapped[list] = mapped_column(JSON)
+    #: where the centre of mass came from: mesh, hull (open mesh) or given
+    com_source: Mapped[str] = mapped_column(String(16))
 
 
 class RunRow(Base):
@@ -169,3 +188,6 @@ class GraspRow(Base):
     overlap_b: Mapped[float] = mapped_column(Float)
     min_overlap: Mapped[float] = mapped_column(Float)
     width: Mapped[float] = mapped_column(Float)
+    #: for a gripper with a body: 0 when the body meets nothing, else which volumes meet
+    #: the part (1 finger A, 2 finger B, 4 palm); NULL for a gripper without a body
+    collision: Mapped[int | None] = mapped_column(Integer, nullable=True)

@@ -19,7 +19,17 @@ from ..mesh import Part
 from ..pairs import FacePair
 from ..results import PartGeometry, RunResult
 from ..settings import AnalysisSettings, RunSettings
-from .models import AnalysisRow, FaceRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
+from .models import (
+    AnalysisRow,
+    FaceRow,
+    GraspRow,
+    GripperRow,
+    PairRow,
+    PartRow,
+    PoseRow,
+    RunRow,
+    SurfaceRow,
+)
 
 
 def _mesh_blob(part: Part) -> bytes:
@@ -150,14 +160,19 @@ def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartG
 def gripper_row(s: Session, g: Gripper) -> GripperRow:
     row = s.scalar(sa.select(GripperRow).where(GripperRow.definition_hash == g.definition_hash))
     if row is None:
-        d = g.definition()
-        row = GripperRow(
-            name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
-            opening_min=g.opening_min, opening_max=g.opening_max, source=g.source,
-        )
+        row = _gripper_row(g, g.source)
         s.add(row)
         s.flush()
     return row
+
+
+def _gripper_row(g: Gripper, source: str) -> GripperRow:
+    d = g.definition()
+    return GripperRow(
+        name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
+        opening_min=g.opening_min, opening_max=g.opening_max, source=source,
+        body=d.get("body"), pads_hash=g.pads_hash,
+    )
 
 
 def find_run(s: Session, analysis_id: int, gripper_id: int, settings: RunSettings, backend: str) -> RunRow | None:
@@ -194,6 +209,8 @@ def add_run(
             "angle_deg": np.round(np.degrees(c["angle"]), 9).tolist(),
             "overlap_a": c["overlap_a"].tolist(), "overlap_b": c["overlap_b"].tolist(),
             "min_overlap": ov_min.tolist(), "width": c["width"].tolist(),
+            "collision": ([None] * n if "collision" not in c
+                          else c["collision"].astype(int).tolist()),
         }
         _bulk_insert(s, GraspRow.__tablename__, list(cols), list(zip(*cols.values(), strict=True)))
     return row
@@ -222,11 +239,7 @@ def find_user_gripper(s: Session, name: str) -> GripperRow | None:
 
 
 def add_user_gripper(s: Session, g: Gripper, source: str) -> GripperRow:
-    d = g.definition()
-    row = GripperRow(
-        name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
-        opening_min=g.opening_min, opening_max=g.opening_max, source=source,
-    )
+    row = _gripper_row(g, source)
     s.add(row)
     s.flush()
     return row
@@ -258,3 +271,46 @@ def delete_gripper(s: Session, row: GripperRow, cascade: bool = False) -> tuple[
 def surface_count(s: Session, analysis_id: int) -> int:
     return int(s.scalar(sa.select(sa.func.count()).select_from(SurfaceRow)
                         .where(SurfaceRow.analysis_id == analysis_id)))
+
+
+def shared_overlaps(s: Session, analysis_id: int, g: Gripper, settings: RunSettings,
+                    backend: str) -> RunRow | None:
+    """A stored run of another gripper with the same pads and openings on this analysis,
+    settings and backend: its overlaps are this gripper's (only the body differs).  For a
+    gripper with a body, only runs of bodied grippers share: theirs hold the top-down
+    placements of the resting poses too."""
+    q = (sa.select(RunRow).join(GripperRow, RunRow.gripper_id == GripperRow.id)
+         .where(RunRow.analysis_id == analysis_id, GripperRow.pads_hash == g.pads_hash,
+                RunRow.settings_hash == settings.hash, RunRow.backend == backend))
+    if g.body is not None:
+        q = q.where(GripperRow.body.is_not(None))
+    return s.scalar(q.order_by(RunRow.id.desc()).limit(1))
+
+
+def run_candidates(s: Session, run: RunRow) -> RunResult:
+    """A stored run's candidates and counts, as :func:`gripdb.pipeline.compute_grasps`
+    gave them (the columns of :data:`gripdb.results.CANDIDATE_FIELDS`)."""
+    g = GraspRow.__table__.c
+    rows = s.execute(
+        sa.select(g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a, g.overlap_b, g.width)
+        .where(g.run_id == run.id).order_by(g.id)).all()
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 8)
+    cand = {"pair": arr[:, 0].astype(np.int64), "reversed": arr[:, 1].astype(bool),
+            "x": arr[:, 2], "y": arr[:, 3], "angle": np.radians(arr[:, 4]),
+            "overlap_a": arr[:, 5], "overlap_b": arr[:, 6], "width": arr[:, 7]}
+    used = sorted({int(p) for p in cand["pair"].tolist()})
+    return RunResult(candidates=cand, pairs_used=used, potential=run.potential,
+                     suitable=run.suitable)
+
+
+def poses_of(s: Session, analysis_id: int) -> list[PoseRow]:
+    return list(s.scalars(sa.select(PoseRow).where(PoseRow.analysis_id == analysis_id)
+                          .order_by(PoseRow.idx)))
+
+
+def add_poses(s: Session, analysis_id: int, poses) -> None:
+    """Store resting poses (:class:`gripdb.poses.RestingPose`) of an analysis."""
+    _bulk_insert(s, PoseRow.__tablename__,
+                 ["analysis_id", "idx", "probability", "transform", "com_source"],
+                 [(analysis_id, p.index, float(p.probability), json.dumps(np.asarray(p.transform).tolist()),
+                   p.com_source) for p in poses])
