@@ -19,7 +19,48 @@ from libc.stdlib cimport free, malloc, qsort
 ctypedef long long i64
 
 
+# ---- row layouts ---------------------------------------------------------------------------
+# The arrays passed in are C-contiguous float64 rows; the kernel reads them through these
+# structs (a row of k doubles is a struct of k doubles, which has no padding -- checked at
+# import), so no field is read at a bare offset.  The *_COLS constants are the row widths
+# the entry points check.
+
+cdef struct Point:
+    # a row of ``pts``: a region vertex
+    double x, y
+
+
+cdef struct Placement:
+    # a row of ``pl``: the jaw's reference point and angle in the region's frame
+    double x, y, angle
+
+
+cdef struct Box:
+    # ``jbox``: the jaw's bounding box in its own frame
+    double xmin, ymin, xmax, ymax
+
+
+cdef struct Trap:
+    # a row of ``fast.jaw_trapezoids``: between heights y0 < y1 the jaw spans x_l(y) ..
+    # x_r(y), linear from (xl0, xr0) at y0 to (xl1, xr1) at y1; sl, sr = dx/dy of the sides
+    double y0, y1, xl0, xl1, xr0, xr1, sl, sr
+
+
+cdef enum:
+    POINT_COLS = 2
+    PLACEMENT_COLS = 3
+    BOX_COLS = 4
+    TRAP_COLS = 8
+
+
+if (sizeof(Point) != POINT_COLS * sizeof(double) or sizeof(Box) != BOX_COLS * sizeof(double)
+        or sizeof(Placement) != PLACEMENT_COLS * sizeof(double)
+        or sizeof(Trap) != TRAP_COLS * sizeof(double)):
+    raise ImportError("gripdb.clipping._fastkernel: a row struct is padded on this platform")
+
+
 cdef struct Event:
+    # a chain end on a column's line: its height and sign
     double y
     double s
 
@@ -47,8 +88,28 @@ cdef int _cmp_keyed(const void* p, const void* q) noexcept nogil:
     return (a > b) - (a < b)
 
 
+cdef inline double _min(double a, double b) noexcept nogil:
+    return a if a < b else b
+
+
+cdef inline double _max(double a, double b) noexcept nogil:
+    return a if a > b else b
+
+
+cdef inline double _slope(double dx, double dy) noexcept nogil:
+    """dx/dy; 0 for a segment flatter than 1e-150, which counts as horizontal (it adds less
+    than jaw width × 1e-150)."""
+    return dx / dy if (dy > 1e-150 or dy < -1e-150) else 0.0
+
+
+cdef inline void _running_sum(i64* a, i64 n) noexcept nogil:
+    """``a[k + 1] += a[k]`` for k < n: counts in ``a[1..n]`` become starts ``a[0..n]``."""
+    cdef i64 k
+    for k in range(n):
+        a[k + 1] += a[k]
+
+
 # ---- the jaw: trapezoids with horizontal bases ------------------------------------------
-# rows of 8: (t0, t1, xl0, xl1, xr0, xr1, sl, sr); sl, sr = dx/dy of the left, right side
 
 
 cdef inline double _relu_mean(double p, double q) noexcept nogil:
@@ -69,54 +130,64 @@ cdef inline double _clamp(double v, double lo, double hi) noexcept nogil:
     return lo if v < lo else (hi if v > hi else v)
 
 
+cdef inline double _xl(const Trap* t, double y) noexcept nogil:
+    """The trapezoid's left side at height y."""
+    return t.xl0 + t.sl * (y - t.y0)
+
+
+cdef inline double _xr(const Trap* t, double y) noexcept nogil:
+    """The trapezoid's right side at height y."""
+    return t.xr0 + t.sr * (y - t.y0)
+
+
 cdef double _edge_integral(double x0, double y0, double y1, double slope,
-                           const double* tr, int nt) noexcept nogil:
+                           const Trap* tr, int nt) noexcept nogil:
     """∫_e φ dy for the segment from (x0, y0) to height y1 (jaw frame), slope = dx/dy."""
     cdef double acc = 0.0, ya, yb, h, xa, xb
     cdef int i
-    cdef const double* t
+    cdef const Trap* t
     for i in range(nt):
-        t = tr + 8 * i
-        ya = _clamp(y0, t[0], t[1])
-        yb = _clamp(y1, t[0], t[1])
+        t = &tr[i]
+        ya = _clamp(y0, t.y0, t.y1)
+        yb = _clamp(y1, t.y0, t.y1)
         h = yb - ya
         if h == 0.0:
             continue
         xa = x0 + slope * (ya - y0)
         xb = x0 + slope * (yb - y0)
-        acc += h * (_relu_mean(xa - (t[2] + t[6] * (ya - t[0])), xb - (t[2] + t[6] * (yb - t[0])))
-                    - _relu_mean(xa - (t[4] + t[7] * (ya - t[0])), xb - (t[4] + t[7] * (yb - t[0]))))
+        acc += h * (_relu_mean(xa - _xl(t, ya), xb - _xl(t, yb))
+                    - _relu_mean(xa - _xr(t, ya), xb - _xr(t, yb)))
     return acc
 
 
-cdef double _area_below(double v, const double* tr, int nt) noexcept nogil:
+cdef double _area_below(double v, const Trap* tr, int nt) noexcept nogil:
     """Jaw area below height v."""
     cdef double acc = 0.0, tt, w0, w1
     cdef int i
-    cdef const double* t
+    cdef const Trap* t
     for i in range(nt):
-        t = tr + 8 * i
-        if v <= t[0]:
+        t = &tr[i]
+        if v <= t.y0:
             continue
-        tt = v if v < t[1] else t[1]
-        w0 = t[4] - t[2]
-        w1 = t[5] - t[3]
-        acc += (tt - t[0]) * (w0 + 0.5 * (w1 - w0) * (tt - t[0]) / (t[1] - t[0]))
+        tt = v if v < t.y1 else t.y1
+        w0 = t.xr0 - t.xl0
+        w1 = t.xr1 - t.xl1
+        acc += (tt - t.y0) * (w0 + 0.5 * (w1 - w0) * (tt - t.y0) / (t.y1 - t.y0))
     return acc
 
 
-cdef bint _box_in_jaw(double x0, double y0, double x1, double y1, const double* tr,
+cdef bint _box_in_jaw(double x0, double y0, double x1, double y1, const Trap* tr,
                      int nt) noexcept nogil:
     """Whether the box lies in one of the jaw's trapezoids (then in the jaw); the sides
     are linear, so checking them at the box's bottom and top heights is enough."""
     cdef int i
-    cdef const double* t
+    cdef const Trap* t
     for i in range(nt):
-        t = tr + 8 * i
-        if y0 < t[0] or y1 > t[1]:
+        t = &tr[i]
+        if y0 < t.y0 or y1 > t.y1:
             continue
-        if (t[2] + t[6] * (y0 - t[0]) <= x0 and t[2] + t[6] * (y1 - t[0]) <= x0
-                and t[4] + t[7] * (y0 - t[0]) >= x1 and t[4] + t[7] * (y1 - t[0]) >= x1):
+        if (_xl(t, y0) <= x0 and _xl(t, y1) <= x0
+                and _xr(t, y0) >= x1 and _xr(t, y1) >= x1):
             return True
     return False
 
@@ -137,322 +208,378 @@ cdef inline i64 _cell(double v, double origin, double size) noexcept nogil:
 
 
 cdef struct Angle:
-    # grid
+    # One angle's region, rotated by R(-a) and cut at the grid lines; built by ``_build``
+    # step by step (the step that fills a field is named with it) and read by
+    # ``_placements``.  Ownership: every pointer but ``nxt`` is malloc'ed by its step and
+    # freed only by ``_free_angle`` -- also after a failed step, which returns -1 and
+    # leaves the whole struct to the caller.  Scratch arrays of a step are its own locals,
+    # freed before it returns.
+    # -- grid (_place_grid): origin, cell size, cells; column-major cell k = col * nrow + row
     double ox, oy, cw, ch
-    i64 ncol, nrow, sx, sy
-    # per region vertex
+    i64 ncol, nrow
+    i64 n_e, n_v
+    # -- per region vertex (_rotate_region, _place_grid); nxt is borrowed from the caller:
+    #    the next vertex of the same ring, so edge i runs from vertex i to vertex nxt[i]
+    const i64* nxt
     double* rx
     double* ry
     i64* ci
     i64* ri
+    # -- small rings, kept whole (_keep_small_rings)
+    unsigned char* small  # per region vertex: its ring is kept whole
+    double* rslope        # per vertex of a small ring: dx/dy of its edge
+    Ring* rings           # the small rings by the cell of their box's lower-left corner:
+    i64* rcstart          #   rings[rcstart[k]:rcstart[k + 1]] in cell k
+    i64 sxr, syr          # the widest cell span of a small ring's box
+    # -- piece vertices (_cut_edges): piece q runs from (vx[q], vy[q]) to vertex vnext[q];
+    #    edge i's pieces are first[i] .. first[i + 1] - 1, in order along it
     i64* first
-    # per piece vertex
     double* vx
     double* vy
     i64* vnext
     i64* vprev
+    # -- pieces by the cell of their lower-left corner (_file_pieces): per piece vertex its
+    #    column pcol; in cell order, pieces cstart[k] .. cstart[k + 1] - 1 of cell k
     i64* pcol
-    i64* cell
-    # pieces in cell order
+    i64* cstart
     double* px0
     double* py0
     double* py1
     double* pslope
     double* pxmax
-    i64* cstart
-    i64* fill
-    # far-right chain ends per column, sorted by height, with running sums of the signs
+    i64 sx, sy            # the widest cell span of a piece
+    # -- far-right chain ends per column (_list_chain_ends): column gg's are
+    #    ev[estart[gg]:estart[gg + 1]], sorted by height; eP[k] = Σ ev[:k].s
     i64* estart
     Event* ev
     double* eP
-    # small rings, whole, in cell order (cell of the box's lower-left corner)
-    unsigned char* small
-    double* rslope
-    Ring* rings
-    i64* rcstart
-    i64 sxr, syr
-    const i64* nxt
 
 
 cdef void _null_angle(Angle* g) noexcept nogil:
-    g.rx = NULL; g.ry = NULL; g.ci = NULL; g.ri = NULL; g.first = NULL
-    g.vx = NULL; g.vy = NULL; g.vnext = NULL; g.vprev = NULL; g.pcol = NULL; g.cell = NULL
+    g.nxt = NULL; g.rx = NULL; g.ry = NULL; g.ci = NULL; g.ri = NULL
+    g.small = NULL; g.rslope = NULL; g.rings = NULL; g.rcstart = NULL
+    g.first = NULL; g.vx = NULL; g.vy = NULL; g.vnext = NULL; g.vprev = NULL
+    g.pcol = NULL; g.cstart = NULL
     g.px0 = NULL; g.py0 = NULL; g.py1 = NULL; g.pslope = NULL; g.pxmax = NULL
-    g.cstart = NULL; g.fill = NULL; g.estart = NULL; g.ev = NULL; g.eP = NULL
-    g.small = NULL; g.rslope = NULL; g.rings = NULL; g.rcstart = NULL; g.nxt = NULL
+    g.estart = NULL; g.ev = NULL; g.eP = NULL
 
 
 cdef void _free_angle(Angle* g) noexcept nogil:
-    free(g.rx); free(g.ry); free(g.ci); free(g.ri); free(g.first)
-    free(g.vx); free(g.vy); free(g.vnext); free(g.vprev); free(g.pcol); free(g.cell)
-    free(g.px0); free(g.py0); free(g.py1); free(g.pslope); free(g.pxmax)
-    free(g.cstart); free(g.fill); free(g.estart); free(g.ev); free(g.eP)
+    free(g.rx); free(g.ry); free(g.ci); free(g.ri)
     free(g.small); free(g.rslope); free(g.rings); free(g.rcstart)
+    free(g.first); free(g.vx); free(g.vy); free(g.vnext); free(g.vprev)
+    free(g.pcol); free(g.cstart)
+    free(g.px0); free(g.py0); free(g.py1); free(g.pslope); free(g.pxmax)
+    free(g.estart); free(g.ev); free(g.eP)
     _null_angle(g)
 
 
-cdef int _build(Angle* g, const double* pts, const i64* nxt, i64 n_e, const int* sizes,
-                i64 n_rings, double c, double s, double cw, double ch, double rw,
-                double rh) noexcept nogil:
-    """Rotate the region by R(-a); keep the rings within ``rw × rh`` whole; cut the other
-    rings' edges at the grid lines into pieces, file the pieces by cell (column-major) and
-    list the far-right chain ends per grid column.  Returns -1 when out of memory (the
-    caller frees ``g``)."""
-    cdef i64 i, j, p, q, w, k, v, gg, nc, nr, kc, kr, dc, dr, n_v, n_cells, n_ev, c0, r0
-    cdef i64 cp, cn, lo, hi, r, n_small, a0
-    cdef double ax, ay, bx, by, tc, tr, line, xmax, ymax, dy, sign, bx0, by0, bx1, by1, area
-    cdef bint small
-    cdef Ring* sorted_rings
-    _free_angle(g)
-    g.nxt = nxt
-    g.rx = <double*>malloc(n_e * sizeof(double))
-    g.ry = <double*>malloc(n_e * sizeof(double))
-    g.ci = <i64*>malloc(n_e * sizeof(i64))
-    g.ri = <i64*>malloc(n_e * sizeof(i64))
-    g.first = <i64*>malloc((n_e + 1) * sizeof(i64))
-    if not (g.rx and g.ry and g.ci and g.ri and g.first):
+cdef inline i64 _lower_left_cell(const Angle* g, double x0, double y0, double x1, double y1,
+                                 i64* span_x, i64* span_y, i64* col) noexcept nogil:
+    """The cell of the box's lower-left corner ``(x0, y0)``, clamped into the grid, with
+    its column in ``*col``; widens ``*span_x, *span_y`` to the box's span in cells."""
+    cdef i64 c0 = _cell(x0, g.ox, g.cw)
+    cdef i64 r0 = _cell(y0, g.oy, g.ch)
+    cdef i64 k
+    k = _cell(x1, g.ox, g.cw) - c0
+    span_x[0] = k if k > span_x[0] else span_x[0]
+    k = _cell(y1, g.oy, g.ch) - r0
+    span_y[0] = k if k > span_y[0] else span_y[0]
+    c0 = 0 if c0 < 0 else (g.ncol - 1 if c0 > g.ncol - 1 else c0)
+    r0 = 0 if r0 < 0 else (g.nrow - 1 if r0 > g.nrow - 1 else r0)
+    col[0] = c0
+    return c0 * g.nrow + r0
+
+
+cdef int _rotate_region(Angle* g, const Point* pts, double c, double s, double* xmax,
+                        double* ymax) noexcept nogil:
+    """Step 1: the region's vertices rotated by R(-a) -> ``rx, ry``; their box's lower-left
+    corner -> ``ox, oy`` (the grid's origin), its upper-right one -> ``*xmax, *ymax``."""
+    cdef i64 i
+    g.rx = <double*>malloc(g.n_e * sizeof(double))
+    g.ry = <double*>malloc(g.n_e * sizeof(double))
+    if not (g.rx and g.ry):
         return -1
     g.ox = INFINITY
     g.oy = INFINITY
-    xmax = -INFINITY
-    ymax = -INFINITY
-    for i in range(n_e):
-        g.rx[i] = c * pts[2 * i] + s * pts[2 * i + 1]
-        g.ry[i] = -s * pts[2 * i] + c * pts[2 * i + 1]
-        g.ox = g.rx[i] if g.rx[i] < g.ox else g.ox
-        g.oy = g.ry[i] if g.ry[i] < g.oy else g.oy
-        xmax = g.rx[i] if g.rx[i] > xmax else xmax
-        ymax = g.ry[i] if g.ry[i] > ymax else ymax
+    xmax[0] = -INFINITY
+    ymax[0] = -INFINITY
+    for i in range(g.n_e):
+        g.rx[i] = c * pts[i].x + s * pts[i].y
+        g.ry[i] = -s * pts[i].x + c * pts[i].y
+        g.ox = _min(g.rx[i], g.ox)
+        g.oy = _min(g.ry[i], g.oy)
+        xmax[0] = _max(g.rx[i], xmax[0])
+        ymax[0] = _max(g.ry[i], ymax[0])
+    return 0
+
+
+cdef int _place_grid(Angle* g, double xmax, double ymax, double cw, double ch) noexcept nogil:
+    """Step 2: the grid over the rotated region -> ``cw, ch, ncol, nrow``, and each vertex's
+    cell -> ``ci, ri``.  A jaw far smaller than the face gets coarser cells (doubled until
+    there are at most max(8 n_e, 4096)), so the cell index stays O(vertices)."""
+    cdef i64 i
+    g.ci = <i64*>malloc(g.n_e * sizeof(i64))
+    g.ri = <i64*>malloc(g.n_e * sizeof(i64))
+    if not (g.ci and g.ri):
+        return -1
     g.ncol = _cell(xmax, g.ox, cw) + 1
     g.nrow = _cell(ymax, g.oy, ch) + 1
-    # a jaw far smaller than the face: coarser cells, so the cell index stays O(vertices)
-    while g.ncol * g.nrow > (8 * n_e if 8 * n_e > 4096 else 4096):
+    while g.ncol * g.nrow > (8 * g.n_e if 8 * g.n_e > 4096 else 4096):
         cw *= 2.0
         ch *= 2.0
         g.ncol = _cell(xmax, g.ox, cw) + 1
         g.nrow = _cell(ymax, g.oy, ch) + 1
     g.cw = cw
     g.ch = ch
-    for i in range(n_e):
+    for i in range(g.n_e):
         g.ci[i] = _cell(g.rx[i], g.ox, cw)
         g.ri[i] = _cell(g.ry[i], g.oy, ch)
-    # --- rings within rw x rh stay whole (a hole under the jaw is then O(1)) -------------
-    n_cells = g.ncol * g.nrow
-    g.small = <unsigned char*>malloc(n_e * sizeof(unsigned char))
-    g.rslope = <double*>malloc(n_e * sizeof(double))
-    g.rings = <Ring*>malloc((n_rings + 1) * sizeof(Ring))
-    g.rcstart = <i64*>malloc((n_cells + 1) * sizeof(i64))
-    g.fill = <i64*>malloc((n_cells + g.ncol + 1) * sizeof(i64))
-    g.cell = <i64*>malloc((n_e + n_rings + 1) * sizeof(i64))
-    if not (g.small and g.rslope and g.rings and g.rcstart and g.fill and g.cell):
-        return -1
-    for k in range(n_cells + 1):
-        g.rcstart[k] = 0
-    g.sxr = 0
-    g.syr = 0
-    a0 = 0
+    return 0
+
+
+cdef void _measure_ring(const Angle* g, i64 a0, i64 n, Ring* ring) noexcept nogil:
+    """The rotated ring of vertices [a0, a0 + n): its box and signed area (shoelace)."""
+    cdef i64 i, j
+    cdef double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY, area = 0.0
+    for i in range(a0, a0 + n):
+        j = g.nxt[i]
+        x0 = _min(g.rx[i], x0)
+        y0 = _min(g.ry[i], y0)
+        x1 = _max(g.rx[i], x1)
+        y1 = _max(g.ry[i], y1)
+        area += g.rx[i] * g.ry[j] - g.rx[j] * g.ry[i]
+    ring.xmin = x0
+    ring.ymin = y0
+    ring.xmax = x1
+    ring.ymax = y1
+    ring.area = 0.5 * area
+    ring.start = a0
+    ring.n = n
+
+
+cdef void _classify_rings(Angle* g, const int* sizes, i64 n_rings, double rw, double rh,
+                          Ring* found, i64* cell) noexcept nogil:
+    """Marks the vertices of the rings within ``rw × rh`` (``small``), gives their edges
+    slopes (``rslope``) and spans (``sxr, syr``); ``found[r]``, ``cell[r]`` = ring r and its
+    cell (-1: not small), and the number of small rings per cell in ``rcstart[1:]``."""
+    cdef i64 r, i, a0 = 0, col = 0
+    cdef bint small
+    cdef Ring ring
     for r in range(n_rings):
-        bx0 = INFINITY
-        by0 = INFINITY
-        bx1 = -INFINITY
-        by1 = -INFINITY
-        area = 0.0
-        for i in range(a0, a0 + sizes[r]):
-            j = nxt[i]
-            bx0 = g.rx[i] if g.rx[i] < bx0 else bx0
-            by0 = g.ry[i] if g.ry[i] < by0 else by0
-            bx1 = g.rx[i] if g.rx[i] > bx1 else bx1
-            by1 = g.ry[i] if g.ry[i] > by1 else by1
-            area += g.rx[i] * g.ry[j] - g.rx[j] * g.ry[i]
-        small = bx1 - bx0 <= rw and by1 - by0 <= rh
+        _measure_ring(g, a0, sizes[r], &ring)
+        small = ring.xmax - ring.xmin <= rw and ring.ymax - ring.ymin <= rh
         for i in range(a0, a0 + sizes[r]):
             g.small[i] = small
-        g.cell[r] = -1
+        cell[r] = -1
         if small:
             for i in range(a0, a0 + sizes[r]):
-                j = nxt[i]
-                dy = g.ry[j] - g.ry[i]
-                g.rslope[i] = (g.rx[j] - g.rx[i]) / dy if (dy > 1e-150 or dy < -1e-150) else 0.0
-            c0 = _cell(bx0, g.ox, cw)
-            r0 = _cell(by0, g.oy, ch)
-            k = _cell(bx1, g.ox, cw) - c0
-            g.sxr = k if k > g.sxr else g.sxr
-            k = _cell(by1, g.oy, ch) - r0
-            g.syr = k if k > g.syr else g.syr
-            c0 = 0 if c0 < 0 else (g.ncol - 1 if c0 > g.ncol - 1 else c0)
-            r0 = 0 if r0 < 0 else (g.nrow - 1 if r0 > g.nrow - 1 else r0)
-            g.cell[r] = c0 * g.nrow + r0
-            g.rcstart[g.cell[r] + 1] += 1
-            # the ring's data, filed below once the cell counts are known
-            g.rings[r].xmin = bx0
-            g.rings[r].ymin = by0
-            g.rings[r].xmax = bx1
-            g.rings[r].ymax = by1
-            g.rings[r].area = 0.5 * area
-            g.rings[r].start = a0
-            g.rings[r].n = sizes[r]
+                g.rslope[i] = _slope(g.rx[g.nxt[i]] - g.rx[i], g.ry[g.nxt[i]] - g.ry[i])
+            cell[r] = _lower_left_cell(g, ring.xmin, ring.ymin, ring.xmax, ring.ymax,
+                                       &g.sxr, &g.syr, &col)
+            g.rcstart[cell[r] + 1] += 1
+            found[r] = ring
         a0 += sizes[r]
-    for k in range(n_cells):
-        g.rcstart[k + 1] += g.rcstart[k]
-    for k in range(n_cells):
-        g.fill[k] = g.rcstart[k]
-    # file in cell order, in place: a second array is not needed since rings are few
-    n_small = g.rcstart[n_cells]
-    sorted_rings = <Ring*>malloc((n_small + 1) * sizeof(Ring))
-    if not sorted_rings:
+
+
+cdef int _keep_small_rings(Angle* g, const int* sizes, i64 n_rings, double rw,
+                           double rh) noexcept nogil:
+    """Step 3: the rings within ``rw × rh`` stay whole (a hole under the jaw is then O(1)):
+    ``small, rslope, sxr, syr``, and the rings filed by the cell of their box's lower-left
+    corner -> ``rings, rcstart``.  Scratch: each ring and its cell, a fill pointer per cell."""
+    cdef i64 r, k, n_cells = g.ncol * g.nrow
+    cdef int ret = -1
+    cdef Ring* found = <Ring*>malloc((n_rings + 1) * sizeof(Ring))
+    cdef i64* cell = <i64*>malloc((n_rings + 1) * sizeof(i64))
+    cdef i64* fill = <i64*>malloc((n_cells + 1) * sizeof(i64))
+    g.small = <unsigned char*>malloc(g.n_e * sizeof(unsigned char))
+    g.rslope = <double*>malloc(g.n_e * sizeof(double))
+    g.rcstart = <i64*>malloc((n_cells + 1) * sizeof(i64))
+    if found and cell and fill and g.small and g.rslope and g.rcstart:
+        for k in range(n_cells + 1):
+            g.rcstart[k] = 0
+        g.sxr = 0
+        g.syr = 0
+        _classify_rings(g, sizes, n_rings, rw, rh, found, cell)
+        _running_sum(g.rcstart, n_cells)
+        # file in cell order (a counting sort)
+        g.rings = <Ring*>malloc((g.rcstart[n_cells] + 1) * sizeof(Ring))
+        if g.rings:
+            for k in range(n_cells):
+                fill[k] = g.rcstart[k]
+            for r in range(n_rings):
+                if cell[r] >= 0:
+                    g.rings[fill[cell[r]]] = found[r]
+                    fill[cell[r]] += 1
+            ret = 0
+    free(found)
+    free(cell)
+    free(fill)
+    return ret
+
+
+cdef inline double _line(double origin, double size, i64 cell, i64 k, i64 d) noexcept nogil:
+    """The k-th grid line (k = 0, 1, ...) crossed leaving ``cell`` in direction ``d = ±1``:
+    line ``cell + 1 + k`` going up, ``cell - k`` going down."""
+    return origin + (cell + (1 + k if d > 0 else -k)) * size
+
+
+cdef void _cut_edge(Angle* g, i64 i, i64 j, i64 p) noexcept nogil:
+    """The vertices of edge i -> j's pieces, from ``vx[p], vy[p]`` on: its start, then the
+    column and row lines it crosses, in order along it."""
+    cdef double ax = g.rx[i], ay = g.ry[i], bx = g.rx[j], by = g.ry[j]
+    cdef i64 dc = 1 if g.ci[j] > g.ci[i] else -1
+    cdef i64 dr = 1 if g.ri[j] > g.ri[i] else -1
+    cdef i64 nc = (g.ci[j] - g.ci[i]) * dc
+    cdef i64 nr = (g.ri[j] - g.ri[i]) * dr
+    cdef i64 kc = 0, kr = 0  # column, row lines passed so far
+    cdef double tc = 2.0, tr = 2.0  # where along the edge the next ones are crossed
+    g.vx[p] = ax
+    g.vy[p] = ay
+    p += 1
+    if nc:
+        tc = _clamp((_line(g.ox, g.cw, g.ci[i], 0, dc) - ax) / (bx - ax), 0.0, 1.0)
+    if nr:
+        tr = _clamp((_line(g.oy, g.ch, g.ri[i], 0, dr) - ay) / (by - ay), 0.0, 1.0)
+    while kc < nc or kr < nr:
+        if kr >= nr or (kc < nc and tc <= tr):
+            g.vx[p] = _line(g.ox, g.cw, g.ci[i], kc, dc)
+            g.vy[p] = ay + tc * (by - ay)
+            kc += 1
+            if kc < nc:
+                tc = _clamp((_line(g.ox, g.cw, g.ci[i], kc, dc) - ax) / (bx - ax), 0.0, 1.0)
+        else:
+            g.vx[p] = ax + tr * (bx - ax)
+            g.vy[p] = _line(g.oy, g.ch, g.ri[i], kr, dr)
+            kr += 1
+            if kr < nr:
+                tr = _clamp((_line(g.oy, g.ch, g.ri[i], kr, dr) - ay) / (by - ay), 0.0, 1.0)
+        p += 1
+
+
+cdef int _cut_edges(Angle* g) noexcept nogil:
+    """Step 4: the edges of the rings not kept whole, cut at the grid lines into pieces ->
+    ``first, n_v, vx, vy``, linked ring-wise -> ``vnext, vprev``."""
+    cdef i64 i, j, q, nc, nr
+    g.first = <i64*>malloc((g.n_e + 1) * sizeof(i64))
+    if not g.first:
         return -1
-    for r in range(n_rings):
-        if g.cell[r] >= 0:
-            sorted_rings[g.fill[g.cell[r]]] = g.rings[r]
-            g.fill[g.cell[r]] += 1
-    free(g.rings)
-    g.rings = sorted_rings
-    free(g.fill)
-    free(g.cell)
-    g.fill = NULL
-    g.cell = NULL
-    # --- pieces: each edge cut at the column and row lines it crosses, in order along it
     g.first[0] = 0
-    for i in range(n_e):
-        j = nxt[i]
+    for i in range(g.n_e):
+        j = g.nxt[i]
         nc = g.ci[j] - g.ci[i]
         nr = g.ri[j] - g.ri[i]
         g.first[i + 1] = g.first[i] + (
             0 if g.small[i] else 1 + (nc if nc >= 0 else -nc) + (nr if nr >= 0 else -nr))
-    n_v = g.first[n_e]
-    g.vx = <double*>malloc(n_v * sizeof(double))
-    g.vy = <double*>malloc(n_v * sizeof(double))
-    g.vnext = <i64*>malloc(n_v * sizeof(i64))
-    g.vprev = <i64*>malloc(n_v * sizeof(i64))
-    g.pcol = <i64*>malloc(n_v * sizeof(i64))
-    g.cell = <i64*>malloc(n_v * sizeof(i64))
-    if not (g.vx and g.vy and g.vnext and g.vprev and g.pcol and g.cell):
+    g.n_v = g.first[g.n_e]
+    g.vx = <double*>malloc(g.n_v * sizeof(double))
+    g.vy = <double*>malloc(g.n_v * sizeof(double))
+    g.vnext = <i64*>malloc(g.n_v * sizeof(i64))
+    g.vprev = <i64*>malloc(g.n_v * sizeof(i64))
+    if not (g.vx and g.vy and g.vnext and g.vprev):
         return -1
-    for i in range(n_e):
+    for i in range(g.n_e):
         if g.small[i]:
             continue
-        j = nxt[i]
-        ax = g.rx[i]
-        ay = g.ry[i]
-        bx = g.rx[j]
-        by = g.ry[j]
-        p = g.first[i]
-        g.vx[p] = ax
-        g.vy[p] = ay
-        p += 1
-        dc = 1 if g.ci[j] > g.ci[i] else -1
-        dr = 1 if g.ri[j] > g.ri[i] else -1
-        nc = (g.ci[j] - g.ci[i]) * dc
-        nr = (g.ri[j] - g.ri[i]) * dr
-        # the k-th line crossed: index ci + 1 + k going right, ci - k going left (rows alike)
-        kc = 0
-        kr = 0
-        tc = 2.0
-        tr = 2.0
-        if nc:
-            line = g.ox + (g.ci[i] + (1 if dc > 0 else 0)) * cw
-            tc = _clamp((line - ax) / (bx - ax), 0.0, 1.0)
-        if nr:
-            line = g.oy + (g.ri[i] + (1 if dr > 0 else 0)) * ch
-            tr = _clamp((line - ay) / (by - ay), 0.0, 1.0)
-        while kc < nc or kr < nr:
-            if kr >= nr or (kc < nc and tc <= tr):
-                g.vx[p] = g.ox + (g.ci[i] + (1 + kc if dc > 0 else -kc)) * cw
-                g.vy[p] = ay + tc * (by - ay)
-                kc += 1
-                if kc < nc:
-                    line = g.ox + (g.ci[i] + (1 + kc if dc > 0 else -kc)) * cw
-                    tc = _clamp((line - ax) / (bx - ax), 0.0, 1.0)
-            else:
-                g.vx[p] = ax + tr * (bx - ax)
-                g.vy[p] = g.oy + (g.ri[i] + (1 + kr if dr > 0 else -kr)) * ch
-                kr += 1
-                if kr < nr:
-                    line = g.oy + (g.ri[i] + (1 + kr if dr > 0 else -kr)) * ch
-                    tr = _clamp((line - ay) / (by - ay), 0.0, 1.0)
-            p += 1
+        j = g.nxt[i]
+        _cut_edge(g, i, j, g.first[i])
         for q in range(g.first[i], g.first[i + 1] - 1):
             g.vnext[q] = q + 1
         g.vnext[g.first[i + 1] - 1] = g.first[j]
-    for q in range(n_v):
+    for q in range(g.n_v):
         g.vprev[g.vnext[q]] = q
-    # --- file the pieces by the cell of their lower-left corner ---------------------------
-    g.sx = 0
-    g.sy = 0
-    for q in range(n_v):
-        w = g.vnext[q]
-        c0 = _cell(g.vx[q] if g.vx[q] < g.vx[w] else g.vx[w], g.ox, cw)
-        r0 = _cell(g.vy[q] if g.vy[q] < g.vy[w] else g.vy[w], g.oy, ch)
-        k = _cell(g.vx[q] if g.vx[q] > g.vx[w] else g.vx[w], g.ox, cw) - c0
-        g.sx = k if k > g.sx else g.sx
-        k = _cell(g.vy[q] if g.vy[q] > g.vy[w] else g.vy[w], g.oy, ch) - r0
-        g.sy = k if k > g.sy else g.sy
-        c0 = 0 if c0 < 0 else (g.ncol - 1 if c0 > g.ncol - 1 else c0)
-        r0 = 0 if r0 < 0 else (g.nrow - 1 if r0 > g.nrow - 1 else r0)
-        g.pcol[q] = c0
-        g.cell[q] = c0 * g.nrow + r0
-    n_cells = g.ncol * g.nrow
+    return 0
+
+
+cdef int _file_pieces(Angle* g) noexcept nogil:
+    """Step 5: the pieces filed by the cell of their lower-left corner (a counting sort) ->
+    ``pcol, sx, sy, cstart`` and, in cell order, ``px0, py0, py1, pslope, pxmax``.
+    Scratch: each piece's cell, a fill pointer per cell."""
+    cdef i64 q, w, k, n_cells = g.ncol * g.nrow
+    cdef int ret = -1
+    cdef i64* cell = <i64*>malloc(g.n_v * sizeof(i64))
+    cdef i64* fill = <i64*>malloc((n_cells + 1) * sizeof(i64))
+    g.pcol = <i64*>malloc(g.n_v * sizeof(i64))
     g.cstart = <i64*>malloc((n_cells + 1) * sizeof(i64))
-    g.fill = <i64*>malloc((n_cells + g.ncol + 1) * sizeof(i64))
-    g.px0 = <double*>malloc(n_v * sizeof(double))
-    g.py0 = <double*>malloc(n_v * sizeof(double))
-    g.py1 = <double*>malloc(n_v * sizeof(double))
-    g.pslope = <double*>malloc(n_v * sizeof(double))
-    g.pxmax = <double*>malloc(n_v * sizeof(double))
+    g.px0 = <double*>malloc(g.n_v * sizeof(double))
+    g.py0 = <double*>malloc(g.n_v * sizeof(double))
+    g.py1 = <double*>malloc(g.n_v * sizeof(double))
+    g.pslope = <double*>malloc(g.n_v * sizeof(double))
+    g.pxmax = <double*>malloc(g.n_v * sizeof(double))
+    if (cell and fill and g.pcol and g.cstart and g.px0 and g.py0 and g.py1 and g.pslope
+            and g.pxmax):
+        g.sx = 0
+        g.sy = 0
+        for k in range(n_cells + 1):
+            g.cstart[k] = 0
+        for q in range(g.n_v):
+            w = g.vnext[q]
+            cell[q] = _lower_left_cell(g, _min(g.vx[q], g.vx[w]), _min(g.vy[q], g.vy[w]),
+                                       _max(g.vx[q], g.vx[w]), _max(g.vy[q], g.vy[w]),
+                                       &g.sx, &g.sy, &g.pcol[q])
+            g.cstart[cell[q] + 1] += 1
+        _running_sum(g.cstart, n_cells)
+        for k in range(n_cells):
+            fill[k] = g.cstart[k]
+        for q in range(g.n_v):
+            w = g.vnext[q]
+            k = fill[cell[q]]
+            fill[cell[q]] += 1
+            g.px0[k] = g.vx[q]
+            g.py0[k] = g.vy[q]
+            g.py1[k] = g.vy[w]
+            g.pslope[k] = _slope(g.vx[w] - g.vx[q], g.vy[w] - g.vy[q])
+            g.pxmax[k] = _max(g.vx[q], g.vx[w])
+        ret = 0
+    free(cell)
+    free(fill)
+    return ret
+
+
+cdef inline double _chain_end(const Angle* g, i64 v, i64* lo, i64* hi) noexcept nogil:
+    """Vertex v joins piece vprev[v] (column cp) to piece v (column cn): for the columns
+    ``lo <= gg < hi`` a far-right chain starts there (cp < cn: sign -1, returned) or ends
+    (+1)."""
+    cdef i64 cp = g.pcol[g.vprev[v]]
+    cdef i64 cn = g.pcol[v]
+    lo[0] = cp if cp < cn else cn
+    hi[0] = cp if cp > cn else cn
+    return -1.0 if cn > cp else 1.0
+
+
+cdef int _list_chain_ends(Angle* g) noexcept nogil:
+    """Step 6: where the pieces right of column gg begin or end, for every gg, sorted by
+    height with running sums of their signs -> ``estart, ev, eP``.  Scratch: a fill
+    pointer per column."""
+    cdef i64 v, gg, k, lo = 0, hi = 0, n_ev
+    cdef double sign
+    cdef i64* fill
     g.estart = <i64*>malloc((g.ncol + 1) * sizeof(i64))
-    if not (g.cstart and g.fill and g.px0 and g.py0 and g.py1 and g.pslope and g.pxmax
-            and g.estart):
+    if not g.estart:
         return -1
-    for k in range(n_cells + 1):
-        g.cstart[k] = 0
-    for q in range(n_v):
-        g.cstart[g.cell[q] + 1] += 1
-    for k in range(n_cells):
-        g.cstart[k + 1] += g.cstart[k]
-    for k in range(n_cells):
-        g.fill[k] = g.cstart[k]
-    for q in range(n_v):
-        w = g.vnext[q]
-        k = g.fill[g.cell[q]]
-        g.fill[g.cell[q]] += 1
-        g.px0[k] = g.vx[q]
-        g.py0[k] = g.vy[q]
-        g.py1[k] = g.vy[w]
-        dy = g.vy[w] - g.vy[q]
-        # pieces flatter than 1e-150 count as horizontal (they add < jaw width × 1e-150)
-        g.pslope[k] = (g.vx[w] - g.vx[q]) / dy if (dy > 1e-150 or dy < -1e-150) else 0.0
-        g.pxmax[k] = g.vx[q] if g.vx[q] > g.vx[w] else g.vx[w]
-    # --- chain ends: where the pieces right of column gg begin or end, for every gg -------
-    # vertex v joins piece vprev[v] (column cp) to piece v (column cn): for cp <= gg < cn a
-    # far-right chain starts there (sign -1), for cn <= gg < cp one ends (+1)
     for gg in range(g.ncol + 1):
         g.estart[gg] = 0
-    for v in range(n_v):
-        cp = g.pcol[g.vprev[v]]
-        cn = g.pcol[v]
-        lo = cp if cp < cn else cn
-        hi = cp if cp > cn else cn
+    for v in range(g.n_v):
+        _chain_end(g, v, &lo, &hi)
         for gg in range(lo, hi):
             g.estart[gg + 1] += 1
-    for gg in range(g.ncol):
-        g.estart[gg + 1] += g.estart[gg]
+    _running_sum(g.estart, g.ncol)
     n_ev = g.estart[g.ncol]
     g.ev = <Event*>malloc((n_ev + 1) * sizeof(Event))
     g.eP = <double*>malloc((n_ev + 1) * sizeof(double))
-    if not (g.ev and g.eP):
+    fill = <i64*>malloc((g.ncol + 1) * sizeof(i64))
+    if not (g.ev and g.eP and fill):
+        free(fill)
         return -1
     for gg in range(g.ncol):
-        g.fill[gg] = g.estart[gg]
-    for v in range(n_v):
-        cp = g.pcol[g.vprev[v]]
-        cn = g.pcol[v]
-        lo = cp if cp < cn else cn
-        hi = cp if cp > cn else cn
-        sign = -1.0 if cn > cp else 1.0
+        fill[gg] = g.estart[gg]
+    for v in range(g.n_v):
+        sign = _chain_end(g, v, &lo, &hi)
         for gg in range(lo, hi):
-            g.ev[g.fill[gg]].y = g.vy[v]
-            g.ev[g.fill[gg]].s = sign
-            g.fill[gg] += 1
+            g.ev[fill[gg]].y = g.vy[v]
+            g.ev[fill[gg]].s = sign
+            fill[gg] += 1
+    free(fill)
     for gg in range(g.ncol):
         if g.estart[gg + 1] - g.estart[gg] > 1:
             qsort(g.ev + g.estart[gg], g.estart[gg + 1] - g.estart[gg], sizeof(Event), _cmp_event)
@@ -462,18 +589,45 @@ cdef int _build(Angle* g, const double* pts, const i64* nxt, i64 n_e, const int*
     return 0
 
 
-cdef i64 _group_angles(const double* pl, i64 n, i64* order, i64* gstart,
+cdef int _build(Angle* g, const Point* pts, const i64* nxt, i64 n_e, const int* sizes,
+                i64 n_rings, double c, double s, double cw, double ch, double rw,
+                double rh) noexcept nogil:
+    """Rotate the region by R(-a); keep the rings within ``rw × rh`` whole; cut the other
+    rings' edges at the grid lines into pieces, file the pieces by cell (column-major) and
+    list the far-right chain ends per grid column.  Returns -1 when out of memory (the
+    caller frees ``g``)."""
+    cdef double xmax = 0.0, ymax = 0.0
+    _free_angle(g)
+    g.nxt = nxt
+    g.n_e = n_e
+    if _rotate_region(g, pts, c, s, &xmax, &ymax) != 0:
+        return -1
+    if _place_grid(g, xmax, ymax, cw, ch) != 0:
+        return -1
+    if _keep_small_rings(g, sizes, n_rings, rw, rh) != 0:
+        return -1
+    if _cut_edges(g) != 0:
+        return -1
+    if _file_pieces(g) != 0:
+        return -1
+    return _list_chain_ends(g)
+
+
+# ---- placements: grouped by angle, then each one's terms ---------------------------------
+
+
+cdef i64 _group_angles(const Placement* pl, i64 n, i64* order, i64* gstart,
                        double* gangle) noexcept nogil:
     """Placements grouped by angle: ``order[gstart[r]:gstart[r + 1]]`` have angle
     ``gangle[r]``.  A grid has few angles, so a short table and a counting sort do it in
     O(n); past 64 distinct angles it is a sort."""
-    cdef i64 q, r, m = 0, last = 0, tmp
+    cdef i64 q, r, m = 0, last = 0
     cdef double a
     cdef i64* gid = <i64*>malloc(n * sizeof(i64))
     if gid == NULL:
         return _sort_angles(pl, n, order, gstart, gangle)
     for q in range(n):
-        a = pl[3 * q + 2]
+        a = pl[q].angle
         if m and gangle[last] == a:
             gid[q] = last
             continue
@@ -492,8 +646,7 @@ cdef i64 _group_angles(const double* pl, i64 n, i64* order, i64* gstart,
         gstart[r] = 0
     for q in range(n):
         gstart[gid[q] + 1] += 1
-    for r in range(m):
-        gstart[r + 1] += gstart[r]
+    _running_sum(gstart, m)
     for q in range(n):
         order[gstart[gid[q]]] = q
         gstart[gid[q]] += 1
@@ -505,7 +658,7 @@ cdef i64 _group_angles(const double* pl, i64 n, i64* order, i64* gstart,
     return m
 
 
-cdef i64 _sort_angles(const double* pl, i64 n, i64* order, i64* gstart,
+cdef i64 _sort_angles(const Placement* pl, i64 n, i64* order, i64* gstart,
                       double* gangle) noexcept nogil:
     """The general case of ``_group_angles``: sort by angle, then cut at changes."""
     cdef i64 q, m = 0
@@ -514,11 +667,11 @@ cdef i64 _sort_angles(const double* pl, i64 n, i64* order, i64* gstart,
         for q in range(n):
             order[q] = q
             gstart[q] = q
-            gangle[q] = pl[3 * q + 2]
+            gangle[q] = pl[q].angle
         gstart[n] = n
         return n
     for q in range(n):
-        keyed[q].a = pl[3 * q + 2]
+        keyed[q].a = pl[q].angle
         keyed[q].i = q
     qsort(keyed, n, sizeof(Keyed), _cmp_keyed)
     for q in range(n):
@@ -544,75 +697,127 @@ cdef inline i64 _first_above(const Event* ev, i64 lo, i64 hi, double y, bint str
     return lo
 
 
-cdef void _placements(const Angle* g, const double* pl, const i64* order, i64 g0, i64 g1,
-                      double c, double s, const double* tr, int nt, const double* jbox,
-                      double jaw_area, double* out) noexcept nogil:
-    cdef i64 n, i, gc, a0, b0, i0, i1, k, c_lo, c_hi, r_lo, r_hi, cc, base, q
-    cdef double x, y, tx, ty, ylo, yhi, xlo, xhi, acc, y0, y1
+cdef struct Window:
+    # one placement in the rotated region's frame: the jaw's offset (tx, ty) and box
+    # (xlo .. xhi, ylo .. yhi); gc = the column of xhi (pieces filed right of it are "far
+    # right"), c_hi, r_hi = the last candidate column and row, clamped into the grid
+    double tx, ty, xlo, xhi, ylo, yhi
+    i64 gc, c_hi, r_hi
+
+
+cdef inline void _window(const Angle* g, const Placement* p, double c, double s,
+                         const Box* jbox, Window* w) noexcept nogil:
+    """The jaw at placement p (whose angle is g's): its offset, box and candidate cells."""
+    w.tx = c * p.x + s * p.y
+    w.ty = -s * p.x + c * p.y
+    w.ylo = w.ty + jbox.ymin
+    w.yhi = w.ty + jbox.ymax
+    w.xlo = w.tx + jbox.xmin
+    w.xhi = w.tx + jbox.xmax
+    w.gc = _cell(w.xhi, g.ox, g.cw)
+    w.c_hi = w.gc if w.gc < g.ncol - 1 else g.ncol - 1
+    w.r_hi = _cell(w.yhi, g.oy, g.ch)
+    w.r_hi = w.r_hi if w.r_hi < g.nrow - 1 else g.nrow - 1
+
+
+# Each of the three term functions adds its terms to ``acc`` one by one and returns it: the
+# sum of a placement is accumulated in one fixed order (never as partial sums added).
+
+cdef inline double _far_right_terms(double acc, const Angle* g, const Window* w,
+                                    const Trap* tr, int nt, double jaw_area) noexcept nogil:
+    """The pieces right of column gc, telescoped to their chain ends on its line: ends
+    above the jaw add ± its area (a running sum), ends within its height range ± the jaw
+    area below them, ends below it 0."""
+    cdef i64 a0, b0, i0, i1, k
+    if 0 <= w.gc < g.ncol:
+        a0 = g.estart[w.gc]
+        b0 = g.estart[w.gc + 1]
+        if b0 > a0:
+            i0 = _first_above(g.ev, a0, b0, w.ylo, True)
+            i1 = _first_above(g.ev, i0, b0, w.yhi, False)
+            acc += jaw_area * (g.eP[b0] - g.eP[i1])
+            for k in range(i0, i1):
+                acc += g.ev[k].s * _area_below(g.ev[k].y - w.ty, tr, nt)
+    return acc
+
+
+cdef inline double _near_piece_terms(double acc, const Angle* g, const Window* w,
+                                     const Trap* tr, int nt) noexcept nogil:
+    """The other pieces that can touch the jaw: those of a window of cells, each by its
+    edge integral (exactly-zero ones skipped: left of the jaw, or above / below it)."""
+    cdef i64 c_lo, r_lo, cc, base, q
+    cdef double y0, y1
+    c_lo = _cell(w.xlo, g.ox, g.cw) - g.sx
+    c_lo = c_lo if c_lo > 0 else 0
+    r_lo = _cell(w.ylo, g.oy, g.ch) - g.sy
+    r_lo = r_lo if r_lo > 0 else 0
+    if r_lo <= w.r_hi:
+        for cc in range(c_lo, w.c_hi + 1):
+            base = cc * g.nrow
+            for q in range(g.cstart[base + r_lo], g.cstart[base + w.r_hi + 1]):
+                if g.pxmax[q] <= w.xlo:
+                    continue
+                y0 = g.py0[q]
+                y1 = g.py1[q]
+                if (y0 >= w.yhi and y1 >= w.yhi) or (y0 <= w.ylo and y1 <= w.ylo):
+                    continue
+                acc += _edge_integral(g.px0[q] - w.tx, y0 - w.ty, y1 - w.ty, g.pslope[q], tr, nt)
+    return acc
+
+
+cdef inline double _small_ring_terms(double acc, const Angle* g, const Window* w,
+                                     const Trap* tr, int nt) noexcept nogil:
+    """The small rings of a window of cells: 0 when apart from the jaw's box (a closed ring
+    right of the jaw telescopes to 0 too), their signed area when inside the jaw, else
+    edge by edge."""
+    cdef i64 c_lo, r_lo, cc, base, q, k
     cdef const Ring* ring
+    c_lo = _cell(w.xlo, g.ox, g.cw) - g.sxr
+    c_lo = c_lo if c_lo > 0 else 0
+    r_lo = _cell(w.ylo, g.oy, g.ch) - g.syr
+    r_lo = r_lo if r_lo > 0 else 0
+    if r_lo <= w.r_hi:
+        for cc in range(c_lo, w.c_hi + 1):
+            base = cc * g.nrow
+            for q in range(g.rcstart[base + r_lo], g.rcstart[base + w.r_hi + 1]):
+                ring = &g.rings[q]
+                if (ring.xmax <= w.xlo or ring.xmin >= w.xhi or ring.ymax <= w.ylo
+                        or ring.ymin >= w.yhi):
+                    continue
+                if _box_in_jaw(ring.xmin - w.tx, ring.ymin - w.ty, ring.xmax - w.tx,
+                               ring.ymax - w.ty, tr, nt):
+                    acc += ring.area
+                    continue
+                for k in range(ring.start, ring.start + ring.n):
+                    acc += _edge_integral(g.rx[k] - w.tx, g.ry[k] - w.ty, g.ry[g.nxt[k]] - w.ty,
+                                          g.rslope[k], tr, nt)
+    return acc
+
+
+cdef void _placements(const Angle* g, const Placement* pl, const i64* order, i64 g0, i64 g1,
+                      double c, double s, const Trap* tr, int nt, const Box* jbox,
+                      double jaw_area, double* out) noexcept nogil:
+    """``out[i]`` for the placements ``order[g0:g1]`` (all at g's angle)."""
+    cdef i64 n, i
+    cdef double acc
+    cdef Window w
     for n in range(g0, g1):
         i = order[n]
-        x = pl[3 * i]
-        y = pl[3 * i + 1]
-        tx = c * x + s * y
-        ty = -s * x + c * y
-        ylo = ty + jbox[1]
-        yhi = ty + jbox[3]
-        xlo = tx + jbox[0]
-        gc = _cell(tx + jbox[2], g.ox, g.cw)
-        acc = 0.0
-        # pieces right of column gc: telescoped to their chain ends
-        if 0 <= gc < g.ncol:
-            a0 = g.estart[gc]
-            b0 = g.estart[gc + 1]
-            if b0 > a0:
-                i0 = _first_above(g.ev, a0, b0, ylo, True)
-                i1 = _first_above(g.ev, i0, b0, yhi, False)
-                acc += jaw_area * (g.eP[b0] - g.eP[i1])
-                for k in range(i0, i1):
-                    acc += g.ev[k].s * _area_below(g.ev[k].y - ty, tr, nt)
-        # the other pieces that can touch the jaw: a window of cells
-        c_lo = _cell(xlo, g.ox, g.cw) - g.sx
-        c_lo = c_lo if c_lo > 0 else 0
-        c_hi = gc if gc < g.ncol - 1 else g.ncol - 1
-        r_lo = _cell(ylo, g.oy, g.ch) - g.sy
-        r_lo = r_lo if r_lo > 0 else 0
-        r_hi = _cell(yhi, g.oy, g.ch)
-        r_hi = r_hi if r_hi < g.nrow - 1 else g.nrow - 1
-        if r_lo <= r_hi:
-            for cc in range(c_lo, c_hi + 1):
-                base = cc * g.nrow
-                for q in range(g.cstart[base + r_lo], g.cstart[base + r_hi + 1]):
-                    # exactly-zero pieces skipped: left of the jaw, or above / below it
-                    if g.pxmax[q] <= xlo:
-                        continue
-                    y0 = g.py0[q]
-                    y1 = g.py1[q]
-                    if (y0 >= yhi and y1 >= yhi) or (y0 <= ylo and y1 <= ylo):
-                        continue
-                    acc += _edge_integral(g.px0[q] - tx, y0 - ty, y1 - ty, g.pslope[q], tr, nt)
-        # small rings: 0 when apart from the jaw's box (a closed ring right of the jaw
-        # telescopes to 0 too), their signed area when inside the jaw, else edge by edge
-        c_lo = _cell(xlo, g.ox, g.cw) - g.sxr
-        c_lo = c_lo if c_lo > 0 else 0
-        r_lo = _cell(ylo, g.oy, g.ch) - g.syr
-        r_lo = r_lo if r_lo > 0 else 0
-        xhi = tx + jbox[2]
-        if r_lo <= r_hi:
-            for cc in range(c_lo, c_hi + 1):
-                base = cc * g.nrow
-                for q in range(g.rcstart[base + r_lo], g.rcstart[base + r_hi + 1]):
-                    ring = &g.rings[q]
-                    if ring.xmax <= xlo or ring.xmin >= xhi or ring.ymax <= ylo or ring.ymin >= yhi:
-                        continue
-                    if _box_in_jaw(ring.xmin - tx, ring.ymin - ty, ring.xmax - tx, ring.ymax - ty,
-                                   tr, nt):
-                        acc += ring.area
-                        continue
-                    for k in range(ring.start, ring.start + ring.n):
-                        acc += _edge_integral(g.rx[k] - tx, g.ry[k] - ty, g.ry[g.nxt[k]] - ty,
-                                              g.rslope[k], tr, nt)
+        _window(g, &pl[i], c, s, jbox, &w)
+        acc = _far_right_terms(0.0, g, &w, tr, nt, jaw_area)
+        acc = _near_piece_terms(acc, g, &w, tr, nt)
+        acc = _small_ring_terms(acc, g, &w, tr, nt)
         out[i] = acc
+
+
+cdef void _link_rings(const int* sizes, i64 n_rings, i64* nxt) noexcept nogil:
+    """``nxt[q]`` = the vertex after q in its ring (the rings are consecutive runs)."""
+    cdef i64 r, q, start = 0
+    for r in range(n_rings):
+        for q in range(start, start + sizes[r] - 1):
+            nxt[q] = q + 1
+        nxt[start + sizes[r] - 1] = start
+        start += sizes[r]
 
 
 def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:, ::1] pl,
@@ -623,7 +828,7 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
     counter-clockwise, holes clockwise); ``traps`` from ``fast.jaw_trapezoids``, ``jbox``
     the jaw's ``(xmin, ymin, xmax, ymax)``, ``cw, ch`` the grid cell size; rings whose
     box (at an angle) is within ``rw × rh`` are kept whole instead of cut into pieces."""
-    cdef i64 n_e = pts.shape[0], n = pl.shape[0], start = 0, r, q, g0, g1
+    cdef i64 n_e = pts.shape[0], n = pl.shape[0], r, g0, g1
     cdef int nt = traps.shape[0], failed = 0
     cdef double c, s
     cdef Angle g
@@ -632,11 +837,15 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
     cdef i64* order
     cdef i64* gstart
     cdef double* gangle
+    cdef const Point* points
+    cdef const Placement* places
     if n == 0 or n_e == 0:
         return
-    if pl.shape[1] != 3 or pts.shape[1] != 2 or traps.shape[1] != 8 or jbox.shape[0] != 4 \
-            or out.shape[0] != n:
+    if (pl.shape[1] != PLACEMENT_COLS or pts.shape[1] != POINT_COLS
+            or traps.shape[1] != TRAP_COLS or jbox.shape[0] != BOX_COLS or out.shape[0] != n):
         raise ValueError("overlap_areas: array shapes do not match")
+    points = <const Point*>&pts[0, 0]
+    places = <const Placement*>&pl[0, 0]
     _null_angle(&g)
     nxt = <i64*>malloc(n_e * sizeof(i64))
     order = <i64*>malloc(n * sizeof(i64))
@@ -646,23 +855,19 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
         if not (nxt and order and gstart and gangle):
             raise MemoryError()
         with nogil:
-            for r in range(sizes.shape[0]):
-                for q in range(start, start + sizes[r] - 1):
-                    nxt[q] = q + 1
-                nxt[start + sizes[r] - 1] = start
-                start += sizes[r]
-            n_groups = _group_angles(&pl[0, 0], n, order, gstart, gangle)
+            _link_rings(&sizes[0], sizes.shape[0], nxt)
+            n_groups = _group_angles(places, n, order, gstart, gangle)
             for r in range(n_groups):
                 g0 = gstart[r]
                 g1 = gstart[r + 1]
                 c = cos(gangle[r])
                 s = sin(gangle[r])
-                if _build(&g, &pts[0, 0], nxt, n_e, &sizes[0], sizes.shape[0], c, s, cw, ch,
+                if _build(&g, points, nxt, n_e, &sizes[0], sizes.shape[0], c, s, cw, ch,
                           rw, rh) != 0:
                     failed = 1
                     break
-                _placements(&g, &pl[0, 0], order, g0, g1, c, s, &traps[0, 0], nt, &jbox[0],
-                            jaw_area, &out[0])
+                _placements(&g, places, order, g0, g1, c, s, <const Trap*>&traps[0, 0], nt,
+                            <const Box*>&jbox[0], jaw_area, &out[0])
         if failed:
             raise MemoryError()
     finally:
@@ -677,17 +882,92 @@ def area_below(double v, const double[:, ::1] traps):
     """Jaw area below height ``v`` (the kernel's own formula; for tests and set-up)."""
     if traps.shape[0] == 0:
         return 0.0
-    return _area_below(v, &traps[0, 0], traps.shape[0])
+    return _area_below(v, <const Trap*>&traps[0, 0], traps.shape[0])
 
 
 def edge_integral(double x0, double y0, double y1, double slope, const double[:, ::1] traps):
     """``∫_e φ dy`` for one segment (the kernel's own formula; for tests)."""
     if traps.shape[0] == 0:
         return 0.0
-    return _edge_integral(x0, y0, y1, slope, &traps[0, 0], traps.shape[0])
+    return _edge_integral(x0, y0, y1, slope, <const Trap*>&traps[0, 0], traps.shape[0])
 
 
 # ---- grid points in a region --------------------------------------------------------------
+# The grid's points are (x0 + d i, y0 + d j) for i < nx, j < ny; ``out[i * ny + j]`` is
+# point (i, j)'s answer, ``diff[j * (nx + 1) + i]`` row j's difference entry at i.
+
+
+cdef void _winding_rows(int* diff, double ax, double ay, double bx, double by, double x0,
+                        double y0, double d, i64 nx, i64 ny) noexcept nogil:
+    """Winding of edge a -> b: on the rows with ay <= y < by (up, +1) or by <= y < ay
+    (down, -1), the points strictly left of the edge, as two difference entries a row."""
+    cdef double dy = by - ay, lo, hi, py, xint, t
+    cdef i64 j, jlo, cut
+    cdef int up
+    if dy == 0.0:
+        return
+    up = 1 if dy > 0.0 else -1
+    lo = ay if dy > 0.0 else by
+    hi = by if dy > 0.0 else ay
+    jlo = <i64>((lo - y0) / d) - 1
+    jlo = jlo if jlo > 0 else 0
+    for j in range(jlo, ny):
+        py = y0 + d * j
+        if py >= hi:
+            break
+        if py < lo:
+            continue
+        xint = ax + (bx - ax) * (py - ay) / dy
+        t = (xint - x0) / d
+        if t <= 0.0:
+            continue
+        cut = <i64>t + 1 if t < nx else nx
+        while cut > 0 and x0 + d * (cut - 1) >= xint:
+            cut -= 1
+        while cut < nx and x0 + d * cut < xint:
+            cut += 1
+        diff[j * (nx + 1)] += up
+        diff[j * (nx + 1) + cut] -= up
+
+
+cdef void _points_on_edge(unsigned char* out, double ax, double ay, double bx, double by,
+                          double x0, double y0, double d, i64 nx, i64 ny,
+                          double tol) noexcept nogil:
+    """The points within ``tol`` of edge a -> b set in ``out``: the candidates within 2 tol
+    of the segment's box and of its line, tested exactly as Region.contains does."""
+    cdef double dy = by - ay, seg2, L, lo, hi, lo2, hi2, py, px, xint, w, cross, t
+    cdef i64 j, jlo, ilo, ihi, i2
+    seg2 = (bx - ax) * (bx - ax) + dy * dy
+    L = seg2 ** 0.5
+    lo = (ay if ay < by else by) - 2.0 * tol
+    hi = (ay if ay > by else by) + 2.0 * tol
+    jlo = <i64>((lo - y0) / d) - 1
+    jlo = jlo if jlo > 0 else 0
+    for j in range(jlo, ny):
+        py = y0 + d * j
+        if py > hi:
+            break
+        if py < lo:
+            continue
+        lo2 = (ax if ax < bx else bx) - 2.0 * tol
+        hi2 = (ax if ax > bx else bx) + 2.0 * tol
+        if dy != 0.0:
+            xint = ax + (bx - ax) * (py - ay) / dy
+            w = tol * L / (dy if dy > 0.0 else -dy) + 2.0 * tol
+            lo2 = lo2 if lo2 > xint - w else xint - w
+            hi2 = hi2 if hi2 < xint + w else xint + w
+        if hi2 < lo2:
+            continue
+        ilo = <i64>((lo2 - x0) / d) - 1
+        ilo = ilo if ilo > 0 else 0
+        ihi = <i64>((hi2 - x0) / d) + 2
+        ihi = ihi if ihi < nx else nx
+        for i2 in range(ilo, ihi):
+            px = x0 + d * i2
+            cross = (bx - ax) * (py - ay) - (px - ax) * (by - ay)
+            t = ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / (seg2 if seg2 > 0.0 else 1.0)
+            if (cross if cross >= 0.0 else -cross) <= tol * L and 0.0 <= t <= 1.0:
+                out[i2 * ny + j] = 1
 
 
 def grid_in_region(const double[:, ::1] pts, const int[::1] sizes, double x0, double y0,
@@ -701,94 +981,35 @@ def grid_in_region(const double[:, ::1] pts, const int[::1] sizes, double x0, do
     that may lie within ``tol`` of it.  A point more than ``tol`` from every edge has a
     robust side test, so the row-crossing shortcut cannot change its answer; the others
     are on an edge and in the region whatever their winding number."""
-    cdef i64 r, a0, i, i2, j, k, q, jlo, ilo, ihi, cut
-    cdef double ax, ay, bx, by, py, px, xint, seg2, L, cross, t, w, lo, hi, lo2, hi2, dy
-    cdef int up
+    cdef i64 r, a0, i, j, k, q
     cdef int* diff
+    cdef const Point* p
+    cdef unsigned char* o
     if nx <= 0 or ny <= 0:
         return
-    if out.shape[0] != nx * ny or pts.shape[1] != 2:
+    if out.shape[0] != nx * ny or pts.shape[1] != POINT_COLS:
         raise ValueError("grid_in_region: array shapes do not match")
     diff = <int*>malloc(ny * (nx + 1) * sizeof(int))
     if diff == NULL:
         raise MemoryError()
+    p = <const Point*>&pts[0, 0] if pts.shape[0] else NULL
+    o = &out[0]
     with nogil:
         for q in range(ny * (nx + 1)):
             diff[q] = 0
         for q in range(nx * ny):
-            out[q] = 0
+            o[q] = 0
         a0 = 0
         for r in range(sizes.shape[0]):
             for i in range(a0, a0 + sizes[r]):
                 k = i + 1 if i + 1 < a0 + sizes[r] else a0
-                ax = pts[i, 0]
-                ay = pts[i, 1]
-                bx = pts[k, 0]
-                by = pts[k, 1]
-                dy = by - ay
-                # --- winding: rows with ay <= y < by (up, +1) or by <= y < ay (down, -1);
-                #     the points strictly left of the edge along the row
-                if dy != 0.0:
-                    up = 1 if dy > 0.0 else -1
-                    lo = ay if dy > 0.0 else by
-                    hi = by if dy > 0.0 else ay
-                    jlo = <i64>((lo - y0) / d) - 1
-                    jlo = jlo if jlo > 0 else 0
-                    for j in range(jlo, ny):
-                        py = y0 + d * j
-                        if py >= hi:
-                            break
-                        if py < lo:
-                            continue
-                        xint = ax + (bx - ax) * (py - ay) / dy
-                        t = (xint - x0) / d
-                        if t <= 0.0:
-                            continue
-                        cut = <i64>t + 1 if t < nx else nx
-                        while cut > 0 and x0 + d * (cut - 1) >= xint:
-                            cut -= 1
-                        while cut < nx and x0 + d * cut < xint:
-                            cut += 1
-                        diff[j * (nx + 1)] += up
-                        diff[j * (nx + 1) + cut] -= up
-                # --- on the edge: the candidates within 2 tol of the segment's box and of
-                #     its line, tested exactly as Region.contains does
-                seg2 = (bx - ax) * (bx - ax) + dy * dy
-                L = seg2 ** 0.5
-                lo = (ay if ay < by else by) - 2.0 * tol
-                hi = (ay if ay > by else by) + 2.0 * tol
-                jlo = <i64>((lo - y0) / d) - 1
-                jlo = jlo if jlo > 0 else 0
-                for j in range(jlo, ny):
-                    py = y0 + d * j
-                    if py > hi:
-                        break
-                    if py < lo:
-                        continue
-                    lo2 = (ax if ax < bx else bx) - 2.0 * tol
-                    hi2 = (ax if ax > bx else bx) + 2.0 * tol
-                    if dy != 0.0:
-                        xint = ax + (bx - ax) * (py - ay) / dy
-                        w = tol * L / (dy if dy > 0.0 else -dy) + 2.0 * tol
-                        lo2 = lo2 if lo2 > xint - w else xint - w
-                        hi2 = hi2 if hi2 < xint + w else xint + w
-                    if hi2 < lo2:
-                        continue
-                    ilo = <i64>((lo2 - x0) / d) - 1
-                    ilo = ilo if ilo > 0 else 0
-                    ihi = <i64>((hi2 - x0) / d) + 2
-                    ihi = ihi if ihi < nx else nx
-                    for i2 in range(ilo, ihi):
-                        px = x0 + d * i2
-                        cross = (bx - ax) * (py - ay) - (px - ax) * (by - ay)
-                        t = ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / (seg2 if seg2 > 0.0 else 1.0)
-                        if (cross if cross >= 0.0 else -cross) <= tol * L and 0.0 <= t <= 1.0:
-                            out[i2 * ny + j] = 1
+                _winding_rows(diff, p[i].x, p[i].y, p[k].x, p[k].y, x0, y0, d, nx, ny)
+                _points_on_edge(o, p[i].x, p[i].y, p[k].x, p[k].y, x0, y0, d, nx, ny, tol)
             a0 += sizes[r]
         for j in range(ny):
             q = 0
             for i in range(nx):
                 q += diff[j * (nx + 1) + i]
                 if q != 0:
-                    out[i * ny + j] = 1
+                    o[i * ny + j] = 1
     free(diff)
