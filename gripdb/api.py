@@ -13,15 +13,24 @@ import numpy as np
 import sqlalchemy as sa
 
 from . import __version__
+from .body import GripperBody, effective_clearance
 from .collision import PartSolid
-from .errors import GripdbError, InputError, SettingsError
+from .errors import GripdbError, InputError, NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .grippers import Gripper
 from .mesh import Part, file_hash, load_part, part_name
 from .pipeline import analyse_part, body_collisions, compute_grasps
 from .plugins import Registry, get_registry
 from .pool import fork_map
-from .poses import PoseWarning, RestingPose, down_in_part, stable_poses
+from .poses import (
+    PoseWarning,
+    RestingPose,
+    above_table,
+    approach_angle_deg,
+    down_in_part,
+    pose_in_table,
+    stable_poses,
+)
 from .results import PartGeometry, RunResult
 from .settings import AnalysisSettings, IngestPlan, RunSettings
 from .store import grippers as stored_grippers
@@ -369,6 +378,9 @@ def query(
     filters: dict | None = None,
     registry: Registry | None = None,
     order: str = "best",
+    include_colliding: bool = False,
+    resting_pose: int | None = None,
+    approach_cone: float | None = None,
 ) -> list[dict]:
     """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`) as
     DESIGN.md's JSON records.
@@ -376,7 +388,15 @@ def query(
     Filters see the candidates best first (both overlaps, then the lower one); ``order``
     then sorts what they kept: ``best``, ``pair`` (pair, centre, angle) or ``width``
     (narrowest opening first), before ``limit``.  No geometry is recomputed beyond laying
-    out poses."""
+    out poses.
+
+    For a gripper with a body only collision-free grasps answer, unless
+    ``include_colliding``; every record says ``collision_free`` (``None`` for a gripper
+    without a body).  ``resting_pose`` K keeps the grasps whose body (fingers at pre-grasp,
+    their sweep, palm; the pads for a gripper without a body) stays above the table with
+    the part in its pose K, and adds ``pose_table`` (the grasp pose in the table's frame);
+    ``approach_cone`` then keeps those whose approach is within that many degrees of
+    straight down."""
     reg = registry or get_registry()
     if order not in ORDERS:
         raise SettingsError(f"unknown order {order!r}", field="order",
@@ -384,6 +404,15 @@ def query(
     if not (0 <= min_overlap <= 100):
         raise SettingsError(f"the overlap threshold must be within 0..100 %, got {min_overlap}",
                             field="min_overlap")
+    if approach_cone is not None:
+        if resting_pose is None:
+            raise SettingsError("an approach cone needs a resting pose (straight down in which pose?)",
+                                field="approach_cone")
+        if not (0 <= approach_cone <= 180):
+            raise SettingsError(f"the approach cone must be within 0..180 degrees, got {approach_cone}",
+                                field="approach_cone")
+    if resting_pose is not None and resting_pose < 0:
+        raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
     with store.read() as s:
         runs = reads.answering_runs(s, part, gripper)
         reads.check_threshold(runs, min_overlap)
@@ -392,7 +421,8 @@ def query(
         active = [(reg.get("filter", name), value)
                   for name, value in {"min-overlap": min_overlap, **(filters or {})}.items()
                   if value is not None]
-        where, in_python = [], []
+        where = [] if include_colliding else [reads.collision_free_only()]
+        in_python = []
         for f, value in active:
             clause = f.sql(reads.GraspRow, value)
             if clause is None:
@@ -414,13 +444,30 @@ def query(
                                   cols["reversed"][sel], cols["pair"][sel], cols["run"][sel]))]
         elif order == "width":
             sel = sel[np.argsort(cols["width"][sel], kind="stable")]
-        if limit is not None:
+        if limit is not None and resting_pose is None:
             sel = sel[:limit]
-        return _records(s, runs, {k: v[sel] for k, v in cols.items()})
+        layout = _layout(s, runs, {k: v[sel] for k, v in cols.items()}, resting_pose, approach_cone)
+    return _records(layout, limit)
 
 
-def _records(s, runs: list[reads.Answering], g: dict[str, np.ndarray]) -> list[dict]:
-    out_index: dict[int, dict] = {}
+@dataclass
+class _Group:
+    """Records of one (run, pair, way round), laid out together."""
+
+    rows: np.ndarray
+    base: dict
+    frames: dict
+    contact_a: np.ndarray
+    contact_b: np.ndarray
+    table: np.ndarray | None
+
+
+def _layout(s, runs: list[reads.Answering], g: dict[str, np.ndarray], resting_pose: int | None,
+            cone: float | None) -> tuple[dict, list[_Group], np.ndarray]:
+    """Poses and contacts of the rows ``g``, by group; with a resting pose, which rows keep
+    the gripper above the table (and within the approach cone)."""
+    keep = np.ones(len(g["id"]), dtype=bool)
+    groups: list[_Group] = []
     by_run: dict[int, list[int]] = {}
     for i, rid in enumerate(g["run"].tolist()):
         by_run.setdefault(rid, []).append(i)
@@ -428,6 +475,14 @@ def _records(s, runs: list[reads.Answering], g: dict[str, np.ndarray]) -> list[d
     for rid, idxs in by_run.items():
         a = answering[rid]
         geo = reads.run_geometry(s, a)
+        rest = body = None
+        if resting_pose is not None:
+            poses = reads.resting_poses(s, a.run.analysis_id)
+            if resting_pose >= len(poses):
+                raise NotFoundError(f"part {a.part.name!r} has {len(poses)} resting poses, "
+                                    f"no pose {resting_pose}", hint=f"'gripdb poses {a.part.name}' lists them")
+            rest = pose_from_row(poses[resting_pose])
+            body = None if a.gripper.body is None else GripperBody.from_definition(a.gripper.body)
         idxs = np.asarray(idxs)
         keys = np.column_stack([g["pair"][idxs], g["reversed"][idxs].astype(int)])
         for key in np.unique(keys, axis=0):
@@ -439,27 +494,76 @@ def _records(s, runs: list[reads.Answering], g: dict[str, np.ndarray]) -> list[d
             fr = grasp_frames(fra, frb.normal, off_b, placements)
             ca = contacts(fr, geo.jaw_a, fra.normal, off_a)
             cb = contacts(fr, geo.jaw_b, frb.normal, off_b)
-            quat = quaternions(fr["pose"][:, :3, :3])
-            # round and convert whole arrays at once: building records is the hot part
-            pose = _rl(fr["pose"])
-            origin = _rl(fr["origin"])
-            width = _rl(fr["width"])
-            qs = _rl(quat)
-            ca_l, cb_l = _rl(ca), _rl(cb)
-            xs, ys, angs = _rl(g["x"][sub]), _rl(g["y"][sub]), _rl(g["angle_deg"][sub])
-            oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
+            table = None
+            if rest is not None:
+                pts = np.concatenate([ca, cb, _body_points(body, geo, fr, a.gripper.opening_max)], axis=1)
+                ok = above_table(pts, rest, tol=1e-6 * max(1.0, float(np.abs(pts).max())))
+                table = pose_in_table(fr["pose"], rest)
+                if cone is not None:
+                    ok &= approach_angle_deg(table[:, :3, 2], np.array([0.0, 0.0, -1.0])) <= cone + 1e-9
+                keep[sub] &= ok
             base = {"part": a.part.name, "gripper": a.gripper.name, "pair": int(key[0]),
                     "face_a": int(fa), "face_b": int(fb)}
-            for j, i in enumerate(sub.tolist()):
-                q = qs[j]
-                out_index[i] = {
-                    **base, "x": xs[j], "y": ys[j], "angle_deg": angs[j],
-                    "overlap_a": oas[j], "overlap_b": obs[j], "width": width[j],
-                    "pose": pose[j], "position": origin[j],
-                    "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
-                    "contact_a": ca_l[j], "contact_b": cb_l[j],
-                }
-    return [out_index[i] for i in range(len(g["id"]))]
+            groups.append(_Group(sub, base, fr, ca, cb, table))
+    return g, groups, keep
+
+
+def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) -> np.ndarray:
+    """The corners of the body's volumes (fingers' sweeps from pre-grasp, palm) of each
+    grasp in the part's frame: ``(k, p, 3)`` (``p = 0`` without a body)."""
+    k = len(fr["width"])
+    if body is None:
+        return np.zeros((k, 0, 3))
+    widths = np.round(fr["width"], 9)
+    out = None
+    for w in np.unique(widths):
+        rows = np.flatnonzero(widths == w)
+        c = float(effective_clearance(body, w, opening_max))
+        local = np.concatenate(body.corners(geo.jaw_a, geo.jaw_b, float(w), c))  # (p, 3)
+        pose = fr["pose"][rows]
+        pts = np.einsum("kij,pj->kpi", pose[:, :3, :3], local) + pose[:, None, :3, 3]
+        if out is None:
+            out = np.zeros((k, len(local), 3))
+        out[rows] = pts
+    return out
+
+
+def _records(layout, limit: int | None) -> list[dict]:
+    g, groups, keep = layout
+    order = np.flatnonzero(keep)
+    if limit is not None:
+        order = order[:limit]
+    wanted = np.zeros(len(keep), dtype=bool)
+    wanted[order] = True
+    out_index: dict[int, dict] = {}
+    for grp in groups:
+        take = wanted[grp.rows]
+        if not take.any():
+            continue
+        sub = grp.rows[take]
+        fr = {k: v[take] for k, v in grp.frames.items()}
+        quat = quaternions(fr["pose"][:, :3, :3])
+        # round and convert whole arrays at once: building records is the hot part
+        pose, origin, width, qs = _rl(fr["pose"]), _rl(fr["origin"]), _rl(fr["width"]), _rl(quat)
+        ca_l, cb_l = _rl(grp.contact_a[take]), _rl(grp.contact_b[take])
+        xs, ys, angs = _rl(g["x"][sub]), _rl(g["y"][sub]), _rl(g["angle_deg"][sub])
+        oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
+        coll = g["collision"][sub].tolist()
+        table = None if grp.table is None else _rl(grp.table[take])
+        for j, i in enumerate(sub.tolist()):
+            q = qs[j]
+            rec = {
+                **grp.base, "x": xs[j], "y": ys[j], "angle_deg": angs[j],
+                "overlap_a": oas[j], "overlap_b": obs[j], "width": width[j],
+                "pose": pose[j], "position": origin[j],
+                "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
+                "contact_a": ca_l[j], "contact_b": cb_l[j],
+                "collision_free": None if coll[j] < 0 else coll[j] == 0,
+            }
+            if table is not None:
+                rec["pose_table"] = table[j]
+            out_index[i] = rec
+    return [out_index[i] for i in order.tolist()]
 
 
 def _rl(a: np.ndarray) -> list:

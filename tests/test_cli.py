@@ -27,7 +27,8 @@ def test_ingest_then_query_json(tmp_path, db_url):
                           "--min-overlap", "90", "--format", "json"]).output)
     assert doc["count"] == len(doc["grasps"]) > 0
     keys = {"part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
-            "overlap_b", "width", "pose", "position", "orientation", "contact_a", "contact_b"}
+            "overlap_b", "width", "pose", "position", "orientation", "contact_a", "contact_b",
+            "collision_free"}
     for g in doc["grasps"]:
         assert set(g) == keys
         assert min(g["overlap_a"], g["overlap_b"]) >= 90

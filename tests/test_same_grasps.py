@@ -32,8 +32,13 @@ def _r6(o):
     return o
 
 
+#: record fields added since the fingerprints were taken (none of them changes a grasp)
+ADDED = ("collision_free",)
+
+
 def fingerprint(grasps: list[dict]) -> str:
-    return hashlib.sha256(json.dumps(_r6(grasps), sort_keys=True).encode()).hexdigest()[:16]
+    same = [{k: v for k, v in g.items() if k not in ADDED} for g in grasps]
+    return hashlib.sha256(json.dumps(_r6(same), sort_keys=True).encode()).hexdigest()[:16]
 
 
 @pytest.mark.parametrize("name", sorted(BEFORE))

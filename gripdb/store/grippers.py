@@ -80,7 +80,7 @@ def add_user_gripper(store, g: Gripper, replace: bool = False, cascade: bool = F
             return "unchanged"  # the very definition under this name: nothing to do
         if others and not replace:
             raise SettingsError(f"user gripper {g.name!r} exists with a different definition",
-                                hint="ask to replace it")
+                                hint="ask to replace it", field="replace")
         for old in others:
             repo.delete_gripper(s, old, cascade=cascade)
         repo.add_user_gripper(s, g, user_source(g))

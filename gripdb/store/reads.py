@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from ..contours import Frame
 from ..errors import NotFoundError, SettingsError
 from ..tolerances import DEFAULT
-from .models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
+from .models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, PoseRow, RunRow, SurfaceRow
 
 
 @dataclass
@@ -83,7 +83,7 @@ def check_threshold(runs: list[Answering], min_overlap: float) -> None:
 
 #: the grasp columns a query reads, in this order
 GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overlap_a",
-                 "overlap_b", "min_overlap", "width")
+                 "overlap_b", "min_overlap", "width", "collision")
 
 
 def grasp_columns(s: Session, run_ids: list[int], where=()) -> dict[str, np.ndarray]:
@@ -92,11 +92,40 @@ def grasp_columns(s: Session, run_ids: list[int], where=()) -> dict[str, np.ndar
     g = GraspRow
     rows = s.execute(
         sa.select(g.id, g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a,
-                  g.overlap_b, g.min_overlap, g.width)
+                  g.overlap_b, g.min_overlap, g.width, sa.func.coalesce(g.collision, -1))
         .where(g.run_id.in_(run_ids), *where)
         .order_by(g.min_overlap.desc(), g.run_id, g.pair_idx, g.id)
     ).all()
+    # ``collision`` is -1 for grippers without a body (NULL in the table)
     return {k: np.array([r[i] for r in rows]) for i, k in enumerate(GRASP_COLUMNS)}
+
+
+def collision_free_only():
+    """The SQL clause keeping grasps whose body meets nothing (and every grasp of a gripper
+    without a body)."""
+    return sa.or_(GraspRow.collision.is_(None), GraspRow.collision == 0)
+
+
+def resting_poses(s: Session, analysis_id: int) -> list[PoseRow]:
+    """An analysis's resting poses, most probable first."""
+    return list(s.scalars(sa.select(PoseRow).where(PoseRow.analysis_id == analysis_id)
+                          .order_by(PoseRow.idx)))
+
+
+def part_poses(s: Session, part: str) -> tuple[PartRow, list[PoseRow]]:
+    """The resting poses of the part called ``part`` (its newest analysis with poses)."""
+    prow = s.scalar(sa.select(PartRow).where(PartRow.name == part).order_by(PartRow.id.desc()).limit(1))
+    if prow is None:
+        raise NotFoundError(f"unknown part {part!r}",
+                            hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
+    aids = list(s.scalars(sa.select(AnalysisRow.id).where(AnalysisRow.part_id == prow.id)
+                          .order_by(AnalysisRow.id.desc())))
+    for aid in aids:
+        poses = resting_poses(s, aid)
+        if poses:
+            return prow, poses
+    raise NotFoundError(f"no resting poses stored for part {part!r}",
+                        hint="ingest it again with this gripdb (poses are kept since 0.2)")
 
 
 @dataclass

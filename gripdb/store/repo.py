@@ -259,7 +259,7 @@ def delete_gripper(s: Session, row: GripperRow, cascade: bool = False) -> tuple[
         if not cascade:
             raise SettingsError(
                 f"gripper {row.name!r} is used by {len(run_ids)} stored run{'s' if len(run_ids) > 1 else ''}",
-                hint="delete with cascade to remove those runs and their grasps too")
+                hint="delete with cascade to remove those runs and their grasps too", field="cascade")
         grasps = int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow).where(GraspRow.run_id.in_(run_ids))))
         s.execute(sa.delete(GraspRow).where(GraspRow.run_id.in_(run_ids)))
         s.execute(sa.delete(RunRow).where(RunRow.id.in_(run_ids)))
