@@ -7,23 +7,23 @@ from . import hookimpl
 
 @hookimpl
 def register_loaders(register):
-    from .mesh import MeshLoader
+    from .mesh import TrimeshLoader
 
-    register(MeshLoader())
+    register(TrimeshLoader())
 
 
 @hookimpl
 def register_clusterers(register):
-    from .faces import Clusterer
+    from .faces import PlaneClusterer
 
-    register(Clusterer())
+    register(PlaneClusterer())
 
 
 @hookimpl
 def register_contour_extractors(register):
-    from .contours import ContourExtractor
+    from .contours import BoundaryContours
 
-    register(ContourExtractor())
+    register(BoundaryContours())
 
 
 @hookimpl

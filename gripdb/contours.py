@@ -9,11 +9,15 @@ counter-clockwise and hole rings clockwise in the face's frame, whatever their n
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import InputError
 from .geometry import Region, signed_area
+
+if TYPE_CHECKING:
+    from . import stages
 
 
 @dataclass(frozen=True)
@@ -166,8 +170,9 @@ def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:
     return r
 
 
-class ContourExtractor:
-    """The built-in contour stage (``--contours boundary``)."""
+class BoundaryContours:
+    """The built-in contour stage (``--contours boundary``), a
+    :class:`gripdb.stages.ContourExtractor`."""
 
     name = "boundary"
     description = "boundary edges (used once in a face) strung into outer and hole rings"
@@ -188,12 +193,16 @@ class ContourExtractor:
         return out
 
 
+#: alias kept for plugins written against 0.1
+ContourExtractor = BoundaryContours
+
+
 def region_for(
     vertices: np.ndarray,
     faces: np.ndarray,
     frame: Frame,
     eps: float,
-    extractor: ContourExtractor | None = None,
+    extractor: stages.ContourExtractor | None = None,
 ) -> Region:
     """A :class:`Region` (rings and triangles) of a triangle set in ``frame``.
 
@@ -203,6 +212,6 @@ def region_for(
     if len(faces) == 1:
         ring = tri2d[0]
         return Region(rings=[ring] if abs(signed_area(ring)) > eps * eps else [], triangles=tri2d)
-    extractor = extractor or ContourExtractor()
+    extractor = extractor or BoundaryContours()
     rings = extractor.rings(vertices, faces, frame, eps)
     return Region(rings=rings, triangles=tri2d)

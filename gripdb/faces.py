@@ -72,8 +72,8 @@ def _plane_fit(normals, areas, tris):
     return n, d
 
 
-class Clusterer:
-    """The built-in clustering stage (``--clusterer plane``)."""
+class PlaneClusterer:
+    """The built-in clustering stage (``--clusterer plane``), a :class:`gripdb.stages.Clusterer`."""
 
     name = "plane"
     description = "connected triangles within a plane tolerance of each other (single triangles too)"
@@ -150,6 +150,10 @@ class Clusterer:
                         stack.append(u)
             out.append(np.array(face, dtype=np.int64))
         return out
+
+
+#: alias kept for plugins written against 0.1
+Clusterer = PlaneClusterer
 
 
 def group_surfaces(

@@ -12,7 +12,10 @@ import numpy as np
 
 
 class Filter(ABC):
-    """Base class: ``name`` (also the query option's name) and :meth:`apply`."""
+    """Base class: ``name`` (also the query option's name) and :meth:`apply`.
+
+    It has the surface of the :class:`gripdb.stages.Filter` protocol, with a :meth:`sql`
+    that says nothing; a plugin's filter may subclass it or just have that surface."""
 
     name = ""
     description = ""

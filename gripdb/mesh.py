@@ -6,6 +6,7 @@ import hashlib
 import os
 import warnings
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,6 +14,9 @@ from .errors import GripdbError, InputError, SettingsError
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
+
+if TYPE_CHECKING:
+    from . import stages
 
 #: coordinates beyond this (in mm, after unit conversion: 1000 km) are not a part
 MAX_COORDINATE_MM = 1e9
@@ -64,8 +68,9 @@ class Part:
         return float(np.linalg.norm(b[1] - b[0]))
 
 
-class MeshLoader:
-    """A loading stage: reads some file types into vertices and triangles (file units).
+class TrimeshLoader:
+    """The built-in loader (``trimesh``), a :class:`gripdb.stages.Loader`: reads some file
+    types into vertices and triangles (file units).
 
     STL is read by gripdb itself (binary and ASCII), so that a damaged file gets a precise
     message instead of an empty mesh; the other formats go through trimesh.  ``warnings``
@@ -109,6 +114,10 @@ class MeshLoader:
         faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
         _check_triangle_count(len(faces), limits, path)
         return np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3), faces
+
+
+#: alias kept for plugins written against 0.1
+MeshLoader = TrimeshLoader
 
 
 #: bytes read to recognise a file
@@ -268,7 +277,7 @@ def part_name(path: str) -> str:
 
 def load_part(
     path: str,
-    loader: MeshLoader | None = None,
+    loader: stages.Loader | None = None,
     units: str = "mm",
     tol: Tolerances = DEFAULT,
     limits: Limits | None = None,
@@ -300,7 +309,7 @@ def load_part(
             f"file is {size / 2**20:,.4g} MB, above the limit of {limits.max_file_mb:,.4g} MB",
             path=path, hint="raise GRIPDB_MAX_FILE_MB if the machine has the memory",
         )
-    loader = loader or MeshLoader()
+    loader = loader or TrimeshLoader()
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")

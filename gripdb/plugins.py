@@ -3,7 +3,8 @@
 Built-in stages are registered by the modules in :data:`DEFAULT_PLUGINS` through the same
 hooks a third-party plugin implements; third-party plugins are found through the
 ``gripdb`` entry-point group.  ``GRIPDB_LOAD_PLUGINS`` (comma-separated distribution
-names, or empty for none) limits which installed plugins load.
+names, or empty for none) limits which installed plugins load.  Each registered object is
+checked against its kind's protocol in :mod:`gripdb.stages` (:data:`gripdb.stages.PROTOCOLS`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass, field
 
 import pluggy
 
-from . import hookspecs
+from . import hookspecs, stages
 from .errors import GripdbError, NotFoundError
 
 DEFAULT_PLUGINS = ("gripdb.builtin",)
@@ -86,6 +87,15 @@ def build_registry(pm: pluggy.PluginManager | None = None) -> Registry:
                 name = getattr(obj, "name", None)
                 if not name:
                     raise GripdbError(f"plugin {_plugin} registered a {_kind} with no name")
+                missing = stages.missing_members(obj, stages.PROTOCOLS[_kind])
+                if missing:
+                    proto = stages.PROTOCOLS[_kind].__name__
+                    raise GripdbError(
+                        f"plugin {_plugin} registers {_kind} {name!r} without "
+                        + ", ".join(missing),
+                        hint=f"a {_kind} has what gripdb.stages.{proto} lists: "
+                        + ", ".join(stages.members(stages.PROTOCOLS[_kind])),
+                    )
                 if name in reg.entries[_kind]:
                     other = reg.entries[_kind][name].plugin
                     raise GripdbError(

@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from gripdb.cli import cli
 from gripdb.errors import GripdbError, InputError, SettingsError
 from gripdb.limits import Limits
-from gripdb.mesh import MeshLoader, load_part
+from gripdb.mesh import TrimeshLoader, load_part
 
 BAD = Path(__file__).resolve().parent / "data" / "bad"
 GRIP = ["-g", "jaw-20x30"]
@@ -432,7 +432,7 @@ def test_fuzz_binary_stl_triangle_soups(tris, count_delta):
         pass
 
 
-class _ArrayLoader(MeshLoader):
+class _ArrayLoader(TrimeshLoader):
     def __init__(self, vertices, faces):
         super().__init__()
         self.v, self.f = vertices, faces
@@ -501,12 +501,12 @@ def test_fuzz_string_rings(edges, pts):
                  min_size=9, max_size=9),
 )
 def test_fuzz_contour_extractor_on_random_polygons(faces, pts):
-    from gripdb.contours import ContourExtractor, Frame
+    from gripdb.contours import BoundaryContours, Frame
 
     verts = np.column_stack([np.array(pts), np.zeros(len(pts))])
     fr = Frame.from_plane(np.array([0.0, 0.0, 1.0]), 0.0)
     try:
-        rings = ContourExtractor().rings(verts, np.array(faces, dtype=np.int64), fr, 1e-9)
+        rings = BoundaryContours().rings(verts, np.array(faces, dtype=np.int64), fr, 1e-9)
     except GripdbError:
         return
     for r in rings:

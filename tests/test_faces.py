@@ -5,7 +5,7 @@ import pytest
 import trimesh
 from conftest import box_mesh, plate_with_hole, write_mesh
 
-from gripdb.faces import Clusterer, group_surfaces
+from gripdb.faces import PlaneClusterer, group_surfaces
 from gripdb.mesh import load_part
 from gripdb.pipeline import analyse_part
 
@@ -30,7 +30,7 @@ def test_outward_normals_even_when_the_file_is_wound_inside_out(tmp_path, regist
     mesh = box_mesh((10, 20, 30))
     mesh.invert()
     part = load_part(write_mesh(mesh, tmp_path / "inv.stl"))
-    faces = Clusterer().cluster(part)
+    faces = PlaneClusterer().cluster(part)
     for f in faces:
         centroid = part.triangles[f.triangles].reshape(-1, 3).mean(axis=0)
         assert f.normal @ centroid > 0  # the box is centred on the origin: outward = away
@@ -42,7 +42,7 @@ def test_single_triangle_faces_are_faces(tmp_path):
         np.array([[0, 0], [30, 0], [0, 20]], dtype=float), np.array([[0, 1, 2]]), height=50
     )
     part = load_part(write_mesh(prism, tmp_path / "prism.stl"))
-    faces = Clusterer().cluster(part)
+    faces = PlaneClusterer().cluster(part)
     assert len(faces) == 5
     ends = [f for f in faces if len(f.triangles) == 1]
     assert len(ends) == 2
@@ -79,7 +79,7 @@ def test_coplanar_faces_form_one_surface(tmp_path, registry):
 
 def test_plate_hole_pairs(tmp_path, registry):
     part = load_part(write_mesh(plate_with_hole(), tmp_path / "plate.stl"))
-    faces = Clusterer().cluster(part)
+    faces = PlaneClusterer().cluster(part)
     surfaces = group_surfaces(part, faces)
     big = [s for s in surfaces if abs(s.normal[2]) > 0.99]
     assert len(big) == 2

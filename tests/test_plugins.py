@@ -106,9 +106,9 @@ def test_hook_register_filters():
 
 
 def test_hook_register_loaders(tmp_path):
-    from gripdb.mesh import MeshLoader, load_part
+    from gripdb.mesh import TrimeshLoader, load_part
 
-    class Tetra(MeshLoader):
+    class Tetra(TrimeshLoader):
         name = "tetra"
         extensions = (".tet",)
 
@@ -128,11 +128,11 @@ def test_hook_register_loaders(tmp_path):
 def test_hook_register_clusterers(tmp_path):
     from conftest import box_mesh, write_mesh
 
-    from gripdb.faces import Clusterer
+    from gripdb.faces import PlaneClusterer
     from gripdb.mesh import load_part
     from gripdb.pipeline import AnalysisSettings, analyse_part
 
-    class EveryTriangle(Clusterer):
+    class EveryTriangle(PlaneClusterer):
         name = "triangles"
 
         def cluster(self, part, tol):
@@ -151,13 +151,13 @@ def test_hook_register_clusterers(tmp_path):
 def test_hook_register_contour_extractors(tmp_path):
     from conftest import box_mesh, write_mesh
 
-    from gripdb.contours import ContourExtractor
+    from gripdb.contours import BoundaryContours
     from gripdb.mesh import load_part
     from gripdb.pipeline import AnalysisSettings, analyse_part
 
     calls = []
 
-    class Counting(ContourExtractor):
+    class Counting(BoundaryContours):
         name = "counting"
 
         def rings(self, vertices, faces, frame, eps):
@@ -167,3 +167,82 @@ def test_hook_register_contour_extractors(tmp_path):
     reg = registry_with(plugin_module("x", register_contour_extractors=lambda register: register(Counting())))
     analyse_part(load_part(write_mesh(box_mesh(), tmp_path / "b.stl")), reg, AnalysisSettings(contours="counting"))
     assert calls == [2] * 6
+
+
+# --- the protocols of gripdb.stages ---------------------------------------------------
+
+
+def test_every_kind_has_a_protocol():
+    from gripdb import stages
+
+    assert set(stages.PROTOCOLS) == set(KINDS)
+
+
+def test_every_builtin_satisfies_its_kinds_protocol():
+    from gripdb import stages
+
+    reg = registry_with()
+    for kind in KINDS:
+        for e in reg.all(kind):
+            assert isinstance(e.obj, stages.PROTOCOLS[kind]), (kind, e.name)
+            assert stages.missing_members(e.obj, stages.PROTOCOLS[kind]) == [], (kind, e.name)
+
+
+def test_the_base_classes_have_the_protocols_surface():
+    from gripdb import stages
+    from gripdb.clipping import ClippingBackend
+    from gripdb.filters import Filter
+
+    for base, proto in ((ClippingBackend, stages.ClippingBackend), (Filter, stages.Filter)):
+        for m in stages.members(proto):
+            assert hasattr(base, m) or m in base.__annotations__, (base, m)
+
+
+def test_builtin_classes_are_named_by_what_they_are_and_keep_their_01_names():
+    from gripdb import contours, faces, mesh
+
+    assert mesh.MeshLoader is mesh.TrimeshLoader and mesh.TrimeshLoader.name == "trimesh"
+    assert faces.Clusterer is faces.PlaneClusterer and faces.PlaneClusterer.name == "plane"
+    assert contours.ContourExtractor is contours.BoundaryContours
+    assert contours.BoundaryContours.name == "boundary"
+
+
+def test_a_stage_need_not_subclass_anything():
+    class Doubling:  # a filter by its surface alone
+        name = "first-half"
+        description = "the better half"
+
+        def apply(self, grasps, value):
+            return np.arange(len(grasps["id"])) < len(grasps["id"]) // 2
+
+        def sql(self, table, value):
+            return None
+
+    reg = registry_with(plugin_module("duck", register_filters=lambda register: register(Doubling())))
+    assert reg.get("filter", "first-half").apply({"id": np.arange(4)}, None).tolist() == [True, True, False, False]
+
+
+@pytest.mark.parametrize(
+    ("hook", "obj", "missing"),
+    [
+        ("register_loaders", types.SimpleNamespace(name="nol", description="", extensions=(".x",)), "load"),
+        ("register_clusterers", types.SimpleNamespace(name="noc", description="", cluster=None), "cluster"),
+        ("register_contour_extractors", types.SimpleNamespace(name="nor"), "description, rings"),
+        ("register_backends", types.SimpleNamespace(name="nob", description="", exact=True, slow=False,
+                                                    requires=(), overlap_areas=lambda r, j, p: p[:, 0]),
+         "unavailable_reason"),
+        ("register_filters", types.SimpleNamespace(name="nof", description="", apply=lambda g, v: None), "sql"),
+        ("register_grippers", types.SimpleNamespace(name="nog", jaw_a=np.eye(2)), "jaw_b, opening_min"),
+    ],
+)
+def test_a_stage_without_its_protocols_members_fails_loudly_at_start(hook, obj, missing):
+    mod = plugin_module("half_done", **{hook: lambda register: register(obj)})
+    with pytest.raises(GripdbError) as info:
+        registry_with(mod)
+    msg = info.value.one_line()
+    assert msg.startswith(f"plugin half_done registers {hook_kind(hook)} {obj.name!r} without {missing}"), msg
+    assert "gripdb.stages." in msg
+
+
+def hook_kind(hook: str) -> str:
+    return {v: k for k, v in KINDS.items()}[hook]

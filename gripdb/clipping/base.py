@@ -44,7 +44,12 @@ def versions(packages: tuple[str, ...]) -> str:
 
 
 class ClippingBackend(ABC):
-    """Base class; subclasses set :attr:`name` and implement :meth:`overlap_areas`."""
+    """Base class; subclasses set :attr:`name` and implement :meth:`overlap_areas`.
+
+    It has the surface of the :class:`gripdb.stages.ClippingBackend` protocol (what the
+    registry checks a registered backend for) and implements
+    :meth:`unavailable_reason` with a probe call; a plugin's backend may subclass it or
+    just have that surface."""
 
     #: name used on the command line (``--backend NAME``)
     name: str = ""
