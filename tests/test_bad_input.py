@@ -174,7 +174,7 @@ def test_one_bad_file_does_not_stop_a_batch(seeded_db):
     assert [p["status"] for p in doc["parts"]] == ["already stored", "computed"]
     assert doc["failed"] == [bad("truncated.stl"), bad("png_header.stl")]
     assert stored_parts(seeded_db) == ["good", "good2"]
-    lines = stderr_lines(res)
+    lines = sorted(stderr_lines(res), key=lambda x: "PNG" in x)  # printed as each part ends
     assert len(lines) == 2 and "truncated" in lines[0] and "PNG" in lines[1]
 
 

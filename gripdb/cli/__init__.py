@@ -123,7 +123,7 @@ def make_cli() -> click.Group:
                     outcomes.close()
                     raise got  # a database or settings problem stops the batch (the group prints it)
                 err(one_line(got))
-                failed.append(path)
+                failed.append((k, path))
                 continue
             if got.warnings and not obj.quiet:
                 bar.done()
@@ -132,6 +132,7 @@ def make_cli() -> click.Group:
             reports[k] = got
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
+        failed = [p for _, p in sorted(failed)]  # in the order given, whatever ended first
         rows = [
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
