@@ -588,6 +588,19 @@ def stats(store: Store) -> dict:
     return out
 
 
+def poses(store: Store, part: str) -> list[dict]:
+    """The resting poses stored for ``part``: ``index``, ``probability``, ``transform``
+    (4 × 4, part frame → table frame) and ``down`` (the table's down in the part's frame)."""
+    with store.read() as s:
+        _prow, rows = reads.part_poses(s, part)
+        out = []
+        for r in rows:
+            p = pose_from_row(r)
+            out.append({"index": p.index, "probability": p.probability,
+                        "transform": _rl(p.transform), "down": _rl(down_in_part(p))})
+        return out
+
+
 def list_stages(registry: Registry | None = None) -> list[dict]:
     """Every registered stage, its plugin, and whether it works here (and why not)."""
     from .plugins import KINDS

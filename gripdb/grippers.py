@@ -248,7 +248,11 @@ def parse_vector(text: str, what: str = "--normal") -> np.ndarray:
 
 # --- a gripper file (TOML) ------------------------------------------------------------
 
-TOML_KEYS = {"description", "opening", "opening_min", "opening_max", "jaw_a", "jaw_b", "finger_mesh"}
+TOML_KEYS = {"description", "opening", "opening_min", "opening_max", "jaw_a", "jaw_b", "finger_mesh",
+             "body"}
+#: keys of a gripper file's ``[body]`` table
+BODY_KEYS = {"finger", "palm", "clearance", "finger_width", "palm_width", "palm_thickness", "tcp",
+             "finger_a_mesh", "finger_b_mesh", "palm_mesh", "mesh_opening", "mesh_units"}
 
 
 def _toml_module():
@@ -295,6 +299,13 @@ def gripper_from_toml(name: str, path: str) -> Gripper:
         jaw_b = {polygon = [[0, 0], [20, 0], [20, 8], [8, 8], [8, 30], [0, 30]]}  # optional
         finger_mesh = "finger.stl"         # optional, relative to this file
 
+        [body]                             # optional: fingers and palm, for collisions
+        finger = [10, 40]                  # thickness outward of the pad x length back, mm
+        palm = 30                          # palm depth behind the fingers, mm
+        clearance = 5                      # pre-grasp: each finger this much wider, mm
+        # finger_width, palm_width, palm_thickness (mm), tcp = 4 x 4 rows,
+        # finger_a_mesh / finger_b_mesh / palm_mesh = "file.stl" with mesh_opening (mm)
+
     Jaw polygons are in the (u, v) frame of DESIGN.md, finger B's seen like finger A's:
     looking along finger A's closing direction."""
     tomllib = _toml_module()
@@ -328,13 +339,67 @@ def gripper_from_toml(name: str, path: str) -> Gripper:
         finger = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), str(finger)))
     desc = doc.get("description", "")
     try:
+        body = None if doc.get("body") is None else _toml_body(doc["body"], path)
         return user_gripper(
             name, _toml_jaw(doc["jaw_a"], "jaw_a", path),
             None if doc.get("jaw_b") is None else _toml_jaw(doc["jaw_b"], "jaw_b", path),
-            lo, hi, description=str(desc), finger_mesh=finger,
+            lo, hi, description=str(desc), finger_mesh=finger, body=body,
         )
     except SettingsError as exc:
         raise InputError(exc.message, path=path, hint=exc.hint) from None
+
+
+def _toml_body(doc, path: str) -> GripperBody:
+    if not isinstance(doc, dict):
+        raise InputError("[body] must be a table", path=path)
+    unknown = sorted(set(doc) - BODY_KEYS)
+    if unknown:
+        raise InputError(f"unknown [body] key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}",
+                         path=path, hint="known: " + ", ".join(sorted(BODY_KEYS)))
+    finger = doc.get("finger")
+    if isinstance(finger, str):
+        finger = parse_finger(finger, what="body.finger")
+    if not (isinstance(finger, list | tuple) and len(finger) == 2):
+        raise InputError("[body] needs finger = [thickness, length] (mm)", path=path)
+    if "palm" not in doc:
+        raise InputError("[body] needs palm = depth (mm)", path=path)
+    here = os.path.dirname(os.path.abspath(path))
+    meshes = {k: os.path.normpath(os.path.join(here, str(doc[k])))
+              for k in ("finger_a_mesh", "finger_b_mesh", "palm_mesh") if doc.get(k) is not None}
+    return make_body(finger[0], finger[1], doc["palm"], doc.get("clearance", 0.0),
+                     finger_width=doc.get("finger_width"), palm_width=doc.get("palm_width"),
+                     palm_thickness=doc.get("palm_thickness"), tcp=doc.get("tcp"),
+                     mesh_opening=doc.get("mesh_opening"), mesh_units=doc.get("mesh_units", "mm"),
+                     **meshes)
+
+
+def parse_finger(text: str, what: str = "--finger") -> tuple[float, float]:
+    """``"TxL"`` → (thickness, length) of a finger in mm."""
+    parts = text.strip().lower().replace("×", "x").split("x")
+    if len(parts) != 2:
+        raise SettingsError(f"{what} {text!r}: expected THICKNESSxLENGTH, e.g. 10x40")
+    t, length = (_number(p.strip(), what) for p in parts)
+    return t, length
+
+
+def make_body(finger_thickness, finger_length, palm_depth, clearance=0.0, *, finger_width=None,
+              palm_width=None, palm_thickness=None, tcp=None, finger_a_mesh: str | None = None,
+              finger_b_mesh: str | None = None, palm_mesh: str | None = None,
+              mesh_opening=None, mesh_units: str = "mm") -> GripperBody:
+    """A :class:`~gripdb.body.GripperBody` from sizes (mm) and optional mesh files (read
+    with gripdb's loader, in ``mesh_units``)."""
+    from .body import BodyMesh
+
+    def mesh(p, what):
+        return None if p is None else BodyMesh.load(p, units=mesh_units, what=what)
+
+    return GripperBody(finger_thickness=finger_thickness, finger_length=finger_length,
+                       palm_depth=palm_depth, clearance=clearance, finger_width=finger_width,
+                       palm_width=palm_width, palm_thickness=palm_thickness,
+                       tcp=tcp,
+                       finger_a_mesh=mesh(finger_a_mesh, "finger A mesh"),
+                       finger_b_mesh=mesh(finger_b_mesh, "finger B mesh"),
+                       palm_mesh=mesh(palm_mesh, "palm mesh"), mesh_opening=mesh_opening)
 
 
 # --- a jaw from a mesh ----------------------------------------------------------------

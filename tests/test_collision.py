@@ -110,8 +110,10 @@ def check_sandwich(ref, ours, args, body, opening_max=200.0):
 
 def pipeline_jobs(path, units="mm"):
     from gripdb.mesh import load_part
-    from gripdb.pipeline import RunSettings, analyse_part, orientations, pair_job
+    from gripdb.pipeline import analyse_part
+    from gripdb.placement import orientations, pair_job
     from gripdb.plugins import get_registry
+    from gripdb.settings import RunSettings
 
     reg = get_registry()
     part = load_part(str(path), units=units)

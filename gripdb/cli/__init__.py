@@ -136,13 +136,14 @@ def make_cli() -> click.Group:
         rows = [
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
-             "seconds": round(r.seconds, 3), "status": r.status,
+             "reachable": r.reachable, "seconds": round(r.seconds, 3), "status": r.status,
              "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
             for r in reports
         ]
         emit(fmt, {"parts": rows, "failed": failed}, rows,
-             ["part", "faces", "surfaces", "pairs", "potential", "suitable", "stored", "seconds",
-              "status", "reused"])
+             ["part", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
+              *(["reachable"] if any(r.reachable is not None for r in reports) else []),
+              "seconds", "status", "reused"])
         if fmt != "json":
             if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
@@ -160,9 +161,16 @@ def make_cli() -> click.Group:
     @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
                   help="Sort the kept grasps: best overlap first, by face pair and position, or narrowest first.")
     @click.option("--limit", type=int, default=None, help="At most N grasps in all.")
+    @click.option("--include-colliding", is_flag=True,
+                  help="For a gripper with a body: also the grasps where the body meets the part.")
+    @click.option("--resting-pose", type=int, default=None, metavar="K",
+                  help="Only grasps whose gripper stays above the table with the part in resting pose K (see 'gripdb poses').")
+    @click.option("--approach-cone", type=float, default=None, metavar="DEG",
+                  help="With --resting-pose: only grasps approaching within DEG of straight down.")
     @format_option("table", "json", "csv")
     @click.pass_obj
-    def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order, limit, fmt):
+    def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
+              limit, include_colliding, resting_pose, approach_cone, fmt):
         """Grasps from the database, best first (no geometry is recomputed)."""
         from .. import api
 
@@ -170,7 +178,8 @@ def make_cli() -> click.Group:
             obj.store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
             filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
                      "max-points": max_points},
-            order=order,
+            order=order, include_colliding=include_colliding, resting_pose=resting_pose,
+            approach_cone=approach_cone,
         )
         if fmt == "json":
             echo_json({"count": len(grasps), "grasps": grasps})
@@ -178,7 +187,8 @@ def make_cli() -> click.Group:
             click.echo(grasps_csv(grasps), nl=False)
         else:
             click.echo(render_table(grasps, ["part", "gripper", "pair", "face_a", "face_b", "x", "y",
-                                             "angle_deg", "overlap_a", "overlap_b", "width"]))
+                                             "angle_deg", "overlap_a", "overlap_b", "width",
+                                             "collision_free"]))
             if not obj.quiet:
                 click.echo(f"{len(grasps)} grasps", err=True)
 
@@ -193,6 +203,23 @@ def make_cli() -> click.Group:
         table = [{**r, "runs": len(r["runs"]),
                   "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
         emit(fmt, {"parts": rows}, table, ["name", "units", "triangles", "runs", "grippers", "content_hash"])
+
+    @cli.command()
+    @click.argument("part")
+    @format_option("table", "json")
+    @click.pass_obj
+    def poses(obj: Context, part, fmt):
+        """The resting poses of a stored PART on a table (z = 0, up +z), most probable
+        first: each one's probability and the 4 x 4 transform from the part's frame to the
+        table's."""
+        from .. import api
+
+        rows = api.poses(obj.store, part)
+        table = [{"index": p["index"], "probability": round(p["probability"], 4),
+                  "down (part frame)": " ".join(f"{v:.3g}" for v in p["down"])} for p in rows]
+        emit(fmt, {"part": part, "poses": [{k: p[k] for k in ("index", "probability", "transform")}
+                                           for p in rows]},
+             table, ["index", "probability", "down (part frame)"])
 
     @cli.command()
     @format_option("table", "json")

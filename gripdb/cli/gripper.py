@@ -37,6 +37,20 @@ def add_commands(cli: click.Group) -> None:
                   help="Distance between the jaws, mm [default 0..200, or the file's].")
     @click.option("--finger-mesh", type=click.Path(dir_okay=False), default=None,
                   help="Mesh of the finger body, kept for collision checks (part of the definition).")
+    @click.option("--finger", metavar="TxL", default=None,
+                  help="Body: each finger THICKNESS (outward of the pad) x LENGTH (back from the pad to the palm), mm.")
+    @click.option("--palm", type=float, metavar="DEPTH", default=None,
+                  help="Body: the palm's depth behind the fingers, mm (with --finger).")
+    @click.option("--clearance", type=float, default=None,
+                  help="Body: the fingers open this much wider on each side before closing, mm [default 0].")
+    @click.option("--finger-width", type=float, default=None, help="Body: finger width across, mm [default: the pad's].")
+    @click.option("--palm-width", type=float, default=None, help="Body: palm width across, mm [default: the pads'].")
+    @click.option("--finger-mesh-a", type=click.Path(dir_okay=False), default=None,
+                  help="Body: finger A as a mesh in the grasp frame at --mesh-opening (checked by its hull, conservatively).")
+    @click.option("--finger-mesh-b", type=click.Path(dir_okay=False), default=None,
+                  help="Body: finger B's mesh [default: finger A's, mirrored].")
+    @click.option("--palm-mesh", type=click.Path(dir_okay=False), default=None, help="Body: the palm as a mesh.")
+    @click.option("--mesh-opening", type=float, default=None, help="The opening at which the finger meshes are given, mm.")
     @click.option("--description", default=None, help="A line about the gripper.")
     @click.option("--replace", is_flag=True, help="Replace a user gripper of this name with a different definition.")
     @click.option("--cascade", is_flag=True,
@@ -44,7 +58,8 @@ def add_commands(cli: click.Group) -> None:
     @format_option("table", "json")
     @click.pass_obj
     def add(obj, name, rect, polygon, polygon_b, from_file, from_mesh, normal, units, opening,
-            finger_mesh, description, replace, cascade, fmt):
+            finger_mesh, finger, palm, clearance, finger_width, palm_width, finger_mesh_a,
+            finger_mesh_b, palm_mesh, mesh_opening, description, replace, cascade, fmt):
         """Store gripper NAME in the database (source "user").
 
         Give the jaw as --rect, --polygon, --from (TOML) or --from-mesh.  Re-adding the same
@@ -66,6 +81,23 @@ def add_commands(cli: click.Group) -> None:
         if cascade and not replace:
             raise SettingsError("--cascade goes with --replace (to delete runs, use 'gripdb gripper remove --cascade')")
         G.check_name(name)
+        body_opts = {"--palm": palm, "--clearance": clearance, "--finger-width": finger_width,
+                     "--palm-width": palm_width, "--finger-mesh-a": finger_mesh_a,
+                     "--finger-mesh-b": finger_mesh_b, "--palm-mesh": palm_mesh,
+                     "--mesh-opening": mesh_opening}
+        body = None
+        if finger is not None:
+            if palm is None:
+                raise SettingsError("a body needs --palm DEPTH with --finger")
+            t, length = G.parse_finger(finger)
+            body = G.make_body(t, length, palm, clearance or 0.0, finger_width=finger_width,
+                               palm_width=palm_width, finger_a_mesh=finger_mesh_a,
+                               finger_b_mesh=finger_mesh_b, palm_mesh=palm_mesh,
+                               mesh_opening=mesh_opening, mesh_units=units)
+        elif any(v is not None for v in body_opts.values()):
+            given = [k for k, v in body_opts.items() if v is not None]
+            raise SettingsError(f"{', '.join(given)} {'describe' if len(given) > 1 else 'describes'} a body: "
+                                "give --finger THICKNESSxLENGTH and --palm DEPTH too")
         reg = get_registry()
         notes: list[str] = []
         if from_file is not None:
@@ -75,7 +107,8 @@ def add_commands(cli: click.Group) -> None:
             lo, hi = (g.opening_min, g.opening_max) if opening is None else G.parse_opening(opening)
             g = G.user_gripper(name, g.jaw_a, g.jaw_b, lo, hi,
                                description=g.description if description is None else description,
-                               finger_mesh=g.finger_mesh if finger_mesh is None else os.path.abspath(finger_mesh))
+                               finger_mesh=g.finger_mesh if finger_mesh is None else os.path.abspath(finger_mesh),
+                               body=g.body if body is None else body)
         else:
             if from_mesh is not None:
                 jm = G.jaw_from_mesh(from_mesh, None if normal is None else G.parse_vector(normal),
@@ -90,7 +123,8 @@ def add_commands(cli: click.Group) -> None:
             jaw_b = None if polygon_b is None else G.parse_polygon(polygon_b, what="--polygon-b")
             lo, hi = (0.0, 200.0) if opening is None else G.parse_opening(opening)
             g = G.user_gripper(name, jaw_a, jaw_b, lo, hi, description=description or "",
-                               finger_mesh=None if finger_mesh is None else os.path.abspath(finger_mesh))
+                               finger_mesh=None if finger_mesh is None else os.path.abspath(finger_mesh),
+                               body=body)
         if not obj.quiet:
             for n in notes:
                 click.echo(f"note: {n}", err=True)
@@ -102,7 +136,10 @@ def add_commands(cli: click.Group) -> None:
         else:
             click.echo(f"{status}: gripper {name!r}, jaw area {d['jaw_a_area']:g} mm²"
                        + ("" if g.symmetric else f" / {d['jaw_b_area']:g} mm² (finger B)")
-                       + f", opening {g.opening_min:g}..{g.opening_max:g} mm")
+                       + f", opening {g.opening_min:g}..{g.opening_max:g} mm"
+                       + ("" if g.body is None else
+                          f", body: fingers {g.body.finger_thickness:g} x {g.body.finger_length:g} mm, "
+                          f"palm {g.body.palm_depth:g} mm, clearance {g.body.clearance:g} mm"))
 
     @gripper.command("show")
     @click.argument("name")
@@ -122,6 +159,14 @@ def add_commands(cli: click.Group) -> None:
         click.echo(f"{'jaw_a':16} " + " ".join(f"{u:g},{v:g}" for u, v in d["jaw_a"]))
         if d["jaw_b"] is not None:
             click.echo(f"{'jaw_b':16} " + " ".join(f"{u:g},{v:g}" for u, v in d["jaw_b"]))
+        if d["body"] is not None:
+            b = d["body"]
+            click.echo(f"{'body':16} fingers {b['finger_thickness']:g} x {b['finger_length']:g} mm, "
+                       f"palm {b['palm_depth']:g} mm, clearance {b['clearance']:g} mm"
+                       + "".join(f", {k} {b[k]:g} mm" for k in ("finger_width", "palm_width", "palm_thickness")
+                                 if b.get(k) is not None)
+                       + ("" if not any(b.get(k) for k in ("finger_a_mesh", "finger_b_mesh", "palm_mesh"))
+                          else ", meshes"))
 
     @gripper.command("list")
     @format_option("table", "json")

@@ -46,7 +46,7 @@ def flag_for(field: str | None) -> str | None:
 
 #: the CSV columns of a grasp record
 CSV_COLUMNS = ["part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
-               "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw"]
+               "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw", "collision_free"]
 
 
 def grasps_csv(grasps: list[dict]) -> str:
@@ -58,7 +58,8 @@ def grasps_csv(grasps: list[dict]) -> str:
         o = g["orientation"]
         w.writerow([g["part"], g["gripper"], g["pair"], g["face_a"], g["face_b"], g["x"], g["y"],
                     g["angle_deg"], g["overlap_a"], g["overlap_b"], g["width"], px, py, pz,
-                    o["x"], o["y"], o["z"], o["w"]])
+                    o["x"], o["y"], o["z"], o["w"],
+                    "" if g.get("collision_free") is None else str(g["collision_free"]).lower()])
     return buf.getvalue()
 
 
