@@ -1,5 +1,7 @@
 """The paper's Table 2 on our samples: potential and suitable positions with the paper's
-defaults (5 mm grid, 6 rotations, 100 % overlap), and the Vatti time per position.
+defaults (5 mm grid, 6 rotations, 100 % overlap), the reachable ones (suitable, and the
+generic body of the README -- fingers 10 x 40 mm, palm 30 mm, no clearance -- meets nothing),
+and the Vatti time per position.
 
     python bench/table2.py            # the counts table (deterministic; it is in the README)
     python bench/table2.py --timing   # adds µs per clipped position (machine-dependent)
@@ -17,18 +19,29 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def rows(timing: bool = False) -> list[dict]:
+    from dataclasses import replace
+
+    import numpy as np
+
+    from gripdb.body import GripperBody
+    from gripdb.collision import PartSolid
     from gripdb.mesh import load_part
-    from gripdb.pipeline import analyse_part, compute_grasps
+    from gripdb.pipeline import analyse_part, body_collisions, compute_grasps
     from gripdb.plugins import get_registry
 
     reg = get_registry()
     grip = reg.get("gripper", "jaw-20x30")
+    bodied = replace(grip, name="jaw-20x30-body", body=GripperBody(10.0, 40.0, 30.0, 0.0))
     vatti = reg.get("backend", "vatti")
     out = []
     for i, label in ((1, "I"), (2, "II"), (3, "III")):
         part = load_part(str(ROOT / "samples" / f"object_{i}.stl"))
         geom = analyse_part(part, reg)
         res = compute_grasps(geom, grip, vatti)
+        c = res.candidates
+        full = np.minimum(c["overlap_a"], c["overlap_b"]) >= 100.0 - 1e-6
+        suitable = {k: v[full] for k, v in c.items()}
+        free = body_collisions(PartSolid.from_part(part), geom, bodied, suitable) == 0
         row = {
             "object": f"object_{i} ({label})",
             "triangles": len(part.faces),
@@ -36,6 +49,7 @@ def rows(timing: bool = False) -> list[dict]:
             "pairs": len(res.pairs_used),
             "potential": res.potential,
             "suitable": res.suitable,
+            "reachable": int(free.sum()),
         }
         if timing:
             row["vatti_us"] = round(1e6 * res.clip_seconds / max(res.clipped, 1), 1)

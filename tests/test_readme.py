@@ -74,7 +74,7 @@ def test_readme_table2_is_what_the_code_gives():
 def test_readme_plugin_example_registers_a_gripper():
     from gripdb.plugins import build_registry, make_plugin_manager
 
-    code = blocks("python")[0]
+    code = next(b for b in blocks("python") if "register_grippers" in b)
     ns: dict = {}
     exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - our own README
     import types
@@ -94,3 +94,13 @@ def test_readme_documents_every_exit_code(code):
 
     assert f"| {code} |" in README
     assert code in {v for k, v in vars(errors).items() if k.startswith("EXIT_")}
+
+
+def test_readme_python_api_example_runs(tmp_path, monkeypatch):
+    import shutil
+
+    shutil.copytree(ROOT / "samples", tmp_path / "samples")
+    monkeypatch.chdir(tmp_path)
+    code = next(b for b in blocks("python") if "gripdb.open_store" in b)
+    exec(compile(code, "README.md", "exec"), {})  # noqa: S102 - our own README
+    assert (tmp_path / "api-example.sqlite").exists()
