@@ -6,14 +6,31 @@ relying on it.  The stroke is taken as the opening range (fingers meeting at 0);
 pad is a typical pad of the standard fingertips, a rectangle in gripdb's (u, v) frame (u
 across the finger, v from the palm toward the fingertip).  Real fingers, custom fingertips
 and their mounting change both.
+
+Each gripper also carries a body for gripdb's collision check (a box per finger behind its
+pad and a palm box), sized from the same datasheet's outline drawing *as recalled*: finger
+thickness outward of the pad, finger length from the pad's palm-side edge to the housing,
+and the housing's depth.  Boxes are a simplification of the real shapes; where the real
+finger is thinner the check is conservative, where it has a knuckle or a curved link it is
+not -- give a mesh body for such fingers.
 """
 
 from __future__ import annotations
 
 from gripdb import hookimpl
+from gripdb.body import GripperBody
 from gripdb.grippers import Gripper, rectangle
 
 CHECK = "figures as recalled from the named datasheet; check them against the current datasheet"
+
+#: name -> (finger thickness, finger length, housing depth) in mm, from the datasheet's
+#: outline drawing as recalled (see the module docstring)
+BODIES = {
+    "robotiq-2f-85": (14.0, 55.0, 75.0),
+    "robotiq-2f-140": (14.0, 75.0, 75.0),
+    "onrobot-rg2": (16.0, 75.0, 60.0),
+    "franka-hand": (12.0, 45.0, 60.0),
+}
 
 #: name, stroke (mm), pad width x length (mm), datasheet, what it is
 CATALOG = [
@@ -43,6 +60,7 @@ def catalog() -> list[Gripper]:
             opening_max=stroke,
             source=f"{datasheet} ({CHECK})",
             description=what,
+            body=GripperBody(*BODIES[name]),
         )
         for name, stroke, pad, datasheet, what in CATALOG
     ]
