@@ -2,9 +2,14 @@
 
     python bench/collision.py              # the three samples, best of 5 (fcl: best of 2)
 
-On every potential placement of every face pair of each sample (jaw-20x30, 5 mm grid, 6
-rotations) with the body finger 10 x 40 mm (thickness x length), palm depth 30 mm,
-clearance 0:
+On two grasp sets of each sample (jaw-20x30, 5 mm grid, 6 rotations) with the body finger
+10 x 40 mm (thickness x length), palm depth 30 mm, clearance 0:
+
+* "candidates": the grasps an ingest checks, the stored candidates (both overlaps >= the
+  storage floor, 50 %, with the ``fast`` backend);
+* "all": every potential placement of every face pair.
+
+On each set:
 
 * ours: :func:`gripdb.collision.collision_mask` per pair, timed from a fresh
   :class:`PartSolid` (so its set-up, the per-pair slabs, clipping, cross-sections and the
@@ -17,6 +22,9 @@ clearance 0:
   explains (fcl free, the box centre inside the part);
 * pipeline: ``compute_grasps`` with the ``fast`` backend (the clipping an ingest does
   today) on the same part, for the "body / clip" ratio.
+
+A second table times a whole in-process ingest-equivalent (load, analyse, clip with
+``fast``) without and with the body check of its candidates (a fresh ``PartSolid`` each).
 
 Needs python-fcl (``pip install python-fcl``).  Machine-dependent: run on an idle machine.
 """
@@ -96,6 +104,56 @@ def best_time(fn, repeat):
     return best, out
 
 
+def candidate_jobs(reg, geom, grip):
+    """The stored candidates of ``compute_grasps`` (fast backend), as jobs per pair side."""
+    from gripdb.pipeline import RunSettings, compute_grasps, orientations
+
+    c = compute_grasps(geom, grip, reg.get("backend", "fast"), RunSettings()).candidates
+    jobs = []
+    for pair, rev in orientations(geom, grip):
+        sel = (c["pair"] == pair.index) & (c["reversed"] == rev)
+        if sel.any():
+            ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
+            fb = geom.frames[ib]
+            pl = np.column_stack([c["x"][sel], c["y"][sel], c["angle"][sel]])
+            jobs.append((geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), pl))
+    return jobs
+
+
+def check_all(part, grip, body, jobs):
+    solid = PartSolid.from_part(part)
+    if not jobs:
+        return np.zeros(0, dtype=np.uint8)
+    return np.concatenate([collision_mask(solid, *j, grip.jaw_a, grip.finger_b, body,
+                                          grip.opening_max, TOL) for j in jobs])
+
+
+def ingest(path: Path, body: GripperBody | None):
+    """load -> analyse -> clip (fast) [-> body check of the candidates]: seconds."""
+    from gripdb.mesh import load_part
+    from gripdb.pipeline import RunSettings, analyse_part, compute_grasps, orientations
+    from gripdb.plugins import get_registry
+
+    reg = get_registry()
+    t = time.perf_counter()
+    part = load_part(str(path))
+    geom = analyse_part(part, reg)
+    grip = reg.get("gripper", "jaw-20x30")
+    res = compute_grasps(geom, grip, reg.get("backend", "fast"), RunSettings())
+    if body is not None:
+        c = res.candidates
+        solid = PartSolid.from_part(part)
+        for pair, rev in orientations(geom, grip):
+            sel = (c["pair"] == pair.index) & (c["reversed"] == rev)
+            if sel.any():
+                ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
+                fb = geom.frames[ib]
+                pl = np.column_stack([c["x"][sel], c["y"][sel], c["angle"][sel]])
+                collision_mask(solid, geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), pl,
+                               grip.jaw_a, grip.finger_b, body, grip.opening_max, TOL)
+    return time.perf_counter() - t
+
+
 def main(argv=None):
     import fcl
 
@@ -103,41 +161,47 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
     body = GripperBody(finger_thickness=10, finger_length=40, palm_depth=30, clearance=0.0)
-    rows = []
+    rows, ingest_rows = [], []
     for name in ("object_1", "object_2", "object_3"):
-        reg, part, geom, grip, jobs = jobs_for(ROOT / "samples" / f"{name}.stl")
-        n = sum(len(j[3]) for j in jobs)
-
-        def ours(part=part, grip=grip, jobs=jobs):
-            solid = PartSolid.from_part(part)
-            return np.concatenate([collision_mask(solid, *j, grip.jaw_a, grip.finger_b, body,
-                                                  grip.opening_max, TOL) for j in jobs])
-
-        t_ours, m_ours = best_time(ours, args.repeat)
+        path = ROOT / "samples" / f"{name}.stl"
+        reg, part, geom, grip, jobs = jobs_for(path)
+        sets = (("candidates", candidate_jobs(reg, geom, grip)), ("all", jobs))
         bvh = fcl.BVHModel()
         bvh.beginModel(len(part.vertices), len(part.faces))
         bvh.addSubModel(part.vertices, part.faces.astype(np.int32))
         bvh.endModel()
         obj = fcl.CollisionObject(bvh, fcl.Transform())
-        poses = [p for j in jobs for p in box_poses(j, grip, body)]
-        t_fcl, m_fcl = best_time(lambda obj=obj, poses=poses: run_fcl(fcl, obj, poses),
-                                 max(1, args.repeat // 2))
         from gripdb.pipeline import RunSettings, compute_grasps
 
         t_clip, _ = best_time(lambda geom=geom, grip=grip, reg=reg: compute_grasps(
             geom, grip, reg.get("backend", "fast"), RunSettings()), args.repeat)
-        agree = int((m_ours == m_fcl).sum())
-        buried = int(((m_ours & ~m_fcl) != 0).sum())
-        rows.append({
-            "object": name, "pairs": len(jobs), "grasps": n,
-            "ours us/grasp": round(1e6 * t_ours / n, 3), "fcl us/grasp": round(1e6 * t_fcl / n, 2),
-            "x faster": round(t_fcl / t_ours, 1), "agree": f"{agree}/{n}",
-            "ours only (buried)": buried, "free": int((m_ours == 0).sum()),
-            "body / clip": round(t_ours / t_clip, 2),
-        })
+        for label, js in sets:
+            n = sum(len(j[3]) for j in js)
+            t_ours, m_ours = best_time(lambda part=part, grip=grip, js=js: check_all(part, grip, body, js),
+                                       args.repeat)
+            poses = [p for j in js for p in box_poses(j, grip, body)]
+            t_fcl, m_fcl = best_time(lambda obj=obj, poses=poses: run_fcl(fcl, obj, poses),
+                                     max(1, args.repeat // 2))
+            agree = int((m_ours == m_fcl).sum())
+            buried = int(((m_ours & ~m_fcl) != 0).sum())
+            rows.append({
+                "object": name, "grasps": label, "pairs": len(js), "n": n,
+                "ours us/grasp": round(1e6 * t_ours / n, 3), "fcl us/grasp": round(1e6 * t_fcl / n, 2),
+                "x faster": round(t_fcl / t_ours, 1), "agree": f"{agree}/{n}",
+                "ours only (buried)": buried, "free": int((m_ours == 0).sum()),
+                "body / clip": round(t_ours / t_clip, 2),
+            })
+        t_plain = min(ingest(path, None) for _ in range(args.repeat))
+        t_body = min(ingest(path, body) for _ in range(args.repeat))
+        ingest_rows.append({"object": name, "ingest ms": round(1e3 * t_plain, 2),
+                            "with body ms": round(1e3 * t_body, 2),
+                            "with / without": round(t_body / t_plain, 2)})
     print(markdown(rows))
-    print(f"\ngrazing tolerance {TOL} mm; body finger 10 x 40, palm 30, clearance 0; "
-          "'body / clip' = our collision time / compute_grasps (fast backend) time on the part")
+    print(f"\ngrazing tolerance {TOL} mm; body finger 10 x 40, palm 30, clearance 0; 'body / clip' = "
+          "our collision time / compute_grasps (fast backend) time on the part\n")
+    print(markdown(ingest_rows))
+    print("\nin-process ingest-equivalent: load, analyse, clip (fast); 'with body' adds the body "
+          "check of the stored candidates")
 
 
 if __name__ == "__main__":

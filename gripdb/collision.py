@@ -10,22 +10,55 @@ in ``(X, Y)`` exactly like the jaw (a vertex ``(u, v)`` lands at ``(x, y) + R(an
 and whose ``y`` range is a ``Z`` range ``[z0, z1]`` fixed by the grasp's width.
 
 A prism ``F × [z0, z1]`` meets the part's material iff ``F`` meets the *shadow* of the
-part's material inside the slab ``z0 <= Z <= z1`` (its projection along ``Z``).  For a
-closed part the shadow is the union of
+part's material inside the slab ``z0 <= Z <= z1`` (its projection along ``Z``) with
+positive area.  The compiled batch kernel of :mod:`gripdb.clipping.fast` is linear in the
+rings it is given (Green's theorem: a sum over edges), so for a ring set whose winding
+number ``W(X, Y)`` is ``>= 0`` everywhere and positive exactly on the shadow, one call
+gives ``∫ W`` over the placed footprint for every placement: positive iff the footprint
+meets the shadow.
 
-* the projections of the boundary triangles clipped to the slab (a column through the slab
-  that meets the solid either crosses its boundary inside the slab ...), and
-* the part's cross-section at the slab's mid-height (... or lies wholly inside it: this
-  catches a volume buried in the material).
+The ring set of a closed part
+-----------------------------
+Along a column ``(X, Y)`` a closed solid is a union of intervals ``[a_i, b_i]``: ``a_i``
+where the column enters through a *down-facing* triangle (outward normal with ``n_Z <
+0``), ``b_i`` where it leaves through an *up-facing* one.  An interval meets the slab iff
+``b_i >= z0`` and ``a_i <= z1``, and since ``a_i >= z1`` implies ``b_i >= z0``::
 
-Each clipped triangle (walls parallel to ``Z`` project to nothing and are dropped) is
-turned counter-clockwise and all of them, with the cross-section's rings, form one ring set
-whose winding number is positive exactly on the shadow.  The compiled batch kernel of
-:mod:`gripdb.clipping.fast` is linear in the rings (Green's theorem), so one call gives,
-for every placement, ``∫ winding`` over the placed footprint: positive iff the footprint
-meets the shadow with positive area.  An open (not watertight) mesh has no inside: its
-shadow is the clipped triangles alone, so a volume wholly inside an open part's "material"
-is not seen.
+    #{intervals meeting the slab} = #{b_i >= z0} - #{a_i > z1}          (A)
+                                  = #{a_i <= z1} - #{b_i < z0}          (B)
+
+Projected along ``Z``, an up-facing triangle is counter-clockwise (winding +1 on its
+shadow) and a down-facing one clockwise (-1), so (A) is the winding number of *the
+up-facing surface clipped to Z >= z0 plus the down-facing surface clipped to Z >= z1*, in
+their own orientations, and (B) minus that of the down-facing surface clipped to ``Z <=
+z1`` plus the up-facing surface clipped to ``Z <= z0``.  Walls (``n_Z = 0``) are met by
+no column of positive measure and are left out.  No cross-section is needed, and each
+slab takes whichever of (A) and (B) has fewer vertices (for a finger's slab outside the
+part one of them is empty; for a palm's slab spanning the part, (A) is the faces looking
+towards +Z).
+
+*Few rings.*  The triangles are grouped once per part by plane (outward normal and
+offset, rounded); a group's triangles sum, as a chain of directed edges, to the group's
+*boundary*: the edges whose twin triangle lies in another group (the shared ones cancel).
+Those are strung into rings once per part (pointer jumping, vectorized).  A group wholly on
+the kept side of its cut plane enters with its boundary rings: a planar face of a CAD part
+with hundreds of triangles is its outline and holes.  Only groups that straddle their cut
+plane (and groups whose triangles do not all face one way in a frame) go in triangle by
+triangle, clipped (Sutherland-Hodgman keeps a ring's winding on the kept side).  Nothing
+is unioned.  Rings are laid out per frame rotation once (shared by every pair with that
+face-A normal) and each slab's ring set is cached by its heights, so the palm and finger
+slabs of pairs sharing a face are built once.
+
+*Culling.*  Rings whose box misses every placed footprint's box are dropped, placements
+whose footprint's disc misses the remaining rings' box are free without the kernel, and a
+slab with no rings leaves the volume free for the whole pair.
+
+An open (not watertight) mesh has no inside: its shadow is the projections of its
+non-wall triangles clipped to the slab, each turned counter-clockwise, so a volume wholly
+inside an open part's "material" is not seen.
+
+A mesh is *closed* when every directed edge has exactly one reverse twin (watertight,
+consistently wound) and its signed volume is positive (wound outward).
 
 Grazing
 -------
@@ -59,20 +92,251 @@ import numpy as np
 
 from .body import GripperBody, Volume, effective_clearance
 from .contours import Frame
-from .geometry import place_many
 
 #: a triangle is a wall (no shadow) when its normal's Z component is below this fraction
 _WALL = 1e-12
+#: plane groups: unit normals rounded to this, plane offsets to this many mm (a face split
+#: by the rounding is two groups: more rings, never a wrong shadow)
+_NORMAL_Q = 1e-4
+_OFFSET_Q = 1e-2
 
 
 @dataclass
-class _Rotated:
-    """A part's triangles in one face frame's rotation (no origin offset)."""
+class _Groups:
+    """A closed part's triangles grouped by plane, each group with its rings (rotation
+    free: computed once per part).  A group of more than ``_CHAIN_MIN`` triangles has its
+    boundary strung into rings; a smaller one keeps its triangles as its rings."""
 
-    tris: np.ndarray  # (n, 3, 3) X, Y, Z of non-wall triangles
-    zmin: np.ndarray  # (n,)
-    zmax: np.ndarray  # (n,)
-    manifold: object = None  # the rotated manifold (closed parts), or None
+    tri_normal: np.ndarray  # (f, 3) cross products (not normalized)
+    tri_norm: np.ndarray  # (f,) their lengths
+    tri_group: np.ndarray  # (f,) group, -1 for a zero-area triangle
+    g_normal: np.ndarray  # (g, 3) unit normal of the group's first triangle
+    g_dev: np.ndarray  # (g,) largest distance of a group vertex from that triangle's plane
+    g_vstart: np.ndarray  # (g,) each group's first vertex in ring_vids
+    g_nv: np.ndarray  # (g,) ring vertices per group
+    g_nt: np.ndarray  # (g,) triangles per group
+    tri_order: np.ndarray  # (t,) triangles in a group, sorted by group
+    tri_sorted_group: np.ndarray  # (t,) group of each entry of tri_order
+    ring_vids: np.ndarray  # (N,) vertex ids of all rings, group by group
+    ring_sizes: np.ndarray  # (r,) int32
+    ring_group: np.ndarray  # (r,)
+    vert_group: np.ndarray  # (N,) group of each ring vertex
+
+
+#: groups with more triangles than this are strung into boundary rings
+_CHAIN_MIN = 2
+#: a group whose normal's Z component is within this of 0 in a frame may hold triangles
+#: facing both ways (its normals are rounded to _NORMAL_Q): its triangles go in one by one
+_NEAR_WALL = 4 * _NORMAL_Q
+
+
+@dataclass
+class _RingSet:
+    """A slab's shadow for the kernel: rings (rotated coordinates), ``sign`` times whose
+    winding number is >= 0 and positive exactly on the shadow; each ring's box."""
+
+    pts: np.ndarray  # (n, 2)
+    sizes: np.ndarray  # (r,) int32
+    sign: float
+    box: np.ndarray  # (r, 4) xmin, ymin, xmax, ymax
+    total: np.ndarray  # (4,)
+
+
+_EMPTY = _RingSet(np.zeros((0, 2)), np.zeros(0, dtype=np.int32), 1.0, np.zeros((0, 4)), np.zeros(4))
+
+
+class _Oriented:
+    """A part in one face frame's rotation (no origin offset): per-group heights and
+    facing, and the ring sets of the slabs asked for so far."""
+
+    def __init__(self, solid: PartSolid, rot: np.ndarray):
+        self.solid, self.rot = solid, rot
+        self.slabs: dict = {}
+        g = solid._groups
+        self.g = g
+        if g is None:  # open part: triangles only
+            tris = solid.vertices[solid.faces] @ rot.T
+            e = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+            keep = np.abs(e[:, 2]) > _WALL * np.linalg.norm(e, axis=1)
+            self.tris = np.ascontiguousarray(tris[keep])
+            self.tzmin, self.tzmax = self.tris[:, :, 2].min(axis=1), self.tris[:, :, 2].max(axis=1)
+            return
+        self.z = z = solid.vertices @ rot[2]
+        zr = np.take(z, g.ring_vids)
+        self.gzmin = np.minimum.reduceat(zr, g.g_vstart) - g.g_dev
+        self.gzmax = np.maximum.reduceat(zr, g.g_vstart) + g.g_dev
+        gd = g.g_normal @ rot[2]
+        s = np.sign(gd).astype(np.int8)
+        near = np.abs(gd) <= _NEAR_WALL
+        s[near] = 0
+        self.gsign = s
+        self.loose = np.zeros(0, dtype=np.int64)
+        if near.any():
+            t = g.tri_order[near[g.tri_sorted_group]]
+            nz = g.tri_normal[t] @ rot[2]
+            lim = _WALL * g.tri_norm[t]
+            ts = (nz > lim).astype(np.int8) - (nz < -lim).astype(np.int8)
+            self.loose, self.loose_sign = t[ts != 0], ts[ts != 0]
+            tz = z[solid.faces[self.loose]]
+            self.lzmin, self.lzmax = tz.min(axis=1), tz.max(axis=1)
+        # for the empty-slab test: the highest and lowest up- and down-facing heights
+        up, dn = s > 0, s < 0
+        zmax_l = self.lzmax if len(self.loose) else np.zeros(0)
+        zmin_l = self.lzmin if len(self.loose) else np.zeros(0)
+        ls = self.loose_sign if len(self.loose) else np.zeros(0, dtype=np.int8)
+        self.up_hi = max(self.gzmax[up].max(initial=-np.inf), zmax_l[ls > 0].max(initial=-np.inf))
+        self.dn_hi = max(self.gzmax[dn].max(initial=-np.inf), zmax_l[ls < 0].max(initial=-np.inf))
+        self.up_lo = min(self.gzmin[up].min(initial=np.inf), zmin_l[ls > 0].min(initial=np.inf))
+        self.dn_lo = min(self.gzmin[dn].min(initial=np.inf), zmin_l[ls < 0].min(initial=np.inf))
+        # slab ends beyond these select the same groups: clamped, such slabs share a cache entry
+        self.z_floor = min(self.up_lo, self.dn_lo) - 1.0
+        self.z_ceil = max(self.up_hi, self.dn_hi) + 1.0
+        self.p2 = None
+
+    def _layout(self):
+        """Every group ring's vertices in 2-D and each ring's box (on first use)."""
+        g = self.g
+        p2 = np.take(self.solid.vertices, g.ring_vids, axis=0) @ self.rot[:2].T
+        x, y = p2[:, 0], p2[:, 1]
+        st = np.cumsum(g.ring_sizes) - g.ring_sizes
+        self.rbox = np.empty((len(st), 4))
+        self.rbox[:, 0] = np.minimum.reduceat(x, st)
+        self.rbox[:, 1] = np.minimum.reduceat(y, st)
+        self.rbox[:, 2] = np.maximum.reduceat(x, st)
+        self.rbox[:, 3] = np.maximum.reduceat(y, st)
+        self.p2 = p2
+
+    def rings(self, lo: float, hi: float) -> _RingSet:
+        """The ring set of the slab ``lo <= Z <= hi`` (rotated heights), cached."""
+        if self.g is not None:
+            lo, hi = max(lo, self.z_floor), min(hi, self.z_ceil)
+        key = (round(lo, 9), round(hi, 9))
+        got = self.slabs.get(key)
+        if got is None:
+            if len(self.slabs) > 512:
+                self.slabs.clear()
+            got = self.slabs[key] = (self._closed_rings(lo, hi) if self.g is not None
+                                     else self._open_rings(lo, hi))
+        return got
+
+    def _open_rings(self, lo, hi) -> _RingSet:
+        sel = np.flatnonzero((self.tzmax > lo) & (self.tzmin < hi))
+        if len(sel) == 0:
+            return _EMPTY
+        pts, sizes = _clip_project(self.tris[sel], lo, hi)
+        return _ring_set(pts, sizes, 1.0)
+
+    def _closed_rings(self, lo, hi) -> _RingSet:
+        # (A) is empty when nothing up-facing reaches lo and nothing down-facing reaches hi;
+        # (B) when nothing down-facing is as low as hi and nothing up-facing as low as lo
+        if (self.up_hi < lo and self.dn_hi < hi) or (self.dn_lo > hi and self.up_lo > lo):
+            return _EMPTY
+        g, s = self.g, self.gsign
+        cut = np.where(s > 0, lo, hi)
+        straddle = (self.gzmax > cut) & (self.gzmin < cut) & (s != 0)
+        whole_a = (self.gzmin >= cut) & (s != 0)
+        whole_b = (self.gzmax <= cut) & (s != 0)
+        above = int(g.g_nv @ whole_a) <= int(g.g_nv @ whole_b)
+        whole = whole_a if above else whole_b
+        pts, sizes, boxes = [], [], []
+        if whole.any():
+            if self.p2 is None:
+                self._layout()
+            rm = np.take(whole, g.ring_group)
+            pts.append(self.p2[np.take(whole, g.vert_group)])
+            sizes.append(g.ring_sizes[rm])
+            boxes.append(self.rbox[rm])
+        tri = g.tri_order[np.take(straddle, g.tri_sorted_group)] if straddle.any() else None
+        if tri is not None or len(self.loose):
+            v, faces = self.solid.vertices, self.solid.faces
+            if tri is not None:
+                tz = np.take(self.z, np.take(faces, tri, axis=0))
+                zmin, zmax = tz.min(axis=1), tz.max(axis=1)
+                ts = np.repeat(s[straddle], g.g_nt[straddle])
+            if len(self.loose):
+                if tri is None:
+                    tri, ts, zmin, zmax = self.loose, self.loose_sign, self.lzmin, self.lzmax
+                else:
+                    tri = np.concatenate([tri, self.loose])
+                    ts = np.concatenate([ts, self.loose_sign])
+                    zmin, zmax = np.concatenate([zmin, self.lzmin]), np.concatenate([zmax, self.lzmax])
+            c = np.where(ts > 0, lo, hi)
+            full = zmin >= c if above else zmax <= c
+            part = (zmax > c) & (zmin < c)
+            if full.any():
+                p = np.take(v, np.take(faces, tri[full], axis=0), axis=0) @ self.rot[:2].T
+                pts.append(p.reshape(-1, 2))
+                sizes.append(np.full(len(p), 3, dtype=np.int32))
+                boxes.append(np.concatenate([p.min(axis=1), p.max(axis=1)], axis=1))
+            if part.any():
+                t = tri[part]
+                p3 = np.take(v, np.take(faces, t, axis=0), axis=0)
+                pp, sz = _clip_triangles(p3 @ self.rot[:2].T, np.take(self.z, np.take(faces, t, axis=0)) - c[part][:, None],
+                                         above)
+                pts.append(pp)
+                sizes.append(sz)
+                st = np.cumsum(sz) - sz
+                bx = np.empty((len(sz), 4))
+                bx[:, 0] = np.minimum.reduceat(pp[:, 0], st)
+                bx[:, 1] = np.minimum.reduceat(pp[:, 1], st)
+                bx[:, 2] = np.maximum.reduceat(pp[:, 0], st)
+                bx[:, 3] = np.maximum.reduceat(pp[:, 1], st)
+                boxes.append(bx)
+        if not sizes:
+            return _EMPTY
+        if len(sizes) > 1:
+            pts, sizes, box = np.concatenate(pts), np.concatenate(sizes), np.concatenate(boxes)
+        else:
+            pts, sizes, box = pts[0], sizes[0], boxes[0]
+        if len(sizes) == 0:
+            return _EMPTY
+        total = np.concatenate([box[:, :2].min(axis=0), box[:, 2:].max(axis=0)])
+        return _RingSet(np.ascontiguousarray(pts), sizes, 1.0 if above else -1.0, box, total)
+
+
+def _clip_triangles(p: np.ndarray, d: np.ndarray, keep_above: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles ``(n, 3, 2)`` (projected corners) each crossing its cut: ``d (n, 3)`` the
+    corners' heights above it.  Keeps ``d >= 0`` (or ``<= 0``), in the triangles' own
+    orientation: a triangle (one corner kept) or a quad (two kept) per row.  Returns the
+    ring vertices ``(N, 2)`` and sizes ``(n,)`` int32."""
+    if not keep_above:
+        d = -d
+    inside = d >= 0
+    cnt = inside.sum(axis=1)
+    n = len(p)
+    # the odd corner out first: the kept one of a triangle, the dropped one of a quad
+    odd = np.where(cnt == 1, np.argmax(inside, axis=1), np.argmin(inside, axis=1))
+    idx = (odd[:, None] + np.arange(3)) % 3
+    q = np.take_along_axis(p, idx[:, :, None], axis=1)
+    e = np.take_along_axis(d, idx, axis=1)
+    # crossings on the edges odd -> odd+1 and odd+2 -> odd (the other edge does not cross)
+    t01 = (e[:, 0] / (e[:, 0] - e[:, 1]))[:, None]
+    t20 = (e[:, 2] / (e[:, 2] - e[:, 0]))[:, None]
+    x01 = q[:, 0] + t01 * (q[:, 1] - q[:, 0])
+    x20 = q[:, 2] + t20 * (q[:, 0] - q[:, 2])
+    tri = cnt == 1
+    out = np.empty((n, 4, 2))
+    # kept corner alone: (q0, x01, x20); two kept: (q1, q2, x20, x01)
+    out[:, 0] = np.where(tri[:, None], q[:, 0], q[:, 1])
+    out[:, 1] = np.where(tri[:, None], x01, q[:, 2])
+    out[:, 2] = x20
+    out[:, 3] = x01
+    sizes = np.where(tri, 3, 4).astype(np.int32)
+    keep = np.ones((n, 4), dtype=bool)
+    keep[:, 3] = ~tri
+    return out[keep], sizes
+
+
+def _ring_set(pts: np.ndarray, sizes: np.ndarray, sign: float) -> _RingSet:
+    if len(sizes) == 0:
+        return _EMPTY
+    st = np.zeros(len(sizes), dtype=np.int64)
+    np.cumsum(sizes[:-1], out=st[1:])
+    x, y = pts[:, 0], pts[:, 1]
+    box = np.column_stack([np.minimum.reduceat(x, st), np.minimum.reduceat(y, st),
+                           np.maximum.reduceat(x, st), np.maximum.reduceat(y, st)])
+    return _RingSet(np.ascontiguousarray(pts), np.ascontiguousarray(sizes, dtype=np.int32), sign, box,
+                    np.array([box[:, 0].min(), box[:, 1].min(), box[:, 2].max(), box[:, 3].max()]))
 
 
 @dataclass
@@ -89,110 +353,237 @@ class PartSolid:
     Attributes
     ----------
     closed : bool
-        The mesh is watertight and manifold3d accepts it as a solid: volumes buried in the
-        material are found.  Otherwise only the surface counts (see the module docstring).
+        Every directed edge has exactly one reverse twin and the signed volume is positive
+        (a watertight, outward-wound solid): volumes buried in the material are found.
+        Otherwise only the surface counts (see the module docstring).
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     closed: bool = field(init=False)
-    _centre: np.ndarray = field(init=False, repr=False)
-    _manifold: object = field(init=False, repr=False, default=None)
+    _twin: np.ndarray | None = field(init=False, repr=False, default=None)
+    _normals: tuple | None = field(init=False, repr=False, default=None)
+    _groups_cache: object = field(init=False, repr=False, default=None)
     _rotations: dict = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64).reshape(-1, 3)
         self.faces = np.ascontiguousarray(self.faces, dtype=np.int64).reshape(-1, 3)
-        self._centre = 0.5 * (self.vertices.min(axis=0) + self.vertices.max(axis=0))
-        self._manifold = _to_manifold(self.vertices - self._centre, self.faces)
-        self.closed = self._manifold is not None
+        f = self.faces
+        # a triangle naming a vertex twice has no area and (for the edge check) no edges
+        bad = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+        if bad.any():
+            self.faces = f = np.ascontiguousarray(f[~bad])
+        self._twin, self._normals = _closed(self.vertices, f)
+        self.closed = self._twin is not None
 
     @classmethod
     def from_part(cls, part) -> PartSolid:
         """From a :class:`gripdb.mesh.Part`."""
         return cls(part.vertices, part.faces)
 
-    def rotated(self, frame: Frame) -> _Rotated:
-        """The triangles in ``frame``'s axes (cached per rotation)."""
+    @property
+    def _groups(self) -> _Groups | None:
+        if not self.closed:
+            return None
+        if self._groups_cache is None:
+            self._groups_cache = _plane_groups(self.vertices, self.faces, self._twin, *self._normals)
+        return self._groups_cache
+
+    def oriented(self, frame: Frame) -> _Oriented:
+        """The part in ``frame``'s axes (cached per rotation)."""
         rot = np.array([frame.e1, frame.e2, frame.normal], dtype=np.float64)
-        key = np.round(rot, 12).tobytes()
+        key = rot.tobytes()
         got = self._rotations.get(key)
         if got is None:
-            tris = self.vertices[self.faces] @ rot.T
-            e = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-            keep = np.abs(e[:, 2]) > _WALL * np.linalg.norm(e, axis=1)
-            tris = np.ascontiguousarray(tris[keep])
-            man = None
-            if self._manifold is not None:
-                man = self._manifold.transform(np.column_stack([rot, np.zeros(3)]))
             if len(self._rotations) > 256:
                 self._rotations.clear()
-            got = self._rotations[key] = _Rotated(tris, tris[:, :, 2].min(axis=1),
-                                                  tris[:, :, 2].max(axis=1), man)
+            got = self._rotations[key] = _Oriented(self, rot)
         return got
 
-    def shadow(self, frame: Frame, z0: float, z1: float,
-               merge: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def shadow(self, frame: Frame, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
         """The shadow of the material in ``z0 <= Z <= z1`` (heights above ``frame``'s plane)
         as rings for the kernel: all vertices ``(n, 2)`` and ring sizes ``(r,)`` int32 in
-        ``frame``'s 2-D coordinates; the winding number is positive exactly on the shadow.
-        ``merge=True`` unions the rings first (manifold3d ``CrossSection``, positive fill
-        rule): fewer, non-overlapping rings, which pays off over many placements."""
-        r = self.rotated(frame)
+        ``frame``'s 2-D coordinates; the winding number is >= 0 everywhere and positive
+        exactly on the shadow (module docstring)."""
         off = float(frame.normal @ frame.origin)
-        lo, hi = z0 + off, z1 + off  # heights in the rotated (un-offset) coordinates
-        sel = np.flatnonzero((r.zmax > lo) & (r.zmin < hi))
-        pts, sizes = _clip_project(r.tris[sel], lo, hi)
+        rs = self.oriented(frame).rings(z0 + off, z1 + off)
         d2 = np.array([frame.e1 @ frame.origin, frame.e2 @ frame.origin])
-        pts -= d2
-        if r.manifold is not None:
-            c = self._centre
-            h = 0.5 * (lo + hi) - float(frame.normal @ c)
-            polys = r.manifold.slice(h).to_polygons()
-            if len(polys):
-                shift = np.array([frame.e1 @ c, frame.e2 @ c]) - d2
-                rings = [np.asarray(p, dtype=np.float64) + shift for p in polys if len(p) >= 3]
-                if rings:
-                    pts = np.concatenate([pts, *rings])
-                    sizes = np.concatenate([sizes, [len(p) for p in rings]]).astype(np.int32)
-        if merge and len(sizes):
-            import manifold3d as m3d
-
-            rings = np.split(pts, np.cumsum(sizes)[:-1])
-            polys = [np.asarray(p, dtype=np.float64) for p in m3d.CrossSection(rings).to_polygons()
-                     if len(p) >= 3]
-            if not polys:
-                return np.zeros((0, 2)), np.zeros(0, dtype=np.int32)
-            pts, sizes = np.concatenate(polys), np.array([len(p) for p in polys])
-        return np.ascontiguousarray(pts), np.ascontiguousarray(sizes, dtype=np.int32)
+        pts, sizes = rs.pts - d2, rs.sizes
+        if rs.sign < 0:  # reversing the vertex order reverses every ring (and their order)
+            pts, sizes = pts[::-1], sizes[::-1]
+        return np.ascontiguousarray(pts), np.ascontiguousarray(sizes)
 
 
-#: placements in one slab from which the shadow's rings are unioned before the kernel runs
-#: (measured on the samples: the union costs about as much as ~1000 placements' kernel time
-#: over unmerged triangles)
-MERGE_MIN_PLACEMENTS = 1000
+def _argsort_int(key: np.ndarray, bound: int) -> np.ndarray:
+    """``argsort`` of non-negative int64 keys below ``bound``: a plain sort of key and index
+    packed in one integer (several times faster than ``argsort``) when they fit."""
+    n = len(key)
+    if bound * n < 2 ** 62:
+        return np.sort(key * n + np.arange(n)) % n
+    return np.argsort(key, kind="stable")
 
 
-def _to_manifold(vertices: np.ndarray, faces: np.ndarray):
-    """A manifold3d solid of a watertight mesh, or ``None`` (open, or not a 2-manifold).
-    manifold3d 3.x flags a bad mesh in ``status()``, 4.x raises: both are handled."""
-    import manifold3d as m3d
-    import trimesh
+def _closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray | None, tuple | None]:
+    """For a closed mesh, each directed edge's reverse twin ``(3f,)`` (edge ``3t + k`` runs
+    from corner ``k`` to corner ``k + 1`` of triangle ``t``) and per-triangle data for the
+    plane groups; ``(None, None)`` when some edge is not shared by exactly two triangles in
+    opposite directions, or the signed volume is not positive."""
+    nf, nv = len(faces), len(vertices)
+    if nf < 4:
+        return None, None
+    a = faces.reshape(-1)
+    bf = np.empty_like(faces)
+    bf[:, :2], bf[:, 2] = faces[:, 1:], faces[:, 0]
+    b = bf.reshape(-1)
+    key = np.minimum(a, b) * nv + np.maximum(a, b)
+    order = _argsort_int(key, nv * nv)
+    ks = np.take(key, order)
+    e0, e1 = order[0::2], order[1::2]
+    if not (np.array_equal(ks[0::2], ks[1::2]) and np.all(ks[2::2] != ks[1:-1:2])
+            and np.array_equal(np.take(a, e0), np.take(b, e1))):
+        return None, None
+    twin = np.empty(3 * nf, dtype=np.int64)
+    twin[e0], twin[e1] = e1, e0
+    # corners relative to a vertex of the part (the volume's sign stays well conditioned)
+    t = np.take(vertices - vertices[0], faces, axis=0)
+    u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    tn = np.empty((nf, 3))
+    tn[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+    tn[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+    tn[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    if not np.einsum("ij,ij->", t[:, 0], tn) > 0:
+        return None, None
+    return twin, (tn, t, b)
 
-    tm = trimesh.Trimesh(vertices, faces, process=False)
-    if not (tm.is_watertight and tm.is_winding_consistent):
-        return None
-    try:
-        mesh = m3d.Mesh64(vert_properties=np.ascontiguousarray(vertices, dtype=np.float64),
-                          tri_verts=np.ascontiguousarray(faces, dtype=np.uint64))
-        man = m3d.Manifold(mesh)
-        if man.status() != m3d.Error.NoError or man.is_empty():
-            return None
-    except Exception:  # manifold3d >= 4 raises ManifoldError for a non-manifold mesh
-        return None
-    if man.volume() <= 0:
-        return None
-    return man
+
+def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn: np.ndarray,
+                  tc: np.ndarray, ends: np.ndarray) -> _Groups:
+    """Group a closed mesh's triangles by plane; string each large group's boundary (edges
+    whose twin lies in another group) into rings.  ``tn``: the triangles' cross products,
+    ``tc``: their corners (shifted), ``ends``: each directed edge's end vertex."""
+    nf, nv = len(faces), len(vertices)
+    ln = np.sqrt(np.einsum("ij,ij->i", tn, tn))
+    ok = ln > 0
+    n = tn / np.where(ok, ln, 1.0)[:, None]
+    q = np.rint(n * (1.0 / _NORMAL_Q)).astype(np.int64) + (1 << 20)
+    off = np.rint(np.einsum("ij,ij->i", n, tc[:, 0]) * (1.0 / _OFFSET_Q)).astype(np.int64)
+    # one key per plane (a collision of two planes would only make one group of both:
+    # still a valid chain, and its triangles' facing is checked per frame)
+    with np.errstate(over="ignore"):  # multiplicative hashing wraps around on purpose
+        key = ((q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]).view(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+        key = (key ^ off.view(np.uint64)) * np.uint64(0xBF58476D1CE4E5B9)
+    key = (key >> np.uint64(24)).astype(np.int64)  # the top 40 bits
+    key[~ok] = (1 << 40) - 1
+    order = _argsort_int(key, 1 << 40)
+    ks = np.take(key, order)
+    new = np.empty(nf, dtype=bool)
+    new[0] = True
+    np.not_equal(ks[1:], ks[:-1], out=new[1:])
+    n_ok = int(ok.sum())
+    if not ok.all() and np.any(ks[:n_ok] == (1 << 40) - 1):  # a plane hashed like "no area"
+        new[n_ok] = True
+    gid_sorted = np.cumsum(new) - 1
+    tri_order = order[:n_ok]  # zero-area triangles (sorted last) are in no group
+    tsg = gid_sorted[:n_ok]
+    ng = int(tsg[-1]) + 1 if n_ok else 0
+    grp = np.full(nf, -1, dtype=np.int64)
+    grp[tri_order] = tsg
+    first = np.flatnonzero(new[:n_ok])
+    g_first = np.take(tri_order, first)
+    g_nt = np.diff(np.append(first, n_ok))
+    g_normal = np.take(n, g_first, axis=0)
+    # the facing test relies on a group's normals agreeing to the rounding: check it
+    if not np.array_equal(np.take(q, tri_order, axis=0), np.repeat(np.take(q, g_first, axis=0), g_nt, axis=0)):
+        return _plane_groups_split(vertices, faces, twin, tn, tc, ends, grp, ok)
+    big = g_nt > _CHAIN_MIN
+    g_dev = np.zeros(ng)
+    if big.any():
+        # a large group's heights come from its boundary: allow for corners off its plane
+        bt = tri_order[big[tsg]]
+        bg = grp[bt]
+        d_g = np.einsum("ij,ij->i", g_normal, np.take(tc[:, 0], g_first, axis=0))
+        nb = np.take(g_normal, bg, axis=0)
+        dev = np.abs(np.stack([np.einsum("ij,ij->i", nb, tc[bt, k]) for k in range(3)], axis=1)
+                     - d_g[bg, None]).max(axis=1)
+        np.maximum.at(g_dev, bg, dev)
+    # small groups: their own triangles are their rings
+    small_t = tri_order[~big[tsg]]
+    s_vids, s_grp = np.take(faces, small_t, axis=0).reshape(-1), np.repeat(np.take(grp, small_t), 3)
+    # large groups: boundary edges (twin in another group), strung into rings
+    eg = np.repeat(grp, 3)
+    bnd = np.flatnonzero(big[np.maximum(eg, 0)] & (eg >= 0) & (np.take(eg, twin) != eg))
+    gb = np.take(eg, bnd)
+    b_vids, b_grp, b_sizes = _string(np.take(faces.reshape(-1), bnd), np.take(ends, bnd), gb, nv)
+    # all rings, group by group
+    vids = np.concatenate([s_vids, b_vids])
+    vg = np.concatenate([s_grp, b_grp])
+    sizes = np.concatenate([np.full(len(small_t), 3, dtype=np.int32), b_sizes])
+    rg = np.concatenate([np.take(grp, small_t), b_grp[np.cumsum(b_sizes) - b_sizes]])
+    ro = np.argsort(rg, kind="stable")  # rings in group order
+    rstart = np.cumsum(sizes) - sizes
+    so = np.take(sizes, ro)
+    take = np.repeat(np.take(rstart, ro) - (np.cumsum(so) - so), so) + np.arange(len(vids))
+    vids, vg = np.take(vids, take), np.take(vg, take)
+    sizes, rg = so, np.take(rg, ro)
+    g_nv = np.bincount(vg, minlength=ng)
+    return _Groups(
+        tri_normal=tn, tri_norm=ln, tri_group=grp, g_normal=g_normal, g_dev=g_dev,
+        g_vstart=np.cumsum(g_nv) - g_nv, g_nv=g_nv, g_nt=g_nt, tri_order=tri_order,
+        tri_sorted_group=tsg, ring_vids=vids, ring_sizes=sizes, ring_group=rg, vert_group=vg,
+    )
+
+
+def _plane_groups_split(vertices, faces, twin, tn, tc, ends, grp, ok) -> _Groups:
+    """A hash collision put two planes in one group (rare): every triangle its own group."""
+    nf = len(faces)
+    ln = np.sqrt(np.einsum("ij,ij->i", tn, tn))
+    tri_order = np.flatnonzero(ok)
+    grp = np.full(nf, -1, dtype=np.int64)
+    grp[tri_order] = np.arange(len(tri_order))
+    g_normal = tn[tri_order] / ln[tri_order, None]
+    ng = len(tri_order)
+    return _Groups(
+        tri_normal=tn, tri_norm=ln, tri_group=grp, g_normal=g_normal, g_dev=np.zeros(ng),
+        g_vstart=3 * np.arange(ng), g_nv=np.full(ng, 3), g_nt=np.ones(ng, dtype=np.int64),
+        tri_order=tri_order, tri_sorted_group=np.arange(ng), ring_vids=faces[tri_order].reshape(-1),
+        ring_sizes=np.full(ng, 3, dtype=np.int32), ring_group=np.arange(ng),
+        vert_group=np.repeat(np.arange(ng), 3),
+    )
+
+
+def _string(a: np.ndarray, b: np.ndarray, grp: np.ndarray, nv: int):
+    """String directed edges ``a -> b`` (each group's edges form closed chains) into rings:
+    vertex ids, their group and the ring sizes, group by group.  Where several edges of a
+    group leave one vertex any pairing is a valid chain (in- and out-degrees agree)."""
+    m = len(a)
+    if m == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32)
+    bound = (int(grp.max()) + 1) * nv
+    out_order = _argsort_int(grp * nv + a, bound)
+    in_order = _argsort_int(grp * nv + b, bound)
+    nxt = np.empty(m, dtype=np.int64)
+    nxt[in_order] = out_order
+    idx = np.arange(m)
+    # each cycle's smallest member (pointer doubling), then every member's distance to it
+    rep, p = idx, nxt
+    while True:
+        r2 = np.minimum(rep, np.take(rep, p))
+        if np.array_equal(r2, rep):
+            break
+        rep, p = r2, np.take(p, p)
+    is_rep = rep == idx
+    dist = (~is_rep).astype(np.int64)
+    p = np.where(is_rep, idx, nxt)
+    while not np.array_equal(p, rep):
+        dist = dist + np.take(dist, p)
+        p = np.take(p, p)
+    # group, then cycle, then position along it (the smallest member last)
+    srt = _argsort_int((grp * m + rep) * m + (m - 1 - dist), (int(grp.max()) + 1) * m * m)
+    r = np.take(rep, srt)
+    start = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
+    sizes = np.diff(np.append(start, m)).astype(np.int32)
+    return np.take(a, srt), np.take(grp, srt), sizes
 
 
 def _clip_plane(poly: np.ndarray, mask: np.ndarray, z: float, keep_above: bool):
@@ -303,11 +694,20 @@ def erode_convex(poly: np.ndarray, d: float) -> np.ndarray:
     return out
 
 
+def _width_plane(frame_a: Frame, normal_b: np.ndarray, offset_b: float) -> tuple[float, float, float]:
+    """``w(X, Y) = w0 + gx X + gy Y``: the width at a point of face A's frame."""
+    nb = np.asarray(normal_b, dtype=np.float64)
+    den = float(-frame_a.normal @ nb)
+    return ((float(offset_b) - float(frame_a.origin @ nb)) / den,
+            -float(frame_a.e1 @ nb) / den, -float(frame_a.e2 @ nb) / den)
+
+
 def widths_at(frame_a: Frame, normal_b: np.ndarray, offset_b: float, points2d: np.ndarray) -> np.ndarray:
     """Distance along ``-n_A`` from face A's plane at 2-D points ``(..., 2)`` to face B's
     plane (the width formula of :func:`gripdb.frames.grasp_frames`): ``(...)``."""
-    on_a = frame_a.to_3d(points2d)
-    return (float(offset_b) - on_a @ normal_b) / float(-frame_a.normal @ normal_b)
+    w0, gx, gy = _width_plane(frame_a, normal_b, offset_b)
+    p = np.asarray(points2d, dtype=np.float64)
+    return w0 + gx * p[..., 0] + gy * p[..., 1]
 
 
 def finger_b_depth(frame_a: Frame, normal_b: np.ndarray, offset_b: float, placements: np.ndarray,
@@ -315,8 +715,22 @@ def finger_b_depth(frame_a: Frame, normal_b: np.ndarray, offset_b: float, placem
     """Where rigid finger B (parallel to finger A) first touches face B's plane over its
     pad: the largest plane-to-plane distance at the placed pad's vertices ``(k,)``.  Equals
     the width for parallel faces; finger B's pad plane is at ``y = zb − w/2``."""
-    placed = place_many(jaw_b, placements)
-    return widths_at(frame_a, normal_b, offset_b, placed).max(axis=1)
+    return _widths(frame_a, normal_b, offset_b, np.asarray(placements, dtype=np.float64).reshape(-1, 3),
+                   jaw_b)[1]
+
+
+def _widths(frame_a, normal_b, offset_b, pl, jaw_b) -> tuple[np.ndarray, np.ndarray]:
+    """Width ``w`` at each placement's centre and finger B's depth ``zb`` ``(k,)``: ``w``
+    is linear in the placement, so ``zb`` is ``w`` plus the pad vertex reaching furthest
+    along the width's gradient."""
+    w0, gx, gy = _width_plane(frame_a, normal_b, offset_b)
+    w = w0 + gx * pl[:, 0] + gy * pl[:, 1]
+    if gx == 0.0 and gy == 0.0:
+        return w, w
+    jaw = np.asarray(jaw_b, dtype=np.float64)
+    c, s = np.cos(pl[:, 2])[:, None], np.sin(pl[:, 2])[:, None]
+    u, v = jaw[None, :, 0], jaw[None, :, 1]
+    return w, w + (gx * (c * u - s * v) + gy * (s * u + c * v)).max(axis=1)
 
 
 _BACKEND = None
@@ -340,17 +754,17 @@ def _areas(pts: np.ndarray, sizes: np.ndarray, foot: np.ndarray, placements: np.
         return VattiBackend().overlap_areas(Region(rings=rings), foot, pl)
     if _BACKEND is None:
         _BACKEND = FastBackend()
-    traps, box, area, (cw, ch, rw, rh) = _BACKEND._jaw(np.ascontiguousarray(foot))
+    traps, box, area, (cw, ch, rw, rh) = _BACKEND._jaw(foot)
     kernel.overlap_areas(pts, sizes, pl, traps, box, area, cw, ch, rw, rh, out)
     return out
 
 
-def _bins(z_lo: np.ndarray, z_hi: np.ndarray, width: float, max_bins: int | None) -> np.ndarray:
+def _bins(z_lo: np.ndarray, z_hi: np.ndarray, width: float, max_bins: int | None) -> np.ndarray | None:
     """Bin ids ``(k,)``: within a bin both ends vary by less than the (possibly widened)
-    bin width."""
+    bin width; ``None`` for one bin."""
     ref_lo, ref_hi = z_lo.min(), z_hi.min()
     if z_lo.max() - ref_lo < width and z_hi.max() - ref_hi < width:
-        return np.zeros(len(z_lo), dtype=np.int64)  # parallel faces: one bin
+        return None  # parallel faces: one bin
     while True:
         key = np.column_stack([np.floor((z_lo - ref_lo) / width), np.floor((z_hi - ref_hi) / width)])
         _, ids = np.unique(key, axis=0, return_inverse=True)
@@ -401,36 +815,112 @@ def collision_mask(
         Bit 1: finger A (its closing sweep) collides; 2: finger B; 4: the palm.  0 is free.
     """
     pl = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
-    jaw_a = np.asarray(jaw_a, dtype=np.float64)
-    jaw_b = jaw_a if jaw_b is None else np.asarray(jaw_b, dtype=np.float64)
-    normal_b = np.asarray(normal_b, dtype=np.float64)
     mask = np.zeros(len(pl), dtype=np.uint8)
     if len(pl) == 0:
         return mask
+    jaw_a = np.asarray(jaw_a, dtype=np.float64)
+    jaw_b = jaw_a if jaw_b is None else np.asarray(jaw_b, dtype=np.float64)
+    view = part.oriented(frame_a)
+    o = frame_a.origin
+    off = float(frame_a.normal @ o)
+    # placements in the rotated (un-offset) coordinates the ring sets live in
+    shifted = pl.copy()
+    shifted[:, 0] += float(frame_a.e1 @ o)
+    shifted[:, 1] += float(frame_a.e2 @ o)
+    cx, cy = shifted[:, 0], shifted[:, 1]
+    centres = (cx.min(), cy.min(), cx.max(), cy.max())
+    vols = _volumes(body, jaw_a, jaw_b)
+    w0, gx, gy = _width_plane(frame_a, normal_b, offset_b)
+    if gx == 0.0 and gy == 0.0:  # parallel faces: one width, one slab per volume
+        half = 0.5 * w0
+        c = float(effective_clearance(body, w0, opening_max))
+        for vol in vols:
+            foot, radius = _eroded(vol, tol)
+            if len(foot) == 0:
+                continue
+            # grasp y to height above face A: Z = -w/2 - y; shrink by tol at both ends
+            z0 = -half - _bound(vol.hi, half, half, c) + tol
+            z1 = -half - _bound(vol.lo, half, half, c) - tol
+            if not z1 > z0:
+                continue
+            rs = view.rings(z0 + off, z1 + off)
+            if len(rs.sizes):
+                mask[_hits(rs, foot, radius, shifted, centres, tol)] |= vol.bit
+        return mask
     bw = 0.5 * tol if bin_width is None else float(bin_width)
-    w = widths_at(frame_a, normal_b, offset_b, pl[:, :2])
-    zb = finger_b_depth(frame_a, normal_b, offset_b, pl, jaw_b)
+    w, zb = _widths(frame_a, normal_b, offset_b, pl, jaw_b)
     c = effective_clearance(body, zb, opening_max)
-    for vol in body.volumes(jaw_a, jaw_b):
-        foot = _eroded(vol, tol)
+    for vol in vols:
+        foot, radius = _eroded(vol, tol)
         if len(foot) == 0:
             continue
         y_lo, y_hi = vol.y_range(0.5 * w, zb - 0.5 * w, c)
-        # grasp y to height above face A: Z = -w/2 - y; shrink by tol at both ends
         z_lo = -0.5 * w - y_hi + tol
         z_hi = -0.5 * w - y_lo - tol
         ids = _bins(z_lo, z_hi, bw, max_bins)
-        for b in range(ids.max() + 1):
-            sel = np.flatnonzero(ids == b)
-            z0, z1 = float(z_lo[sel].min()), float(z_hi[sel].max())
+        for b in range(1 if ids is None else ids.max() + 1):
+            sel = None if ids is None else np.flatnonzero(ids == b)
+            z0 = float(z_lo.min() if sel is None else z_lo[sel].min())
+            z1 = float(z_hi.max() if sel is None else z_hi[sel].max())
             if not z1 > z0:
                 continue
-            pts, sizes = part.shadow(frame_a, z0, z1, merge=len(sel) >= MERGE_MIN_PLACEMENTS)
-            if len(sizes) == 0:
+            rs = view.rings(z0 + off, z1 + off)
+            if len(rs.sizes) == 0:
                 continue
-            hit = _areas(pts, sizes, foot, pl[sel]) > tol * tol
-            mask[sel[hit]] |= vol.bit
+            hit = _hits(rs, foot, radius, shifted if sel is None else shifted[sel],
+                        centres if sel is None else None, tol)
+            if sel is None:
+                mask[hit] |= vol.bit
+            else:
+                mask[sel[hit]] |= vol.bit
     return mask
+
+
+def _bound(b, half_a: float, half_b: float, clearance: float) -> float:
+    """:meth:`gripdb.body.YBound.value` for scalars."""
+    a = b.anchor
+    if a == "a_contact":
+        base = -half_a
+    elif a == "a_pre":
+        base = -half_a - clearance
+    elif a == "b_contact":
+        base = half_b
+    elif a == "b_pre":
+        base = half_b + clearance
+    else:
+        base = 0.0
+    return base + b.offset
+
+
+def _hits(rs: _RingSet, foot: np.ndarray, radius: float, pl: np.ndarray, centres, tol: float) -> np.ndarray:
+    """Indices of the placements ``pl`` (rotated coordinates) whose footprint meets the
+    ring set's shadow with an area above ``tol²``."""
+    cx, cy = pl[:, 0], pl[:, 1]
+    if centres is None:
+        centres = (cx.min(), cy.min(), cx.max(), cy.max())
+    qx0, qy0, qx1, qy1 = centres[0] - radius, centres[1] - radius, centres[2] + radius, centres[3] + radius
+    t = rs.total
+    if t[2] < qx0 or t[0] > qx1 or t[3] < qy0 or t[1] > qy1:
+        return np.zeros(0, dtype=np.int64)
+    pts, sizes, box = rs.pts, rs.sizes, rs.box
+    if t[0] < qx0 or t[2] > qx1 or t[1] < qy0 or t[3] > qy1:
+        near = (box[:, 2] >= qx0) & (box[:, 0] <= qx1) & (box[:, 3] >= qy0) & (box[:, 1] <= qy1)
+        if not near.any():
+            return np.zeros(0, dtype=np.int64)
+        if not near.all():
+            pts, sizes, box = pts[np.repeat(near, sizes)], sizes[near], box[near]
+            t = (box[:, 0].min(), box[:, 1].min(), box[:, 2].max(), box[:, 3].max())
+    # placements whose footprint's disc misses the rings' box are free
+    cand = (cx + radius >= t[0]) & (cx - radius <= t[2]) & (cy + radius >= t[1]) & (cy - radius <= t[3])
+    if cand.all():
+        idx = None
+    else:
+        idx = np.flatnonzero(cand)
+        if len(idx) == 0:
+            return idx
+        pl = pl[idx]
+    got = rs.sign * _areas(pts, sizes, foot, pl) > tol * tol
+    return np.flatnonzero(got) if idx is None else idx[got]
 
 
 def collision_free(part: PartSolid, frame_a: Frame, normal_b: np.ndarray, offset_b: float,
@@ -441,14 +931,32 @@ def collision_free(part: PartSolid, frame_a: Frame, normal_b: np.ndarray, offset
                           opening_max, tol, **kw) == 0
 
 
+_VOLUMES: dict = {}
+
+
+def _volumes(body: GripperBody, jaw_a: np.ndarray, jaw_b: np.ndarray) -> list[Volume]:
+    try:
+        key = (body, jaw_a.tobytes(), jaw_a.shape, jaw_b.tobytes(), jaw_b.shape)
+        got = _VOLUMES.get(key)
+    except TypeError:  # an unhashable body: no cache
+        return body.volumes(jaw_a, jaw_b)
+    if got is None:
+        if len(_VOLUMES) > 64:
+            _VOLUMES.clear()
+        got = _VOLUMES[key] = body.volumes(jaw_a, jaw_b)
+    return got
+
+
 _ERODED: dict = {}
 
 
-def _eroded(vol: Volume, tol: float) -> np.ndarray:
+def _eroded(vol: Volume, tol: float) -> tuple[np.ndarray, float]:
+    """The footprint eroded by ``tol`` and its largest vertex distance from ``(0, 0)``."""
     key = (vol.footprint.tobytes(), float(tol))
     got = _ERODED.get(key)
     if got is None:
         if len(_ERODED) > 256:
             _ERODED.clear()
-        got = _ERODED[key] = np.ascontiguousarray(erode_convex(vol.footprint, tol))
+        foot = np.ascontiguousarray(erode_convex(vol.footprint, tol))
+        got = _ERODED[key] = (foot, float(np.sqrt((foot ** 2).sum(axis=1)).max()) if len(foot) else 0.0)
     return got
