@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .geometry import place_many, signed_area
 
 TOL = 1e-6  # of the jaw's area
 
@@ -34,11 +35,9 @@ def _reference():
     except ImportError:
         return "vatti", None
 
-    from .geometry import place_many
-
     def areas(region, jaw, placements):
-        outers = [shapely.Polygon(r) for r in region.rings if _sa(r) > 0]
-        holes = [shapely.Polygon(r) for r in region.rings if _sa(r) < 0]
+        outers = [shapely.Polygon(r) for r in region.rings if signed_area(r) > 0]
+        holes = [shapely.Polygon(r) for r in region.rings if signed_area(r) < 0]
         poly = shapely.union_all(outers).difference(shapely.union_all(holes))
         jaws = shapely.polygons(place_many(jaw, placements))
         return shapely.area(shapely.intersection(poly, jaws))
@@ -46,17 +45,13 @@ def _reference():
     return "shapely", areas
 
 
-def _sa(r):
-    x, y = r[:, 0], r[:, 1]
-    return 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
 def run_bench(parts=None, backends=None, gripper="jaw-20x30", subset=300, repeat=3, seed=0,
               distance=5.0, rotations=6) -> list[dict]:
-    from .geometry import signed_area
     from .mesh import load_part, part_name
-    from .pipeline import RunSettings, analyse_part, orientations, pair_job
+    from .pipeline import analyse_part
+    from .placement import orientations, pair_job
     from .plugins import get_registry
+    from .settings import RunSettings
 
     reg = get_registry()
     grip = reg.get("gripper", gripper)
@@ -175,16 +170,8 @@ def peak_rss_mb() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
-def markdown(table: list[dict]) -> str:
-    """Rows of dicts as a markdown table (the bench scripts print these for the README)."""
-    cols = list(table[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in table]
-    return "\n".join(lines)
-
-
 def render(rows: list[dict]) -> str:
-    from .cli import render_table
+    from .tables import render_table
 
     shown = []
     for r in rows:

@@ -1,4 +1,5 @@
-"""Reading and writing parts, analyses, grippers, runs and grasps."""
+"""Writing parts, analyses, grippers, runs and grasps, and the reads an ingest makes to find
+what is stored already (the reads that answer requests are :mod:`.reads`)."""
 
 from __future__ import annotations
 
@@ -10,13 +11,25 @@ import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
 from ..contours import Frame
+from ..errors import SettingsError
 from ..faces import PlanarFace, Surface
 from ..geometry import Region
-from ..grippers import Gripper
+from ..grippers import USER_SOURCE, Gripper, is_user_source
 from ..mesh import Part
 from ..pairs import FacePair
-from ..pipeline import AnalysisSettings, PartGeometry, RunResult, RunSettings
-from .models import AnalysisRow, FaceRow, GraspRow, GripperRow, PairRow, PartRow, RunRow, SurfaceRow
+from ..results import PartGeometry, RunResult
+from ..settings import AnalysisSettings, RunSettings
+from .models import (
+    AnalysisRow,
+    FaceRow,
+    GraspRow,
+    GripperRow,
+    PairRow,
+    PartRow,
+    PoseRow,
+    RunRow,
+    SurfaceRow,
+)
 
 
 def _mesh_blob(part: Part) -> bytes:
@@ -147,14 +160,19 @@ def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartG
 def gripper_row(s: Session, g: Gripper) -> GripperRow:
     row = s.scalar(sa.select(GripperRow).where(GripperRow.definition_hash == g.definition_hash))
     if row is None:
-        d = g.definition()
-        row = GripperRow(
-            name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
-            opening_min=g.opening_min, opening_max=g.opening_max, source=g.source,
-        )
+        row = _gripper_row(g, g.source)
         s.add(row)
         s.flush()
     return row
+
+
+def _gripper_row(g: Gripper, source: str) -> GripperRow:
+    d = g.definition()
+    return GripperRow(
+        name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
+        opening_min=g.opening_min, opening_max=g.opening_max, source=source,
+        body=d.get("body"), pads_hash=g.pads_hash,
+    )
 
 
 def find_run(s: Session, analysis_id: int, gripper_id: int, settings: RunSettings, backend: str) -> RunRow | None:
@@ -191,6 +209,8 @@ def add_run(
             "angle_deg": np.round(np.degrees(c["angle"]), 9).tolist(),
             "overlap_a": c["overlap_a"].tolist(), "overlap_b": c["overlap_b"].tolist(),
             "min_overlap": ov_min.tolist(), "width": c["width"].tolist(),
+            "collision": ([None] * n if "collision" not in c
+                          else c["collision"].astype(int).tolist()),
         }
         _bulk_insert(s, GraspRow.__tablename__, list(cols), list(zip(*cols.values(), strict=True)))
     return row
@@ -206,8 +226,6 @@ def gripper_rows_named(s: Session, name: str) -> list[GripperRow]:
 
 def user_gripper_rows(s: Session) -> list[GripperRow]:
     """The grippers a user added (``source`` ``user``), by name."""
-    from ..grippers import USER_SOURCE
-
     return list(s.scalars(
         sa.select(GripperRow)
         .where(sa.or_(GripperRow.source == USER_SOURCE, GripperRow.source.like(USER_SOURCE + " {%")))
@@ -216,18 +234,12 @@ def user_gripper_rows(s: Session) -> list[GripperRow]:
 
 
 def find_user_gripper(s: Session, name: str) -> GripperRow | None:
-    from ..grippers import is_user_source
-
     rows = [r for r in gripper_rows_named(s, name) if is_user_source(r.source)]
     return rows[-1] if rows else None
 
 
 def add_user_gripper(s: Session, g: Gripper, source: str) -> GripperRow:
-    d = g.definition()
-    row = GripperRow(
-        name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
-        opening_min=g.opening_min, opening_max=g.opening_max, source=source,
-    )
+    row = _gripper_row(g, source)
     s.add(row)
     s.flush()
     return row
@@ -241,18 +253,64 @@ def delete_gripper(s: Session, row: GripperRow, cascade: bool = False) -> tuple[
     """Delete a gripper row; with ``cascade`` first the runs that use it and their grasps
     (in the caller's transaction).  Without it, a gripper that runs use is refused.
     Returns the numbers of runs and grasps deleted."""
-    from ..errors import SettingsError
-
     run_ids = list(s.scalars(sa.select(RunRow.id).where(RunRow.gripper_id == row.id)))
     grasps = 0
     if run_ids:
         if not cascade:
             raise SettingsError(
                 f"gripper {row.name!r} is used by {len(run_ids)} stored run{'s' if len(run_ids) > 1 else ''}",
-                hint="pass --cascade to delete those runs and their grasps too")
+                hint="delete with cascade to remove those runs and their grasps too")
         grasps = int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow).where(GraspRow.run_id.in_(run_ids))))
         s.execute(sa.delete(GraspRow).where(GraspRow.run_id.in_(run_ids)))
         s.execute(sa.delete(RunRow).where(RunRow.id.in_(run_ids)))
     s.delete(row)
     s.flush()
     return len(run_ids), grasps
+
+
+def surface_count(s: Session, analysis_id: int) -> int:
+    return int(s.scalar(sa.select(sa.func.count()).select_from(SurfaceRow)
+                        .where(SurfaceRow.analysis_id == analysis_id)))
+
+
+def shared_overlaps(s: Session, analysis_id: int, g: Gripper, settings: RunSettings,
+                    backend: str) -> RunRow | None:
+    """A stored run of another gripper with the same pads and openings on this analysis,
+    settings and backend: its overlaps are this gripper's (only the body differs).  For a
+    gripper with a body, only runs of bodied grippers share: theirs hold the top-down
+    placements of the resting poses too."""
+    q = (sa.select(RunRow).join(GripperRow, RunRow.gripper_id == GripperRow.id)
+         .where(RunRow.analysis_id == analysis_id, GripperRow.pads_hash == g.pads_hash,
+                RunRow.settings_hash == settings.hash, RunRow.backend == backend))
+    if g.body is not None:
+        q = q.where(GripperRow.body.is_not(None))
+    return s.scalar(q.order_by(RunRow.id.desc()).limit(1))
+
+
+def run_candidates(s: Session, run: RunRow) -> RunResult:
+    """A stored run's candidates and counts, as :func:`gripdb.pipeline.compute_grasps`
+    gave them (the columns of :data:`gripdb.results.CANDIDATE_FIELDS`)."""
+    g = GraspRow.__table__.c
+    rows = s.execute(
+        sa.select(g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a, g.overlap_b, g.width)
+        .where(g.run_id == run.id).order_by(g.id)).all()
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 8)
+    cand = {"pair": arr[:, 0].astype(np.int64), "reversed": arr[:, 1].astype(bool),
+            "x": arr[:, 2], "y": arr[:, 3], "angle": np.radians(arr[:, 4]),
+            "overlap_a": arr[:, 5], "overlap_b": arr[:, 6], "width": arr[:, 7]}
+    used = sorted({int(p) for p in cand["pair"].tolist()})
+    return RunResult(candidates=cand, pairs_used=used, potential=run.potential,
+                     suitable=run.suitable)
+
+
+def poses_of(s: Session, analysis_id: int) -> list[PoseRow]:
+    return list(s.scalars(sa.select(PoseRow).where(PoseRow.analysis_id == analysis_id)
+                          .order_by(PoseRow.idx)))
+
+
+def add_poses(s: Session, analysis_id: int, poses) -> None:
+    """Store resting poses (:class:`gripdb.poses.RestingPose`) of an analysis."""
+    _bulk_insert(s, PoseRow.__tablename__,
+                 ["analysis_id", "idx", "probability", "transform", "com_source"],
+                 [(analysis_id, p.index, float(p.probability), json.dumps(np.asarray(p.transform).tolist()),
+                   p.com_source) for p in poses])
