@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gripdb.bench import markdown
 from gripdb.body import GripperBody, effective_clearance
 from gripdb.collision import PartSolid, collision_mask, finger_b_depth
 from gripdb.frames import grasp_frames
+from gripdb.tables import markdown
 
 ROOT = Path(__file__).resolve().parent.parent
 TOL = 1e-3

@@ -44,13 +44,21 @@ Those are strung into rings once per part (pointer jumping, vectorized).  A grou
 the kept side of its cut plane enters with its boundary rings: a planar face of a CAD part
 with hundreds of triangles is its outline and holes.  Only groups that straddle their cut
 plane (and groups whose triangles do not all face one way in a frame) go in triangle by
-triangle, clipped (Sutherland-Hodgman keeps a ring's winding on the kept side).  Nothing
-is unioned.  Rings are laid out per frame rotation once (shared by every pair with that
-face-A normal) and each slab's ring set is cached by its heights, so the palm and finger
-slabs of pairs sharing a face are built once.
+triangle: those wholly on the kept side whole, those crossing their cut clipped (keeping a
+ring's winding on the kept side).  Per slab, the whole groups' boundaries and the wholly
+kept triangles are one chain again: an edge whose twin's triangle is in it too cancels
+(both are the same two vertices, so exactly), and the rest is strung into rings -- a
+curved surface of small groups wholly in the slab enters as its outline.  Nothing is
+unioned.  Every vertex is rotated once per frame rotation (shared by every pair with that
+face-A normal), so a vertex has one 2-D position in every ring, and a crossing point is
+computed from its edge's lower vertex id, the same for both triangles of the edge.  Each
+slab's ring set is cached by its heights, so the palm and finger slabs of pairs sharing a
+face are built once.  A slab's ring set is one compiled call
+(:mod:`gripdb._collisionkernel`), as are a rotation's per-group heights and the culling.
 
-*Culling.*  Rings whose box misses every placed footprint's box are dropped, placements
-whose footprint's disc misses the remaining rings' box are free without the kernel, and a
+*Culling.*  On a grid of the placements' centres (cells about the footprint's radius),
+rings whose box is farther than the radius from every occupied cell are dropped,
+placements whose cell no kept ring's widened box covers are free without the kernel, and a
 slab with no rings leaves the volume free for the whole pair.
 
 An open (not watertight) mesh has no inside: its shadow is the projections of its
@@ -93,6 +101,11 @@ import numpy as np
 from .body import GripperBody, Volume, effective_clearance
 from .contours import Frame
 
+try:
+    from . import _collisionkernel as _ck
+except ImportError as exc:  # pragma: no cover - a checkout whose extensions were never built
+    raise ImportError("gripdb._collisionkernel is not built; run pip install -e .") from exc
+
 #: a triangle is a wall (no shadow) when its normal's Z component is below this fraction
 _WALL = 1e-12
 #: plane groups: unit normals rounded to this, plane offsets to this many mm (a face split
@@ -121,8 +134,31 @@ class _Groups:
     ring_sizes: np.ndarray  # (r,) int32
     ring_group: np.ndarray  # (r,)
     vert_group: np.ndarray  # (N,) group of each ring vertex
+    ring_eids: np.ndarray  # (N,) the directed edge (3t + k) leaving each ring vertex
+    g_rstart: np.ndarray = None  # (g,) each group's first ring
+    g_nr: np.ndarray = None  # (g,) rings per group
+    g_tstart: np.ndarray = None  # (g,) each group's first entry in tri_order
+
+    def __post_init__(self):
+        ng = len(self.g_nt)
+        self.g_nt = np.ascontiguousarray(self.g_nt, dtype=np.int64)
+        self.g_nv = np.ascontiguousarray(self.g_nv, dtype=np.int64)
+        self.g_vstart = np.ascontiguousarray(self.g_vstart, dtype=np.int64)
+        self.g_nr = np.bincount(self.ring_group, minlength=ng).astype(np.int64)
+        self.g_rstart = np.cumsum(self.g_nr) - self.g_nr
+        self.g_tstart = np.cumsum(self.g_nt) - self.g_nt
+        self.ring_vids = np.ascontiguousarray(self.ring_vids, dtype=np.int64)
+        self.ring_sizes = np.ascontiguousarray(self.ring_sizes, dtype=np.int32)
+        self.tri_order = np.ascontiguousarray(self.tri_order, dtype=np.int64)
+        self.g_normal = np.ascontiguousarray(self.g_normal, dtype=np.float64)
+        self.g_dev = np.ascontiguousarray(self.g_dev, dtype=np.float64)
+        self.tri_normal = np.ascontiguousarray(self.tri_normal, dtype=np.float64)
+        self.tri_norm = np.ascontiguousarray(self.tri_norm, dtype=np.float64)
+        self.ring_eids = np.ascontiguousarray(self.ring_eids, dtype=np.int64)
 
 
+#: culling slack (mm) added to the footprint's radius against rounding
+_PAD = 1e-6
 #: groups with more triangles than this are strung into boundary rings
 _CHAIN_MIN = 2
 #: a group whose normal's Z component is within this of 0 in a frame may hold triangles
@@ -161,50 +197,16 @@ class _Oriented:
             self.tris = np.ascontiguousarray(tris[keep])
             self.tzmin, self.tzmax = self.tris[:, :, 2].min(axis=1), self.tris[:, :, 2].max(axis=1)
             return
-        self.z = z = solid.vertices @ rot[2]
-        zr = np.take(z, g.ring_vids)
-        self.gzmin = np.minimum.reduceat(zr, g.g_vstart) - g.g_dev
-        self.gzmax = np.maximum.reduceat(zr, g.g_vstart) + g.g_dev
-        gd = g.g_normal @ rot[2]
-        s = np.sign(gd).astype(np.int8)
-        near = np.abs(gd) <= _NEAR_WALL
-        s[near] = 0
-        self.gsign = s
-        self.loose = np.zeros(0, dtype=np.int64)
-        if near.any():
-            t = g.tri_order[near[g.tri_sorted_group]]
-            nz = g.tri_normal[t] @ rot[2]
-            lim = _WALL * g.tri_norm[t]
-            ts = (nz > lim).astype(np.int8) - (nz < -lim).astype(np.int8)
-            self.loose, self.loose_sign = t[ts != 0], ts[ts != 0]
-            tz = z[solid.faces[self.loose]]
-            self.lzmin, self.lzmax = tz.min(axis=1), tz.max(axis=1)
-        # for the empty-slab test: the highest and lowest up- and down-facing heights
-        up, dn = s > 0, s < 0
-        zmax_l = self.lzmax if len(self.loose) else np.zeros(0)
-        zmin_l = self.lzmin if len(self.loose) else np.zeros(0)
-        ls = self.loose_sign if len(self.loose) else np.zeros(0, dtype=np.int8)
-        self.up_hi = max(self.gzmax[up].max(initial=-np.inf), zmax_l[ls > 0].max(initial=-np.inf))
-        self.dn_hi = max(self.gzmax[dn].max(initial=-np.inf), zmax_l[ls < 0].max(initial=-np.inf))
-        self.up_lo = min(self.gzmin[up].min(initial=np.inf), zmin_l[ls > 0].min(initial=np.inf))
-        self.dn_lo = min(self.gzmin[dn].min(initial=np.inf), zmin_l[ls < 0].min(initial=np.inf))
+        self.z = z = np.ascontiguousarray(solid.vertices @ rot[2])
+        (self.gzmin, self.gzmax, self.gsign, self.loose, self.loose_sign,
+         (self.up_hi, self.dn_hi, self.up_lo, self.dn_lo)) = _ck.orient(
+            z, g.g_normal, g.g_dev, g.g_vstart, g.g_nv, g.ring_vids, g.g_tstart, g.g_nt,
+            g.tri_order, solid.faces, g.tri_normal, g.tri_norm, float(rot[2, 0]),
+            float(rot[2, 1]), float(rot[2, 2]), _NEAR_WALL, _WALL)
         # slab ends beyond these select the same groups: clamped, such slabs share a cache entry
         self.z_floor = min(self.up_lo, self.dn_lo) - 1.0
         self.z_ceil = max(self.up_hi, self.dn_hi) + 1.0
-        self.p2 = None
-
-    def _layout(self):
-        """Every group ring's vertices in 2-D and each ring's box (on first use)."""
-        g = self.g
-        p2 = np.take(self.solid.vertices, g.ring_vids, axis=0) @ self.rot[:2].T
-        x, y = p2[:, 0], p2[:, 1]
-        st = np.cumsum(g.ring_sizes) - g.ring_sizes
-        self.rbox = np.empty((len(st), 4))
-        self.rbox[:, 0] = np.minimum.reduceat(x, st)
-        self.rbox[:, 1] = np.minimum.reduceat(y, st)
-        self.rbox[:, 2] = np.maximum.reduceat(x, st)
-        self.rbox[:, 3] = np.maximum.reduceat(y, st)
-        self.p2 = p2
+        self.v2 = None
 
     def rings(self, lo: float, hi: float) -> _RingSet:
         """The ring set of the slab ``lo <= Z <= hi`` (rotated heights), cached."""
@@ -231,67 +233,18 @@ class _Oriented:
         # (B) when nothing down-facing is as low as hi and nothing up-facing as low as lo
         if (self.up_hi < lo and self.dn_hi < hi) or (self.dn_lo > hi and self.up_lo > lo):
             return _EMPTY
-        g, s = self.g, self.gsign
-        cut = np.where(s > 0, lo, hi)
-        straddle = (self.gzmax > cut) & (self.gzmin < cut) & (s != 0)
-        whole_a = (self.gzmin >= cut) & (s != 0)
-        whole_b = (self.gzmax <= cut) & (s != 0)
-        above = int(g.g_nv @ whole_a) <= int(g.g_nv @ whole_b)
-        whole = whole_a if above else whole_b
-        pts, sizes, boxes = [], [], []
-        if whole.any():
-            if self.p2 is None:
-                self._layout()
-            rm = np.take(whole, g.ring_group)
-            pts.append(self.p2[np.take(whole, g.vert_group)])
-            sizes.append(g.ring_sizes[rm])
-            boxes.append(self.rbox[rm])
-        tri = g.tri_order[np.take(straddle, g.tri_sorted_group)] if straddle.any() else None
-        if tri is not None or len(self.loose):
-            v, faces = self.solid.vertices, self.solid.faces
-            if tri is not None:
-                tz = np.take(self.z, np.take(faces, tri, axis=0))
-                zmin, zmax = tz.min(axis=1), tz.max(axis=1)
-                ts = np.repeat(s[straddle], g.g_nt[straddle])
-            if len(self.loose):
-                if tri is None:
-                    tri, ts, zmin, zmax = self.loose, self.loose_sign, self.lzmin, self.lzmax
-                else:
-                    tri = np.concatenate([tri, self.loose])
-                    ts = np.concatenate([ts, self.loose_sign])
-                    zmin, zmax = np.concatenate([zmin, self.lzmin]), np.concatenate([zmax, self.lzmax])
-            c = np.where(ts > 0, lo, hi)
-            full = zmin >= c if above else zmax <= c
-            part = (zmax > c) & (zmin < c)
-            if full.any():
-                p = np.take(v, np.take(faces, tri[full], axis=0), axis=0) @ self.rot[:2].T
-                pts.append(p.reshape(-1, 2))
-                sizes.append(np.full(len(p), 3, dtype=np.int32))
-                boxes.append(np.concatenate([p.min(axis=1), p.max(axis=1)], axis=1))
-            if part.any():
-                t = tri[part]
-                p3 = np.take(v, np.take(faces, t, axis=0), axis=0)
-                pp, sz = _clip_triangles(p3 @ self.rot[:2].T, np.take(self.z, np.take(faces, t, axis=0)) - c[part][:, None],
-                                         above)
-                pts.append(pp)
-                sizes.append(sz)
-                st = np.cumsum(sz) - sz
-                bx = np.empty((len(sz), 4))
-                bx[:, 0] = np.minimum.reduceat(pp[:, 0], st)
-                bx[:, 1] = np.minimum.reduceat(pp[:, 1], st)
-                bx[:, 2] = np.maximum.reduceat(pp[:, 0], st)
-                bx[:, 3] = np.maximum.reduceat(pp[:, 1], st)
-                boxes.append(bx)
-        if not sizes:
+        if self.v2 is None:
+            self.v2 = np.ascontiguousarray(self.solid.vertices @ self.rot[:2].T)
+        g = self.g
+        got = _ck.slab_rings(float(lo), float(hi), self.gzmin, self.gzmax, self.gsign, g.g_nv,
+                             g.g_vstart, g.g_tstart, g.g_nt, g.ring_eids, g.tri_order,
+                             self.solid.faces, self.solid._twin, self.v2, self.z, self.loose,
+                             self.loose_sign)
+        if got is None:
             return _EMPTY
-        if len(sizes) > 1:
-            pts, sizes, box = np.concatenate(pts), np.concatenate(sizes), np.concatenate(boxes)
-        else:
-            pts, sizes, box = pts[0], sizes[0], boxes[0]
-        if len(sizes) == 0:
-            return _EMPTY
-        total = np.concatenate([box[:, :2].min(axis=0), box[:, 2:].max(axis=0)])
-        return _RingSet(np.ascontiguousarray(pts), sizes, 1.0 if above else -1.0, box, total)
+        pts, sizes, box, above = got
+        total = np.array([box[:, 0].min(), box[:, 1].min(), box[:, 2].max(), box[:, 3].max()])
+        return _RingSet(pts, sizes, 1.0 if above else -1.0, box, total)
 
 
 def _clip_triangles(p: np.ndarray, d: np.ndarray, keep_above: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -510,13 +463,16 @@ def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn:
     # small groups: their own triangles are their rings
     small_t = tri_order[~big[tsg]]
     s_vids, s_grp = np.take(faces, small_t, axis=0).reshape(-1), np.repeat(np.take(grp, small_t), 3)
+    s_eids = (3 * small_t[:, None] + np.arange(3)).reshape(-1)
     # large groups: boundary edges (twin in another group), strung into rings
     eg = np.repeat(grp, 3)
     bnd = np.flatnonzero(big[np.maximum(eg, 0)] & (eg >= 0) & (np.take(eg, twin) != eg))
     gb = np.take(eg, bnd)
-    b_vids, b_grp, b_sizes = _string(np.take(faces.reshape(-1), bnd), np.take(ends, bnd), gb, nv)
+    b_vids, b_grp, b_sizes, b_srt = _string(np.take(faces.reshape(-1), bnd), np.take(ends, bnd), gb, nv)
+    b_eids = np.take(bnd, b_srt)
     # all rings, group by group
     vids = np.concatenate([s_vids, b_vids])
+    eids = np.concatenate([s_eids, b_eids])
     vg = np.concatenate([s_grp, b_grp])
     sizes = np.concatenate([np.full(len(small_t), 3, dtype=np.int32), b_sizes])
     rg = np.concatenate([np.take(grp, small_t), b_grp[np.cumsum(b_sizes) - b_sizes]])
@@ -524,13 +480,14 @@ def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn:
     rstart = np.cumsum(sizes) - sizes
     so = np.take(sizes, ro)
     take = np.repeat(np.take(rstart, ro) - (np.cumsum(so) - so), so) + np.arange(len(vids))
-    vids, vg = np.take(vids, take), np.take(vg, take)
+    vids, vg, eids = np.take(vids, take), np.take(vg, take), np.take(eids, take)
     sizes, rg = so, np.take(rg, ro)
     g_nv = np.bincount(vg, minlength=ng)
     return _Groups(
         tri_normal=tn, tri_norm=ln, tri_group=grp, g_normal=g_normal, g_dev=g_dev,
         g_vstart=np.cumsum(g_nv) - g_nv, g_nv=g_nv, g_nt=g_nt, tri_order=tri_order,
         tri_sorted_group=tsg, ring_vids=vids, ring_sizes=sizes, ring_group=rg, vert_group=vg,
+        ring_eids=eids,
     )
 
 
@@ -547,6 +504,7 @@ def _plane_groups_split(vertices, faces, twin, tn, tc, ends, grp, ok) -> _Groups
         tri_normal=tn, tri_norm=ln, tri_group=grp, g_normal=g_normal, g_dev=np.zeros(ng),
         g_vstart=3 * np.arange(ng), g_nv=np.full(ng, 3), g_nt=np.ones(ng, dtype=np.int64),
         tri_order=tri_order, tri_sorted_group=np.arange(ng), ring_vids=faces[tri_order].reshape(-1),
+        ring_eids=(3 * tri_order[:, None] + np.arange(3)).reshape(-1),
         ring_sizes=np.full(ng, 3, dtype=np.int32), ring_group=np.arange(ng),
         vert_group=np.repeat(np.arange(ng), 3),
     )
@@ -558,7 +516,8 @@ def _string(a: np.ndarray, b: np.ndarray, grp: np.ndarray, nv: int):
     group leave one vertex any pairing is a valid chain (in- and out-degrees agree)."""
     m = len(a)
     if m == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32)
+        return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32),
+                np.zeros(0, dtype=np.int64))
     bound = (int(grp.max()) + 1) * nv
     out_order = _argsort_int(grp * nv + a, bound)
     in_order = _argsort_int(grp * nv + b, bound)
@@ -583,7 +542,7 @@ def _string(a: np.ndarray, b: np.ndarray, grp: np.ndarray, nv: int):
     r = np.take(rep, srt)
     start = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
     sizes = np.diff(np.append(start, m)).astype(np.int32)
-    return np.take(a, srt), np.take(grp, srt), sizes
+    return np.take(a, srt), np.take(grp, srt), sizes, srt
 
 
 def _clip_plane(poly: np.ndarray, mask: np.ndarray, z: float, keep_above: bool):
@@ -902,16 +861,11 @@ def _hits(rs: _RingSet, foot: np.ndarray, radius: float, pl: np.ndarray, centres
     t = rs.total
     if t[2] < qx0 or t[0] > qx1 or t[3] < qy0 or t[1] > qy1:
         return np.zeros(0, dtype=np.int64)
-    pts, sizes, box = rs.pts, rs.sizes, rs.box
-    if t[0] < qx0 or t[2] > qx1 or t[1] < qy0 or t[3] > qy1:
-        near = (box[:, 2] >= qx0) & (box[:, 0] <= qx1) & (box[:, 3] >= qy0) & (box[:, 1] <= qy1)
-        if not near.any():
-            return np.zeros(0, dtype=np.int64)
-        if not near.all():
-            pts, sizes, box = pts[np.repeat(near, sizes)], sizes[near], box[near]
-            t = (box[:, 0].min(), box[:, 1].min(), box[:, 2].max(), box[:, 3].max())
-    # placements whose footprint's disc misses the rings' box are free
-    cand = (cx + radius >= t[0]) & (cx - radius <= t[2]) & (cy + radius >= t[1]) & (cy - radius <= t[3])
+    nk, pts, sizes, cand = _ck.cull(rs.pts, rs.sizes, rs.box, pl, radius, _PAD)
+    if nk == 0:
+        return np.zeros(0, dtype=np.int64)
+    if pts is None:
+        pts, sizes = rs.pts, rs.sizes
     if cand.all():
         idx = None
     else:
