@@ -611,14 +611,18 @@ def plot(store: Store, part: str, gripper: str, out: str, **options):
 
 
 def export_scene(store: Store, part: str, gripper: str, out: str, top: int = 20,
-                 min_overlap: float = 100.0) -> list[dict]:
-    """The part and its ``top`` best grasps as a 3-D scene (:func:`gripdb.viz.export_scene`)."""
+                 min_overlap: float = 100.0, body: bool = False,
+                 include_colliding: bool = False) -> list[dict]:
+    """The part and its ``top`` best grasps as a 3-D scene (:func:`gripdb.viz.export_scene`),
+    the grasps those :func:`query` answers (collision-free ones only for a gripper with a
+    body, unless ``include_colliding``); ``body`` draws the gripper's body at each."""
     from .viz import export_scene as write_scene
 
     if top < 0:
         raise SettingsError(f"the number of grasps to draw must be >= 0, got {top}", field="top")
-    grasps = query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=top) if top else []
-    return write_scene(store, part, gripper, out, grasps, min_overlap)
+    grasps = (query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=top,
+                    include_colliding=include_colliding) if top else [])
+    return write_scene(store, part, gripper, out, grasps, min_overlap, body=body)
 
 
 __all__ = ["IngestReport", "IngestPlan", "RunSettings", "AnalysisSettings", "ingest", "ingest_many",

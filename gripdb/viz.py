@@ -5,8 +5,14 @@
   grasp centres at the threshold (small circles), a spread-out selection of jaw footprints
   and each drawn footprint's intersection with face A (filled red) and with face B (red
   hatching), computed with pyclipper.
+  For a gripper with a body, each centre says whether its grasps' bodies meet the part:
+  a green dot where every angle is collision-free (*reachable*), a green ring where some
+  are, a grey cross where none is; footprints are drawn for reachable grasps only, and the
+  titles count "N reachable of M".
 * :func:`export_scene` writes the part's mesh with the best grasps' contact polygons as thin
-  coloured plates on both faces, as ``.glb`` or a self-contained ``.html`` viewer.
+  coloured plates on both faces, as ``.glb`` or a self-contained ``.html`` viewer; with
+  ``body``, also each grasp's gripper body (the volumes the collision check sees: each
+  finger's sweep from pre-grasp to contact, and the palm) as one semi-transparent mesh.
 
 matplotlib is imported inside the functions (Agg backend), so ``import gripdb`` stays light.
 """
@@ -35,6 +41,11 @@ FACE_A_EDGE = (0.12, 0.30, 0.62)
 FACE_B_EDGE = (0.95, 0.55, 0.05)
 FOOTPRINT_EDGE = (0.10, 0.10, 0.10)
 CENTRE_COLOUR = (0.25, 0.25, 0.25)
+#: grippers with a body: centres with collision-free grasps (dots, rings), centres where all collide (crosses)
+REACHABLE_RGB = (0.05, 0.62, 0.30)
+COLLIDING_RGB = (0.52, 0.52, 0.52)
+#: grippers with a body, in the scene: the body's opacity (0..255)
+BODY_ALPHA = 80
 
 #: how far contact plates stand off the face, and how thick they are (mm)
 PLATE_GAP = 0.05
@@ -57,6 +68,8 @@ class Panel:
     placements: np.ndarray  # (k, 3): x, y, angle in radians
     overlap_a: np.ndarray
     overlap_b: np.ndarray
+    #: per placement: 0 the body meets nothing, else its collision bits; -1 without a body
+    collision: np.ndarray | None = None
     drawn: list[int] = field(default_factory=list)  # indices into placements
 
     @property
@@ -67,6 +80,32 @@ class Panel:
     def centres(self) -> np.ndarray:
         return np.unique(np.round(self.placements[:, :2], 9), axis=0)
 
+    @property
+    def bodied(self) -> bool:
+        """Whether the grasps were checked against a gripper body."""
+        return self.collision is not None and bool(len(self.collision)) and bool((self.collision >= 0).all())
+
+    @property
+    def free(self) -> np.ndarray:
+        """Per placement: collision-free (every one for a gripper without a body)."""
+        if self.collision is None:
+            return np.ones(self.count, dtype=bool)
+        return self.collision <= 0
+
+    @property
+    def reachable(self) -> int:
+        """Collision-free grasps (all of them for a gripper without a body)."""
+        return int(self.free.sum())
+
+    def centre_split(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Centres ``(n, 2)`` where every grasp is collision-free, where some are, and where
+        every grasp's body meets the part."""
+        centres, inverse = np.unique(np.round(self.placements[:, :2], 9), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        free = np.bincount(inverse, weights=self.free, minlength=len(centres))
+        total = np.bincount(inverse, minlength=len(centres))
+        return centres[free == total], centres[(free > 0) & (free < total)], centres[free == 0]
+
 
 @dataclass
 class PlotData:
@@ -75,12 +114,19 @@ class PlotData:
     min_overlap: float
     panels: list[Panel]
     total: int
+    #: collision-free grasps of all panels at the threshold (None: the gripper has no body)
+    reachable: int | None = None
+
+    @property
+    def bodied(self) -> bool:
+        return self.reachable is not None
 
 
 def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -> PlotData:
     """Every (pair, way round) of the run that answers for ``part`` × ``gripper``
     (:func:`gripdb.store.reads.answering_runs`) that has grasps at ``min_overlap``, most
-    grasps first; from the database only."""
+    grasps first (for a gripper with a body: most collision-free grasps first, colliding
+    ones kept, with their ``collision`` bits); from the database only."""
     with store.read() as s:
         answering = reads.answering_runs(s, part, gripper)
         reads.check_threshold(answering, min_overlap)
@@ -104,9 +150,11 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -
                                       np.radians(cols["angle_deg"][rows])])
         panels.append(Panel(pidx, rev, ia, ib, float(geo.pairs[pidx].separation), reg_a, reg_b,
                             geo.jaw_a, geo.jaw_b, placements, cols["overlap_a"][rows],
-                            cols["overlap_b"][rows]))
-    panels.sort(key=lambda x: (-x.count, x.pair, x.reversed))
-    return PlotData(a.part.name, a.gripper.name, float(min_overlap), panels, len(keys))
+                            cols["overlap_b"][rows], np.asarray(cols["collision"][rows], dtype=np.int64)))
+    panels.sort(key=lambda x: (-x.reachable, -x.count, x.pair, x.reversed))
+    bodied = a.gripper.body is not None
+    reachable = int((np.asarray(cols["collision"]) == 0).sum()) if bodied else None
+    return PlotData(a.part.name, a.gripper.name, float(min_overlap), panels, len(keys), reachable)
 
 
 def spread_out(points: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
@@ -183,8 +231,24 @@ def _path(rings):
 
 def _panel_title(p: Panel, n_drawn: int) -> str:
     way = ", finger A on b" if p.reversed else ""
-    return (f"pair {p.pair} (surfaces {p.surface_a}/{p.surface_b}{way}, width {p.separation:.4g} mm)\n"
-            f"{p.count} grasps at {len(p.centres)} centres, {n_drawn} footprints drawn")
+    head = f"pair {p.pair} (surfaces {p.surface_a}/{p.surface_b}{way}, width {p.separation:.4g} mm)\n"
+    if p.bodied:
+        return head + (f"{p.reachable} reachable of {p.count} grasps at {len(p.centres)} centres, "
+                       f"{n_drawn} footprints drawn\n{_colliding_note(p)}")
+    return head + f"{p.count} grasps at {len(p.centres)} centres, {n_drawn} footprints drawn"
+
+
+def _colliding_note(p: Panel) -> str:
+    """How many grasps collide, and which volumes their bodies hit
+    (``"2598 collide: palm 2598, finger A 3"``; a grasp may hit several)."""
+    from .body import FINGER_A, FINGER_B, PALM
+
+    hit = p.collision[p.collision > 0]
+    if not len(hit):
+        return "no grasp's body meets the part"
+    parts = [(name, int(((hit & bit) != 0).sum())) for name, bit in
+             (("palm", PALM), ("finger A", FINGER_A), ("finger B", FINGER_B))]
+    return f"{len(hit)} collide: " + ", ".join(f"{name} {n}" for name, n in parts if n)
 
 
 def draw_panel(ax, p: Panel, max_footprints: int) -> None:
@@ -194,11 +258,28 @@ def draw_panel(ax, p: Panel, max_footprints: int) -> None:
                            lw=1.2, zorder=1, label="face A"))
     ax.add_patch(PathPatch(_path(p.region_b.rings), facecolor="none", edgecolor=FACE_B_EDGE,
                            lw=1.2, ls=(0, (5, 3)), zorder=2, label="face B (projected)"))
-    cx, cy = p.centres.T
-    ax.plot(cx, cy, "o", ms=2.2, mfc="none", mec=CENTRE_COLOUR, mew=0.6, zorder=5.5,
-            label="grasp centres")
     jaw_size = float(min(np.ptp(p.jaw_a, axis=0)))
-    p.drawn = pick_footprints(p.placements, max_footprints, min_distance=jaw_size)
+    if p.bodied:
+        every, some, none = p.centre_split()
+        if len(every):
+            ax.plot(*every.T, "o", ms=2.6, mfc=REACHABLE_RGB, mec=REACHABLE_RGB, mew=0.5,
+                    zorder=5.5, label="reachable at every angle")
+        if len(some):
+            ax.plot(*some.T, "o", ms=2.6, mfc="none", mec=REACHABLE_RGB, mew=0.7,
+                    zorder=5.5, label="reachable at some angles")
+        if len(none):
+            ax.plot(*none.T, "x", ms=2.8, color=COLLIDING_RGB, mew=0.7, zorder=5.4,
+                    label="colliding at every angle")
+        # footprints of reachable grasps only
+        free = np.flatnonzero(p.free)
+        p.drawn = ([int(free[i]) for i in pick_footprints(p.placements[free], max_footprints,
+                                                          min_distance=jaw_size)]
+                   if len(free) else [])
+    else:
+        cx, cy = p.centres.T
+        ax.plot(cx, cy, "o", ms=2.2, mfc="none", mec=CENTRE_COLOUR, mew=0.6, zorder=5.5,
+                label="grasp centres")
+        p.drawn = pick_footprints(p.placements, max_footprints, min_distance=jaw_size)
     feet_a = [place(p.jaw_a, p.placements[i]) for i in p.drawn]
     feet_b = [place(p.jaw_b, p.placements[i]) for i in p.drawn]
     # one patch per face for the union of the drawn jaws' intersections: overlapping
@@ -280,6 +361,8 @@ def plot_grasps(
     w = 7.0 if n == 1 else 4.8
     h = (w - 0.9) * ratio + 0.8  # the panel's title and axis labels
     legend_in, title_in = 0.8, 0.6  # inches kept for the legend and the title
+    if data.bodied:  # a third line in each panel's title, a third row of legend entries
+        h, legend_in = h + 0.15, 1.0
     fig, axes = plt.subplots(nrows, ncols, figsize=(max(w * ncols, 7.0), h * nrows + legend_in + title_in),
                              squeeze=False)
     try:
@@ -289,10 +372,20 @@ def plot_grasps(
             ax.set_visible(False)
         shown = sum(p.count for p in panels)
         what = f"{n} pairs" if n > 1 else f"pair {panels[0].pair}"
+        if data.bodied:
+            reach = sum(p.reachable for p in panels)
+            line = f"{what}: {reach} reachable (collision-free) of {shown} grasps"
+            if shown < data.total:
+                line += f" · the part: {data.reachable} of {data.total}"
+        else:
+            line = f"{what}: {shown} of the part's {data.total} grasps at this threshold"
         fig.suptitle(
             f"{data.part} · gripper {data.gripper} · ≥ {min_overlap:g} % overlap on both faces\n"
-            f"{what}: {shown} of the part's {data.total} grasps at this threshold", fontsize=11)
-        handles, labels = axes.ravel()[0].get_legend_handles_labels()
+            f"{line}", fontsize=11)
+        if data.bodied:
+            handles, labels = _legend_entries(axes.ravel()[:n])
+        else:
+            handles, labels = axes.ravel()[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
         height = fig.get_figheight()
         fig.tight_layout(rect=(0, legend_in / height, 1, 1 - title_in / height))
@@ -306,6 +399,23 @@ def plot_grasps(
         plt.close(fig)
     data.panels = panels
     return data
+
+
+#: the order of the legend's entries for a gripper with a body
+_LEGEND_ORDER = ("face A", "face B (projected)", "reachable at every angle", "reachable at some angles",
+                 "colliding at every angle", "jaw ∩ face A", "jaw ∩ face B", "jaw footprint (tick: approach)")
+
+
+def _legend_entries(axes) -> tuple[list, list]:
+    """Legend handles and labels of all panels, each label once (a panel may lack some
+    marker kinds or footprints), in :data:`_LEGEND_ORDER`."""
+    got: dict[str, object] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            got.setdefault(lab, h)
+    rank = {lab: i for i, lab in enumerate(_LEGEND_ORDER)}
+    labels = sorted(got, key=lambda x: rank.get(x, len(rank)))
+    return [got[x] for x in labels], labels
 
 
 # --- the 3-D scene -------------------------------------------------------------------------
@@ -349,21 +459,64 @@ def _colour(k: int, n: int) -> list[int]:
     return [int(255 * r), int(255 * g), int(255 * b), 255]
 
 
-def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap: float = 100.0):
+def prism(corners: np.ndarray):
+    """A closed mesh of one body volume from its corners ``(2m, 3)`` (the convex footprint
+    at ``y_lo``, then at ``y_hi``: :meth:`gripdb.body.Volume.corners`), vertices kept in
+    that order.  Returns ``(vertices, faces)`` wound outwards."""
+    c = np.asarray(corners, dtype=np.float64)
+    m = len(c) // 2
+    i = np.arange(1, m - 1)
+    fan = np.column_stack([np.zeros(m - 2, dtype=np.int64), i, i + 1])
+    i = np.arange(m)
+    j = (i + 1) % m
+    # a counter-clockwise (u, v) footprint maps to x-z with its normal along -y: the y_lo
+    # cap as is, the y_hi cap reversed; the sides follow
+    faces = np.concatenate([fan, fan[:, ::-1] + m, np.column_stack([i, j + m, j]),
+                            np.column_stack([i, i + m, j + m])])
+    return c, faces
+
+
+def body_vertices(body, jaw_a: np.ndarray, jaw_b: np.ndarray, grasp: dict,
+                  opening_max: float) -> list[np.ndarray]:
+    """The corners of the body's volumes (finger A's and finger B's sweeps from pre-grasp
+    to contact, the palm) at one query record, in the part's frame: a list of ``(2m, 3)``."""
+    from .body import effective_clearance
+
+    w = float(grasp["width"])
+    c = float(effective_clearance(body, w, opening_max))
+    pose = np.asarray(grasp["pose"], dtype=np.float64)
+    return [v @ pose[:3, :3].T + pose[:3, 3] for v in body.corners(jaw_a, jaw_b, w, c)]
+
+
+def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap: float = 100.0,
+                body: bool = False):
     """The part's mesh (geometry ``part``) and, for each of ``grasps`` (query records,
-    best first), plates ``grasp_<k>_a`` and ``grasp_<k>_b`` on its two contact polygons."""
+    best first), plates ``grasp_<k>_a`` and ``grasp_<k>_b`` on its two contact polygons;
+    with ``body``, also ``grasp_<k>_body``: the gripper's volumes (:func:`body_vertices`)
+    as one semi-transparent mesh."""
     import trimesh
+
+    from .body import GripperBody
 
     with store.read() as s:
         answering = reads.answering_runs(s, part, gripper)
         reads.check_threshold(answering, min_overlap)
-        vertices, faces = repo.mesh_from_blob(answering[-1].part.mesh)
+        a = answering[-1]
+        vertices, faces = repo.mesh_from_blob(a.part.mesh)
+        grip = a.gripper
+        if body and grip.body is None:
+            raise SettingsError(f"gripper {grip.name!r} has no body to draw",
+                                hint="drop --body, or give the gripper fingers and a palm")
+        gbody = GripperBody.from_definition(grip.body) if body else None
+        jaw_a = np.asarray(grip.jaw_a, dtype=np.float64)
+        jaw_b = jaw_a if grip.jaw_b is None else np.asarray(grip.jaw_b, dtype=np.float64)
+        opening_max = float(grip.opening_max)
     scene = trimesh.Scene()
-    body = trimesh.Trimesh(vertices, faces, process=False)
-    body.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+    solid = trimesh.Trimesh(vertices, faces, process=False)
+    solid.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
         name="part", baseColorFactor=[190, 195, 205, 255], metallicFactor=0.1, roughnessFactor=0.7,
         doubleSided=True))
-    scene.add_geometry(body, geom_name="part", node_name="part")
+    scene.add_geometry(solid, geom_name="part", node_name="part")
     for k, g in enumerate(grasps):
         y = np.asarray(g["pose"], dtype=np.float64)[:3, 1]  # closing direction of finger A
         colour = _colour(k, len(grasps))
@@ -374,18 +527,31 @@ def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap:
                 name=f"grasp_{k}", baseColorFactor=colour, metallicFactor=0.0, roughnessFactor=0.6))
             name = f"grasp_{k}_{side}"
             scene.add_geometry(mesh, geom_name=name, node_name=name)
+        if gbody is not None:
+            vs, fs, n = [], [], 0
+            for corners in body_vertices(gbody, jaw_a, jaw_b, g, opening_max):
+                v, f = prism(corners)
+                vs.append(v)
+                fs.append(f + n)
+                n += len(v)
+            mesh = trimesh.Trimesh(np.concatenate(vs), np.concatenate(fs), process=False)
+            mesh.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+                name=f"grasp_{k}_body", baseColorFactor=colour[:3] + [BODY_ALPHA], metallicFactor=0.0,
+                roughnessFactor=0.8, alphaMode="BLEND", doubleSided=True))
+            name = f"grasp_{k}_body"
+            scene.add_geometry(mesh, geom_name=name, node_name=name)
     return scene
 
 
 def export_scene(store, part: str, gripper: str, out: str, grasps: list[dict],
-                 min_overlap: float = 100.0) -> list[dict]:
+                 min_overlap: float = 100.0, body: bool = False) -> list[dict]:
     """Write :func:`build_scene` to ``out``: ``.glb`` (binary glTF) or ``.html`` (trimesh's
     three.js viewer, with three.js and the scene inlined: no network needed)."""
     ext = out.rsplit(".", 1)[-1].lower() if "." in out else ""
     if ext not in ("glb", "html"):
         raise SettingsError(f"cannot write a scene as {ext or 'a file without extension'!r}",
                             hint="use .glb or .html")
-    scene = build_scene(store, part, gripper, grasps, min_overlap)
+    scene = build_scene(store, part, gripper, grasps, min_overlap, body=body)
     if ext == "glb":
         write_atomic(out, scene.export(file_type="glb"))
     else:

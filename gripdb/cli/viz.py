@@ -13,7 +13,8 @@ def add_commands(cli: click.Group) -> None:
     @click.argument("part")
     @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
     @click.option("--pair", type=int, default=None,
-                  help="Face pair to draw [default: the pair with the most grasps at the threshold].")
+                  help="Face pair to draw [default: the pair with the most grasps at the threshold; "
+                       "for a gripper with a body, the most collision-free ones].")
     @click.option("--all-pairs", is_flag=True, help="One panel per pair with grasps at the threshold.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True,
                   help="Overlap on both faces, percent of the jaw.")
@@ -25,7 +26,11 @@ def add_commands(cli: click.Group) -> None:
     @click.pass_obj
     def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output):
         """Draw PART's stored grasps for one gripper, face pair by face pair (like the
-        paper's Fig. 6): faces, grasp centres, jaw footprints, jaw-face intersections (red)."""
+        paper's Fig. 6): faces, grasp centres, jaw footprints, jaw-face intersections (red).
+
+        For a gripper with a body, centres are marked by whether the body meets the part:
+        green dots (every angle collision-free), green rings (some angles), grey crosses
+        (none); footprints are drawn for collision-free grasps only."""
         from .. import api
         from ..errors import SettingsError
 
@@ -38,8 +43,11 @@ def add_commands(cli: click.Group) -> None:
                            min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi)
         if not obj.quiet:
             pairs = ", ".join(str(p.pair) for p in data.panels)
-            click.echo(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, "
-                       f"{sum(p.count for p in data.panels)} grasps", err=True)
+            n = sum(p.count for p in data.panels)
+            what = (f"{sum(p.reachable for p in data.panels)} reachable of {n} grasps" if data.bodied
+                    else f"{n} grasps")
+            click.echo(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what}",
+                       err=True)
 
     @cli.command("export-scene")
     @click.argument("part")
@@ -47,18 +55,27 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--top", type=int, default=20, show_default=True, help="Best N grasps to show.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True,
                   help="Overlap on both faces, percent of the jaw.")
+    @click.option("--body", is_flag=True,
+                  help="Also draw the gripper's body at each grasp (each finger's sweep from "
+                       "pre-grasp to contact, and the palm; semi-transparent, one mesh "
+                       "grasp_<k>_body per grasp).  Needs a gripper with a body.")
+    @click.option("--include-colliding", is_flag=True,
+                  help="For a gripper with a body: show the best grasps whether or not the body "
+                       "meets the part [default: collision-free grasps only].")
     @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
                   help="Scene file: .glb (binary glTF) or .html (self-contained three.js viewer).")
     @click.pass_obj
-    def export_scene_cmd(obj, part, gripper, top, min_overlap, output):
+    def export_scene_cmd(obj, part, gripper, top, min_overlap, body, include_colliding, output):
         """Write PART's mesh with its best grasps' contact polygons as thin plates on both
-        faces (mm)."""
+        faces (mm), and with --body the gripper's fingers and palm at each."""
         from .. import api
 
         _check_ext(output, ("glb", "html"))
-        grasps = api.export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap)
+        grasps = api.export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap,
+                                  body=body, include_colliding=include_colliding)
         if not obj.quiet:
-            click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates)",
+            extra = f", {len(grasps)} bodies" if body else ""
+            click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates{extra})",
                        err=True)
 
 
