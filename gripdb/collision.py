@@ -100,6 +100,7 @@ import numpy as np
 
 from .body import GripperBody, Volume, effective_clearance
 from .contours import Frame
+from .geometry import signed_areas
 
 try:
     from . import _collisionkernel as _ck
@@ -597,7 +598,7 @@ def _clip_project(tris: np.ndarray, z0: float, z1: float) -> tuple[np.ndarray, n
         keep = m.sum(axis=1) >= 3
         p, m = p[keep], m[keep]
         parts.append((p[:, :, :2], m))
-    whole_area = _shoelace(whole)
+    whole_area = signed_areas(whole)
     rings = [whole[np.abs(whole_area) > 0]]
     flips = [whole_area[np.abs(whole_area) > 0] < 0]
     pts_list, size_list = [], []
@@ -606,7 +607,7 @@ def _clip_project(tris: np.ndarray, z0: float, z1: float) -> tuple[np.ndarray, n
     pts_list.append(w.reshape(-1, 2))
     size_list.append(np.full(len(w), 3, dtype=np.int32))
     for p, m in parts:
-        a = _shoelace(p)  # duplicates (filled slots) add nothing
+        a = signed_areas(p)  # duplicates (filled slots) add nothing
         ok = np.abs(a) > 0
         p, m, a = p[ok], m[ok], a[ok]
         flip = a < 0
@@ -615,13 +616,6 @@ def _clip_project(tris: np.ndarray, z0: float, z1: float) -> tuple[np.ndarray, n
         pts_list.append(p[m])
         size_list.append(m.sum(axis=1).astype(np.int32))
     return np.concatenate(pts_list), np.concatenate(size_list)
-
-
-def _shoelace(poly: np.ndarray) -> np.ndarray:
-    """Signed areas of polygons ``(n, m, 2)``."""
-    x, y = poly[..., 0], poly[..., 1]
-    return 0.5 * (np.einsum("ij,ij->i", x, np.roll(y, -1, axis=1))
-                  - np.einsum("ij,ij->i", np.roll(x, -1, axis=1), y))
 
 
 def erode_convex(poly: np.ndarray, d: float) -> np.ndarray:
@@ -648,7 +642,7 @@ def erode_convex(poly: np.ndarray, d: float) -> np.ndarray:
             if (sp >= 0) != (sq >= 0):
                 keep.append(p + (sp / (sp - sq)) * (q - p))
         out = np.array(keep).reshape(-1, 2)
-    if len(out) < 3 or abs(_shoelace(out[None])[0]) <= 0:
+    if len(out) < 3 or abs(signed_areas(out[None])[0]) <= 0:
         return np.zeros((0, 2))
     return out
 
@@ -698,24 +692,11 @@ _BACKEND = None
 def _areas(pts: np.ndarray, sizes: np.ndarray, foot: np.ndarray, placements: np.ndarray) -> np.ndarray:
     """``∫ winding`` of the ring set over the footprint at each placement (fast kernel)."""
     global _BACKEND
-    from .clipping.fast import FastBackend, _kernel
-
-    pl = np.ascontiguousarray(placements, dtype=np.float64).reshape(-1, 3)
-    out = np.zeros(len(pl))
-    if len(pl) == 0 or len(sizes) == 0:
-        return out
-    kernel = _kernel()
-    if kernel is None:  # a checkout without the compiled kernel: the pure-Python oracle
-        from .clipping.vatti import VattiBackend
-        from .geometry import Region
-
-        rings = np.split(pts, np.cumsum(sizes)[:-1])
-        return VattiBackend().overlap_areas(Region(rings=rings), foot, pl)
     if _BACKEND is None:
+        from .clipping.fast import FastBackend
+
         _BACKEND = FastBackend()
-    traps, box, area, (cw, ch, rw, rh) = _BACKEND._jaw(foot)
-    kernel.overlap_areas(pts, sizes, pl, traps, box, area, cw, ch, rw, rh, out)
-    return out
+    return _BACKEND.ring_overlap_areas(pts, sizes, foot, placements)
 
 
 def _bins(z_lo: np.ndarray, z_hi: np.ndarray, width: float, max_bins: int | None) -> np.ndarray | None:

@@ -25,6 +25,13 @@ def signed_area(ring: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
+def signed_areas(polys: np.ndarray) -> np.ndarray:
+    """:func:`signed_area` of many polygons of ``m`` vertices each: ``(n, m, 2)`` → ``(n,)``."""
+    x, y = polys[..., 0], polys[..., 1]
+    return 0.5 * (np.einsum("ij,ij->i", x, np.roll(y, -1, axis=1))
+                  - np.einsum("ij,ij->i", np.roll(x, -1, axis=1), y))
+
+
 def orient(ring: np.ndarray, ccw: bool = True) -> np.ndarray:
     """Return ``ring`` running counter-clockwise (``ccw=True``) or clockwise."""
     ring = np.asarray(ring, dtype=np.float64)

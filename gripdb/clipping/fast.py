@@ -189,11 +189,20 @@ class FastBackend(ClippingBackend):
         return got
 
     def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
+        pts, sizes = ring_arrays(region)
+        return self.ring_overlap_areas(pts, sizes, jaw, placements)
+
+    def ring_overlap_areas(self, pts: np.ndarray, sizes: np.ndarray, jaw: np.ndarray,
+                           placements: np.ndarray) -> np.ndarray:
+        """:meth:`overlap_areas` for rings given as the kernel takes them (see
+        :func:`ring_arrays`).  The integral is linear in the rings, so rings that overlap
+        give ``∫ winding`` over the placed jaw (the collision check's shadows use that)."""
         pl = np.ascontiguousarray(placements, dtype=np.float64).reshape(-1, 3)
         out = np.zeros(len(pl))
-        pts, sizes = ring_arrays(region)
         if len(pl) == 0 or not len(sizes):
             return out
         traps, box, area, (cw, ch, rw, rh) = self._jaw(np.asarray(jaw, dtype=np.float64))
-        _kernel().overlap_areas(pts, sizes, pl, traps, box, area, cw, ch, rw, rh, out)
+        _kernel().overlap_areas(np.ascontiguousarray(pts, dtype=np.float64),
+                                np.ascontiguousarray(sizes, dtype=np.int32), pl, traps, box, area,
+                                cw, ch, rw, rh, out)
         return out
