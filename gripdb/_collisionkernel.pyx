@@ -9,7 +9,7 @@ fixed cost, more than the kernel spends on it.  The arithmetic is the numpy vers
 
 import numpy as np
 
-from libc.math cimport INFINITY
+from libc.math cimport INFINITY, fabs, rint, sqrt
 
 ctypedef long long i64
 
@@ -485,3 +485,277 @@ def orient(const double[::1] z, const double[:, ::1] g_normal, const double[::1]
                 dn_hi = max(dn_hi, hi)
                 dn_lo = min(dn_lo, lo)
     return gzmin_a, gzmax_a, gsign_a, loose_a[:nl].copy(), lsign_a[:nl].copy(), (up_hi, dn_hi, up_lo, dn_lo)
+
+
+def closed_twins(const double[:, ::1] vertices, const i64[:, ::1] faces):
+    """A mesh's closedness check and per-triangle data (the part's set-up, with
+    :func:`plane_groups`): ``None`` when some directed edge ``a -> b`` (edge ``3t + k`` runs
+    from corner ``k`` to corner ``k + 1`` of triangle ``t``) is not the only ``a -> b`` or
+    has not exactly one reverse ``b -> a``; else ``(twin (3f,), tn (f, 3), tc (f, 3, 3))``:
+    each edge's reverse twin, the triangles' cross products and their corners relative to
+    vertex 0 (the arithmetic of the numpy version, operation for operation)."""
+    cdef i64 nf = faces.shape[0], nv = vertices.shape[0], e, a, b, t, k, j
+    if nf < 4:
+        return None
+    cdef i64[::1] pf = <i64[:3 * nf]> &faces[0, 0]
+    # open addressing on the directed edge (a, b): a table of at least twice the edges
+    cdef i64 cap = 1, mask, slot, kk
+    while cap < 6 * nf:
+        cap <<= 1
+    mask = cap - 1
+    tkey_a = np.full(cap, -1, dtype=np.int64)
+    tval_a = np.empty(cap, dtype=np.int64)
+    cdef i64[::1] tkey = tkey_a
+    cdef i64[::1] tval = tval_a
+    for e in range(3 * nf):
+        a = pf[e]
+        b = pf[e + 1] if e % 3 != 2 else pf[e - 2]
+        kk = a * nv + b
+        slot = <i64>((<unsigned long long>kk * 0x9E3779B97F4A7C15ULL) >> 20) & mask
+        while tkey[slot] >= 0:
+            if tkey[slot] == kk:  # a second a -> b
+                return None
+            slot = (slot + 1) & mask
+        tkey[slot] = kk
+        tval[slot] = e
+    twin_a = np.empty(3 * nf, dtype=np.int64)
+    cdef i64[::1] twin = twin_a
+    for e in range(3 * nf):
+        a = pf[e]
+        b = pf[e + 1] if e % 3 != 2 else pf[e - 2]
+        kk = b * nv + a
+        slot = <i64>((<unsigned long long>kk * 0x9E3779B97F4A7C15ULL) >> 20) & mask
+        while True:
+            if tkey[slot] == kk:
+                twin[e] = tval[slot]
+                break
+            if tkey[slot] < 0:  # no b -> a
+                return None
+            slot = (slot + 1) & mask
+    tc_a = np.empty((nf, 3, 3))
+    tn_a = np.empty((nf, 3))
+    cdef double[:, :, ::1] tc = tc_a
+    cdef double[:, ::1] tn = tn_a
+    cdef double u0, u1, u2, w0, w1, w2
+    for t in range(nf):
+        for k in range(3):
+            for j in range(3):
+                tc[t, k, j] = vertices[faces[t, k], j] - vertices[0, j]
+        u0 = tc[t, 1, 0] - tc[t, 0, 0]
+        u1 = tc[t, 1, 1] - tc[t, 0, 1]
+        u2 = tc[t, 1, 2] - tc[t, 0, 2]
+        w0 = tc[t, 2, 0] - tc[t, 0, 0]
+        w1 = tc[t, 2, 1] - tc[t, 0, 1]
+        w2 = tc[t, 2, 2] - tc[t, 0, 2]
+        tn[t, 0] = u1 * w2 - u2 * w1
+        tn[t, 1] = u2 * w0 - u0 * w2
+        tn[t, 2] = u0 * w1 - u1 * w0
+    return twin_a, tn_a, tc_a
+
+
+cdef inline double _dot3(double a0, double a1, double a2, double b0, double b1, double b2) noexcept nogil:
+    cdef double s = 0.0
+    s += a0 * b0
+    s += a1 * b1
+    s += a2 * b2
+    return s
+
+
+def plane_groups(const i64[:, ::1] faces, const i64[::1] twin, const double[:, ::1] tn,
+                 const double[:, :, ::1] tc, i64 nv, double nq_inv, double oq_inv, i64 chain_min):
+    """A closed mesh's plane groups and their rings (``collision._Groups``'s fields, in
+    ``_Groups``' order from ``tri_normal``), or ``None`` when a group's rounded normals
+    disagree (a hash collision: the caller splits).  Triangles are keyed by their rounded
+    unit normal and plane offset (hashed), sorted by key then index; a group of more than
+    ``chain_min`` triangles has its boundary edges (twin in another group, ascending) strung
+    into rings -- at a vertex the k-th edge coming in is followed by the k-th going out, a
+    ring starts after its smallest edge and ends with it, rings by smallest edge -- and a
+    smaller one keeps its triangles as rings."""
+    cdef i64 nf = faces.shape[0], t, k, i, j, g, n_ok = 0, ng, e, a, b, m, r0, nr, nvid, cur
+    cdef double l
+    cdef unsigned long long h
+    cdef long long NOAREA = (1 << 40) - 1
+    ln_a = np.empty(nf)
+    n_a = np.empty((nf, 3))
+    q_a = np.empty((nf, 3), dtype=np.int64)
+    key_a = np.empty(nf, dtype=np.int64)
+    cdef double[::1] ln = ln_a
+    cdef double[:, ::1] n = n_a
+    cdef i64[:, ::1] q = q_a
+    cdef i64[::1] key = key_a
+    cdef i64 off
+    for t in range(nf):
+        l = sqrt(_dot3(tn[t, 0], tn[t, 1], tn[t, 2], tn[t, 0], tn[t, 1], tn[t, 2]))
+        ln[t] = l
+        if not l > 0:
+            l = 1.0
+        else:
+            n_ok += 1
+        for k in range(3):
+            n[t, k] = tn[t, k] / l
+            q[t, k] = <i64>rint(n[t, k] * nq_inv) + (1 << 20)
+        off = <i64>rint(_dot3(n[t, 0], n[t, 1], n[t, 2], tc[t, 0, 0], tc[t, 0, 1], tc[t, 0, 2]) * oq_inv)
+        h = <unsigned long long>((q[t, 0] << 42) | (q[t, 1] << 21) | q[t, 2]) * 0x9E3779B97F4A7C15ULL
+        h = (h ^ <unsigned long long>off) * 0xBF58476D1CE4E5B9ULL
+        key[t] = <i64>(h >> 24)
+        if not ln[t] > 0:
+            key[t] = NOAREA
+    if nf < (1 << 22):  # key * nf + index fits in 62 bits
+        order_a = np.sort(key_a * nf + np.arange(nf)) % nf
+    else:
+        order_a = np.argsort(key_a, kind="stable")
+    cdef i64[::1] order = order_a
+    new_a = np.empty(nf, dtype=np.uint8)
+    cdef unsigned char[::1] new = new_a
+    new[0] = 1
+    for i in range(1, nf):
+        new[i] = key[order[i]] != key[order[i - 1]]
+    if n_ok < nf:
+        for i in range(n_ok):
+            if key[order[i]] == NOAREA:
+                new[n_ok] = 1
+                break
+    tsg_a = np.empty(n_ok, dtype=np.int64)
+    cdef i64[::1] tsg = tsg_a
+    g = -1
+    for i in range(n_ok):
+        g += new[i]
+        tsg[i] = g
+    ng = g + 1
+    tri_order_a = order_a[:n_ok].copy()
+    cdef i64[::1] tri_order = tri_order_a
+    grp_a = np.full(nf, -1, dtype=np.int64)
+    cdef i64[::1] grp = grp_a
+    g_nt_a = np.zeros(ng, dtype=np.int64)
+    g_first_a = np.empty(ng, dtype=np.int64)
+    cdef i64[::1] g_nt = g_nt_a
+    cdef i64[::1] g_first = g_first_a
+    for i in range(n_ok):
+        t = tri_order[i]
+        g = tsg[i]
+        grp[t] = g
+        if new[i]:
+            g_first[g] = t
+        g_nt[g] += 1
+    g_normal_a = np.empty((ng, 3))
+    cdef double[:, ::1] g_normal = g_normal_a
+    for g in range(ng):
+        for k in range(3):
+            g_normal[g, k] = n[g_first[g], k]
+    for i in range(n_ok):  # the facing test relies on a group's normals agreeing
+        t = tri_order[i]
+        j = g_first[tsg[i]]
+        if q[t, 0] != q[j, 0] or q[t, 1] != q[j, 1] or q[t, 2] != q[j, 2]:
+            return None
+    g_dev_a = np.zeros(ng)
+    cdef double[::1] g_dev = g_dev_a
+    cdef double d_g, dk
+    g_tstart_a = np.empty(ng, dtype=np.int64)
+    cdef i64[::1] g_tstart = g_tstart_a
+    i = 0
+    for g in range(ng):
+        g_tstart[g] = i
+        i += g_nt[g]
+    for g in range(ng):
+        if g_nt[g] <= chain_min:
+            continue
+        j = g_first[g]
+        d_g = _dot3(g_normal[g, 0], g_normal[g, 1], g_normal[g, 2], tc[j, 0, 0], tc[j, 0, 1], tc[j, 0, 2])
+        for i in range(g_tstart[g], g_tstart[g] + g_nt[g]):
+            t = tri_order[i]
+            for k in range(3):
+                dk = fabs(_dot3(g_normal[g, 0], g_normal[g, 1], g_normal[g, 2],
+                                tc[t, k, 0], tc[t, k, 1], tc[t, k, 2]) - d_g)
+                if dk > g_dev[g]:
+                    g_dev[g] = dk
+    # rings, group by group: at most 3 vertices per triangle
+    cdef i64[::1] pf = <i64[:3 * nf]> &faces[0, 0]
+    vids_a = np.empty(3 * n_ok, dtype=np.int64)
+    eids_a = np.empty(3 * n_ok, dtype=np.int64)
+    vg_a = np.empty(3 * n_ok, dtype=np.int64)
+    sizes_a = np.empty(3 * n_ok, dtype=np.int32)
+    rg_a = np.empty(3 * n_ok, dtype=np.int64)
+    g_nv_a = np.zeros(ng, dtype=np.int64)
+    g_vstart_a = np.zeros(ng, dtype=np.int64)
+    cdef i64[::1] vids = vids_a
+    cdef i64[::1] eids = eids_a
+    cdef i64[::1] vg = vg_a
+    cdef int[::1] sizes = sizes_a
+    cdef i64[::1] rg = rg_a
+    cdef i64[::1] g_nv = g_nv_a
+    cdef i64[::1] g_vstart = g_vstart_a
+    head_a = np.full(nv, -1, dtype=np.int64)  # per vertex: first unused out-edge (local id)
+    tail_a = np.full(nv, -1, dtype=np.int64)
+    cdef i64[::1] head = head_a
+    cdef i64[::1] tail = tail_a
+    be_a = np.empty(3 * n_ok, dtype=np.int64)  # a group's boundary edges, ascending
+    lnk_a = np.empty(3 * n_ok, dtype=np.int64)  # out-list links, then the successor
+    seen_a = np.zeros(3 * n_ok, dtype=np.uint8)
+    cdef i64[::1] be = be_a
+    cdef i64[::1] lnk = lnk_a
+    cdef i64[::1] nxt = np.empty(3 * n_ok, dtype=np.int64)
+    cdef unsigned char[::1] seen = seen_a
+    nvid = 0
+    nr = 0
+    for g in range(ng):
+        g_vstart[g] = nvid
+        if g_nt[g] <= chain_min:
+            for i in range(g_tstart[g], g_tstart[g] + g_nt[g]):
+                t = tri_order[i]
+                for k in range(3):
+                    vids[nvid] = faces[t, k]
+                    eids[nvid] = 3 * t + k
+                    vg[nvid] = g
+                    nvid += 1
+                sizes[nr] = 3
+                rg[nr] = g
+                nr += 1
+            g_nv[g] = nvid - g_vstart[g]
+            continue
+        m = 0
+        for i in range(g_tstart[g], g_tstart[g] + g_nt[g]):
+            t = tri_order[i]
+            for k in range(3):
+                e = 3 * t + k
+                if grp[twin[e] // 3] != g:
+                    be[m] = e
+                    m += 1
+        # triangles of a group are in ascending index order, so be[] ascends
+        for i in range(m):
+            a = pf[be[i]]
+            lnk[i] = -1
+            if head[a] < 0:
+                head[a] = i
+            else:
+                lnk[tail[a]] = i
+            tail[a] = i
+        for i in range(m):
+            e = be[i]
+            b = pf[e + 1] if e % 3 != 2 else pf[e - 2]
+            j = head[b]
+            head[b] = lnk[j]
+            nxt[i] = j
+        for i in range(m):
+            head[pf[be[i]]] = -1
+            seen[i] = 0
+        for i in range(m):
+            if seen[i]:
+                continue
+            r0 = nvid
+            cur = i
+            while True:
+                cur = nxt[cur]
+                seen[cur] = 1
+                vids[nvid] = pf[be[cur]]
+                eids[nvid] = be[cur]
+                vg[nvid] = g
+                nvid += 1
+                if cur == i:
+                    break
+            sizes[nr] = <int>(nvid - r0)
+            rg[nr] = g
+            nr += 1
+        g_nv[g] = nvid - g_vstart[g]
+    return (ln_a, grp_a, g_normal_a, g_dev_a, g_vstart_a, g_nv_a, g_nt_a, tri_order_a, tsg_a,
+            vids_a[:nvid].copy(), sizes_a[:nr].copy(), rg_a[:nr].copy(), vg_a[:nvid].copy(),
+            eids_a[:nvid].copy())

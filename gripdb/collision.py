@@ -369,124 +369,38 @@ class PartSolid:
         return np.ascontiguousarray(pts), np.ascontiguousarray(sizes)
 
 
-def _argsort_int(key: np.ndarray, bound: int) -> np.ndarray:
-    """``argsort`` of non-negative int64 keys below ``bound``: a plain sort of key and index
-    packed in one integer (several times faster than ``argsort``) when they fit."""
-    n = len(key)
-    if bound * n < 2 ** 62:
-        return np.sort(key * n + np.arange(n)) % n
-    return np.argsort(key, kind="stable")
-
-
 def _closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray | None, tuple | None]:
     """For a closed mesh, each directed edge's reverse twin ``(3f,)`` (edge ``3t + k`` runs
     from corner ``k`` to corner ``k + 1`` of triangle ``t``) and per-triangle data for the
-    plane groups; ``(None, None)`` when some edge is not shared by exactly two triangles in
-    opposite directions, or the signed volume is not positive."""
-    nf, nv = len(faces), len(vertices)
-    if nf < 4:
+    plane groups (cross products, corners relative to vertex 0); ``(None, None)`` when some
+    edge is not shared by exactly two triangles in opposite directions, or the signed volume
+    is not positive.  The edge check and the per-triangle data are one compiled call."""
+    got = _ck.closed_twins(vertices, faces)
+    if got is None:
         return None, None
-    a = faces.reshape(-1)
-    bf = np.empty_like(faces)
-    bf[:, :2], bf[:, 2] = faces[:, 1:], faces[:, 0]
-    b = bf.reshape(-1)
-    key = np.minimum(a, b) * nv + np.maximum(a, b)
-    order = _argsort_int(key, nv * nv)
-    ks = np.take(key, order)
-    e0, e1 = order[0::2], order[1::2]
-    if not (np.array_equal(ks[0::2], ks[1::2]) and np.all(ks[2::2] != ks[1:-1:2])
-            and np.array_equal(np.take(a, e0), np.take(b, e1))):
-        return None, None
-    twin = np.empty(3 * nf, dtype=np.int64)
-    twin[e0], twin[e1] = e1, e0
+    twin, tn, tc = got
     # corners relative to a vertex of the part (the volume's sign stays well conditioned)
-    t = np.take(vertices - vertices[0], faces, axis=0)
-    u, w = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    tn = np.empty((nf, 3))
-    tn[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
-    tn[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
-    tn[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-    if not np.einsum("ij,ij->", t[:, 0], tn) > 0:
+    if not np.einsum("ij,ij->", tc[:, 0], tn) > 0:
         return None, None
-    return twin, (tn, t, b)
+    return twin, (tn, tc)
 
 
 def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn: np.ndarray,
-                  tc: np.ndarray, ends: np.ndarray) -> _Groups:
-    """Group a closed mesh's triangles by plane; string each large group's boundary (edges
-    whose twin lies in another group) into rings.  ``tn``: the triangles' cross products,
-    ``tc``: their corners (shifted), ``ends``: each directed edge's end vertex."""
-    nf, nv = len(faces), len(vertices)
-    ln = np.sqrt(np.einsum("ij,ij->i", tn, tn))
-    ok = ln > 0
-    n = tn / np.where(ok, ln, 1.0)[:, None]
-    q = np.rint(n * (1.0 / _NORMAL_Q)).astype(np.int64) + (1 << 20)
-    off = np.rint(np.einsum("ij,ij->i", n, tc[:, 0]) * (1.0 / _OFFSET_Q)).astype(np.int64)
-    # one key per plane (a collision of two planes would only make one group of both:
-    # still a valid chain, and its triangles' facing is checked per frame)
-    with np.errstate(over="ignore"):  # multiplicative hashing wraps around on purpose
-        key = ((q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]).view(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
-        key = (key ^ off.view(np.uint64)) * np.uint64(0xBF58476D1CE4E5B9)
-    key = (key >> np.uint64(24)).astype(np.int64)  # the top 40 bits
-    key[~ok] = (1 << 40) - 1
-    order = _argsort_int(key, 1 << 40)
-    ks = np.take(key, order)
-    new = np.empty(nf, dtype=bool)
-    new[0] = True
-    np.not_equal(ks[1:], ks[:-1], out=new[1:])
-    n_ok = int(ok.sum())
-    if not ok.all() and np.any(ks[:n_ok] == (1 << 40) - 1):  # a plane hashed like "no area"
-        new[n_ok] = True
-    gid_sorted = np.cumsum(new) - 1
-    tri_order = order[:n_ok]  # zero-area triangles (sorted last) are in no group
-    tsg = gid_sorted[:n_ok]
-    ng = int(tsg[-1]) + 1 if n_ok else 0
-    grp = np.full(nf, -1, dtype=np.int64)
-    grp[tri_order] = tsg
-    first = np.flatnonzero(new[:n_ok])
-    g_first = np.take(tri_order, first)
-    g_nt = np.diff(np.append(first, n_ok))
-    g_normal = np.take(n, g_first, axis=0)
-    # the facing test relies on a group's normals agreeing to the rounding: check it
-    if not np.array_equal(np.take(q, tri_order, axis=0), np.repeat(np.take(q, g_first, axis=0), g_nt, axis=0)):
-        return _plane_groups_split(vertices, faces, twin, tn, tc, ends, grp, ok)
-    big = g_nt > _CHAIN_MIN
-    g_dev = np.zeros(ng)
-    if big.any():
-        # a large group's heights come from its boundary: allow for corners off its plane
-        bt = tri_order[big[tsg]]
-        bg = grp[bt]
-        d_g = np.einsum("ij,ij->i", g_normal, np.take(tc[:, 0], g_first, axis=0))
-        nb = np.take(g_normal, bg, axis=0)
-        dev = np.abs(np.stack([np.einsum("ij,ij->i", nb, tc[bt, k]) for k in range(3)], axis=1)
-                     - d_g[bg, None]).max(axis=1)
-        np.maximum.at(g_dev, bg, dev)
-    # small groups: their own triangles are their rings
-    small_t = tri_order[~big[tsg]]
-    s_vids, s_grp = np.take(faces, small_t, axis=0).reshape(-1), np.repeat(np.take(grp, small_t), 3)
-    s_eids = (3 * small_t[:, None] + np.arange(3)).reshape(-1)
-    # large groups: boundary edges (twin in another group), strung into rings
-    eg = np.repeat(grp, 3)
-    bnd = np.flatnonzero(big[np.maximum(eg, 0)] & (eg >= 0) & (np.take(eg, twin) != eg))
-    gb = np.take(eg, bnd)
-    b_vids, b_grp, b_sizes, b_srt = _string(np.take(faces.reshape(-1), bnd), np.take(ends, bnd), gb, nv)
-    b_eids = np.take(bnd, b_srt)
-    # all rings, group by group
-    vids = np.concatenate([s_vids, b_vids])
-    eids = np.concatenate([s_eids, b_eids])
-    vg = np.concatenate([s_grp, b_grp])
-    sizes = np.concatenate([np.full(len(small_t), 3, dtype=np.int32), b_sizes])
-    rg = np.concatenate([np.take(grp, small_t), b_grp[np.cumsum(b_sizes) - b_sizes]])
-    ro = np.argsort(rg, kind="stable")  # rings in group order
-    rstart = np.cumsum(sizes) - sizes
-    so = np.take(sizes, ro)
-    take = np.repeat(np.take(rstart, ro) - (np.cumsum(so) - so), so) + np.arange(len(vids))
-    vids, vg, eids = np.take(vids, take), np.take(vg, take), np.take(eids, take)
-    sizes, rg = so, np.take(rg, ro)
-    g_nv = np.bincount(vg, minlength=ng)
+                  tc: np.ndarray) -> _Groups:
+    """Group a closed mesh's triangles by plane (unit normal and offset, rounded and hashed);
+    string each large group's boundary (edges whose twin lies in another group) into rings:
+    one compiled call (:func:`gripdb._collisionkernel.plane_groups`).  ``tn``: the
+    triangles' cross products, ``tc``: their corners (shifted)."""
+    got = _ck.plane_groups(faces, twin, tn, tc, len(vertices), 1.0 / _NORMAL_Q, 1.0 / _OFFSET_Q,
+                           _CHAIN_MIN)
+    if got is None:  # a hash collision put two planes in one group
+        ln = np.sqrt(np.einsum("ij,ij->i", tn, tn))
+        return _plane_groups_split(vertices, faces, twin, tn, tc, None, None, ln > 0)
+    (ln, grp, g_normal, g_dev, g_vstart, g_nv, g_nt, tri_order, tsg, vids, sizes, rg, vg,
+     eids) = got
     return _Groups(
         tri_normal=tn, tri_norm=ln, tri_group=grp, g_normal=g_normal, g_dev=g_dev,
-        g_vstart=np.cumsum(g_nv) - g_nv, g_nv=g_nv, g_nt=g_nt, tri_order=tri_order,
+        g_vstart=g_vstart, g_nv=g_nv, g_nt=g_nt, tri_order=tri_order,
         tri_sorted_group=tsg, ring_vids=vids, ring_sizes=sizes, ring_group=rg, vert_group=vg,
         ring_eids=eids,
     )
@@ -509,41 +423,6 @@ def _plane_groups_split(vertices, faces, twin, tn, tc, ends, grp, ok) -> _Groups
         ring_sizes=np.full(ng, 3, dtype=np.int32), ring_group=np.arange(ng),
         vert_group=np.repeat(np.arange(ng), 3),
     )
-
-
-def _string(a: np.ndarray, b: np.ndarray, grp: np.ndarray, nv: int):
-    """String directed edges ``a -> b`` (each group's edges form closed chains) into rings:
-    vertex ids, their group and the ring sizes, group by group.  Where several edges of a
-    group leave one vertex any pairing is a valid chain (in- and out-degrees agree)."""
-    m = len(a)
-    if m == 0:
-        return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32),
-                np.zeros(0, dtype=np.int64))
-    bound = (int(grp.max()) + 1) * nv
-    out_order = _argsort_int(grp * nv + a, bound)
-    in_order = _argsort_int(grp * nv + b, bound)
-    nxt = np.empty(m, dtype=np.int64)
-    nxt[in_order] = out_order
-    idx = np.arange(m)
-    # each cycle's smallest member (pointer doubling), then every member's distance to it
-    rep, p = idx, nxt
-    while True:
-        r2 = np.minimum(rep, np.take(rep, p))
-        if np.array_equal(r2, rep):
-            break
-        rep, p = r2, np.take(p, p)
-    is_rep = rep == idx
-    dist = (~is_rep).astype(np.int64)
-    p = np.where(is_rep, idx, nxt)
-    while not np.array_equal(p, rep):
-        dist = dist + np.take(dist, p)
-        p = np.take(p, p)
-    # group, then cycle, then position along it (the smallest member last)
-    srt = _argsort_int((grp * m + rep) * m + (m - 1 - dist), (int(grp.max()) + 1) * m * m)
-    r = np.take(rep, srt)
-    start = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
-    sizes = np.diff(np.append(start, m)).astype(np.int32)
-    return np.take(a, srt), np.take(grp, srt), sizes, srt
 
 
 def _clip_plane(poly: np.ndarray, mask: np.ndarray, z: float, keep_above: bool):

@@ -435,3 +435,46 @@ def test_finger_mesh_needs_its_opening():
         BodyMesh.from_arrays(np.zeros((4, 3)))  # flat
     with pytest.raises(SettingsError):
         GripperBody.from_definition({"finger_thickness": 5, "bogus": 1})
+
+
+@pytest.mark.parametrize("name", ["object_1", "object_2", "object_3"])
+def test_part_setup_rings_are_the_group_boundaries(name):
+    """The compiled set-up: twins reverse their edges; each group's rings chain its edges
+    whose twin lies in another group (or its triangles, for a small group), each once."""
+    from gripdb.collision import _CHAIN_MIN
+    from gripdb.mesh import load_part
+
+    part = load_part(str(SAMPLES / f"{name}.stl"))
+    solid = PartSolid.from_part(part)
+    f = solid.faces
+    ends = np.roll(f, -1, axis=1).reshape(-1)
+    tw = solid._twin
+    assert np.array_equal(tw[tw], np.arange(3 * len(f)))
+    assert np.array_equal(f.reshape(-1)[tw], ends)
+    g = solid._groups
+    eg = np.repeat(g.tri_group, 3)
+    rstart = np.cumsum(g.ring_sizes) - g.ring_sizes
+    for r, (s, n) in enumerate(zip(rstart, g.ring_sizes, strict=True)):
+        e = g.ring_eids[s:s + n]
+        assert np.array_equal(g.ring_vids[s:s + n], f.reshape(-1)[e])
+        assert np.array_equal(ends[e], np.roll(g.ring_vids[s:s + n], -1))  # a closed chain
+        assert np.all(eg[e] == g.ring_group[r])
+    for k in range(len(g.g_nt)):
+        tris = g.tri_order[g.g_tstart[k]:g.g_tstart[k] + g.g_nt[k]]
+        assert np.all(g.tri_group[tris] == k)
+        edges = (3 * tris[:, None] + np.arange(3)).reshape(-1)
+        if g.g_nt[k] > _CHAIN_MIN:
+            edges = edges[eg[tw[edges]] != k]
+        got = g.ring_eids[g.g_vstart[k]:g.g_vstart[k] + g.g_nv[k]]
+        assert np.array_equal(np.sort(got), np.sort(edges))
+
+
+def test_closedness_of_broken_meshes():
+    v, f = mesh_of(cube([0, 0, 0], [10, 10, 10]))
+    assert PartSolid(v, f).closed
+    assert not PartSolid(v, f[:, ::-1]).closed  # wound inward
+    assert not PartSolid(v, f[1:]).closed  # a hole
+    assert not PartSolid(v, np.concatenate([f, f[:1]])).closed  # an edge used twice one way
+    flip = f.copy()
+    flip[0] = flip[0, ::-1]
+    assert not PartSolid(v, flip).closed  # inconsistently wound
