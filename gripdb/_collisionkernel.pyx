@@ -104,9 +104,9 @@ def slab_rings(double lo, double hi,
                const double[:, ::1] v2, const double[::1] z,
                const i64[::1] loose, const signed char[::1] loose_sign):
     """The ring set of the slab ``lo <= Z <= hi`` of a closed part (rotated coordinates):
-    ``(pts (n, 2), sizes (r,) int32, box (r, 4), above)`` -- ``above`` picks formula (A) of
-    the module docstring of :mod:`gripdb.collision` (else (B), whose winding is <= 0) -- or
-    ``None`` for an empty set.
+    ``(pts (n, 2), sizes (r,) int32, box (r, 4), above, total (4,))`` -- ``above`` picks
+    formula (A) of the module docstring of :mod:`gripdb.collision` (else (B), whose winding
+    is <= 0), ``total`` the rings' overall box -- or ``None`` for an empty set.
 
     Per group: its height range ``gzmin..gzmax``, facing ``gsign`` (0: its triangles are in
     ``loose`` with their own facing), its ring vertices' leaving edges ``g_vstart..+g_nv``
@@ -277,6 +277,7 @@ def slab_rings(double lo, double hi,
     # ring boxes
     box_a = np.empty((nr, 4))
     cdef double[:, ::1] box = box_a
+    cdef double tx0 = INFINITY, ty0 = INFINITY, tx1 = -INFINITY, ty1 = -INFINITY
     a0 = 0
     for r in range(nr):
         x0 = y0 = INFINITY
@@ -294,8 +295,12 @@ def slab_rings(double lo, double hi,
         box[r, 1] = y0
         box[r, 2] = x1
         box[r, 3] = y1
+        tx0 = min(tx0, x0)
+        ty0 = min(ty0, y0)
+        tx1 = max(tx1, x1)
+        ty1 = max(ty1, y1)
         a0 += sizes[r]
-    return pts_a[:nv], sizes_a[:nr], box_a, above
+    return pts_a[:nv], sizes_a[:nr], box_a, above, np.array([tx0, ty0, tx1, ty1])
 
 
 def cull(const double[:, ::1] pts, const int[::1] sizes, const double[:, ::1] box,
@@ -491,66 +496,72 @@ def closed_twins(const double[:, ::1] vertices, const i64[:, ::1] faces):
     """A mesh's closedness check and per-triangle data (the part's set-up, with
     :func:`plane_groups`): ``None`` when some directed edge ``a -> b`` (edge ``3t + k`` runs
     from corner ``k`` to corner ``k + 1`` of triangle ``t``) is not the only ``a -> b`` or
-    has not exactly one reverse ``b -> a``; else ``(twin (3f,), tn (f, 3), tc (f, 3, 3))``:
-    each edge's reverse twin, the triangles' cross products and their corners relative to
-    vertex 0 (the arithmetic of the numpy version, operation for operation)."""
+    has not exactly one reverse ``b -> a``; else ``(twin (3f,), tn (f, 3), t0 (f, 3))``:
+    each edge's reverse twin, the triangles' cross products (of their corners relative to
+    vertex 0) and their first corners relative to vertex 0 (the arithmetic of the numpy
+    version, operation for operation)."""
     cdef i64 nf = faces.shape[0], nv = vertices.shape[0], e, a, b, t, k, j
     if nf < 4:
         return None
     cdef i64[::1] pf = <i64[:3 * nf]> &faces[0, 0]
-    # open addressing on the directed edge (a, b): a table of at least twice the edges
-    cdef i64 cap = 1, mask, slot, kk
+    # open addressing on the directed edge (a, b): a table of edge ids (the key is read back
+    # from the faces), at least twice the edges
+    cdef i64 cap = 1, mask, slot, kk, c
+    cdef int shift = 64
     while cap < 6 * nf:
         cap <<= 1
+        shift -= 1
     mask = cap - 1
-    tkey_a = np.full(cap, -1, dtype=np.int64)
-    tval_a = np.empty(cap, dtype=np.int64)
-    cdef i64[::1] tkey = tkey_a
-    cdef i64[::1] tval = tval_a
+    table_a = np.full(cap, -1, dtype=np.int64)
+    cdef i64[::1] table = table_a
     for e in range(3 * nf):
         a = pf[e]
         b = pf[e + 1] if e % 3 != 2 else pf[e - 2]
         kk = a * nv + b
-        slot = <i64>((<unsigned long long>kk * 0x9E3779B97F4A7C15ULL) >> 20) & mask
-        while tkey[slot] >= 0:
-            if tkey[slot] == kk:  # a second a -> b
+        slot = <i64>((<unsigned long long>kk * 0x9E3779B97F4A7C15ULL) >> shift)
+        while table[slot] >= 0:
+            c = table[slot]
+            if pf[c] == a and (pf[c + 1] if c % 3 != 2 else pf[c - 2]) == b:  # a second a -> b
                 return None
             slot = (slot + 1) & mask
-        tkey[slot] = kk
-        tval[slot] = e
+        table[slot] = e
     twin_a = np.empty(3 * nf, dtype=np.int64)
     cdef i64[::1] twin = twin_a
     for e in range(3 * nf):
         a = pf[e]
         b = pf[e + 1] if e % 3 != 2 else pf[e - 2]
         kk = b * nv + a
-        slot = <i64>((<unsigned long long>kk * 0x9E3779B97F4A7C15ULL) >> 20) & mask
+        slot = <i64>((<unsigned long long>kk * 0x9E3779B97F4A7C15ULL) >> shift)
         while True:
-            if tkey[slot] == kk:
-                twin[e] = tval[slot]
-                break
-            if tkey[slot] < 0:  # no b -> a
+            c = table[slot]
+            if c < 0:  # no b -> a
                 return None
+            if pf[c] == b and (pf[c + 1] if c % 3 != 2 else pf[c - 2]) == a:
+                twin[e] = c
+                break
             slot = (slot + 1) & mask
-    tc_a = np.empty((nf, 3, 3))
+    t0_a = np.empty((nf, 3))
     tn_a = np.empty((nf, 3))
-    cdef double[:, :, ::1] tc = tc_a
+    cdef double[:, ::1] t0 = t0_a
     cdef double[:, ::1] tn = tn_a
-    cdef double u0, u1, u2, w0, w1, w2
+    cdef double u0, u1, u2, w0, w1, w2, c0, c1, c2
     for t in range(nf):
-        for k in range(3):
-            for j in range(3):
-                tc[t, k, j] = vertices[faces[t, k], j] - vertices[0, j]
-        u0 = tc[t, 1, 0] - tc[t, 0, 0]
-        u1 = tc[t, 1, 1] - tc[t, 0, 1]
-        u2 = tc[t, 1, 2] - tc[t, 0, 2]
-        w0 = tc[t, 2, 0] - tc[t, 0, 0]
-        w1 = tc[t, 2, 1] - tc[t, 0, 1]
-        w2 = tc[t, 2, 2] - tc[t, 0, 2]
+        c0 = vertices[faces[t, 0], 0] - vertices[0, 0]
+        c1 = vertices[faces[t, 0], 1] - vertices[0, 1]
+        c2 = vertices[faces[t, 0], 2] - vertices[0, 2]
+        t0[t, 0] = c0
+        t0[t, 1] = c1
+        t0[t, 2] = c2
+        u0 = (vertices[faces[t, 1], 0] - vertices[0, 0]) - c0
+        u1 = (vertices[faces[t, 1], 1] - vertices[0, 1]) - c1
+        u2 = (vertices[faces[t, 1], 2] - vertices[0, 2]) - c2
+        w0 = (vertices[faces[t, 2], 0] - vertices[0, 0]) - c0
+        w1 = (vertices[faces[t, 2], 1] - vertices[0, 1]) - c1
+        w2 = (vertices[faces[t, 2], 2] - vertices[0, 2]) - c2
         tn[t, 0] = u1 * w2 - u2 * w1
         tn[t, 1] = u2 * w0 - u0 * w2
         tn[t, 2] = u0 * w1 - u1 * w0
-    return twin_a, tn_a, tc_a
+    return twin_a, tn_a, t0_a
 
 
 cdef inline double _dot3(double a0, double a1, double a2, double b0, double b1, double b2) noexcept nogil:
@@ -562,7 +573,7 @@ cdef inline double _dot3(double a0, double a1, double a2, double b0, double b1, 
 
 
 def plane_groups(const i64[:, ::1] faces, const i64[::1] twin, const double[:, ::1] tn,
-                 const double[:, :, ::1] tc, i64 nv, double nq_inv, double oq_inv, i64 chain_min):
+                 const double[:, ::1] vertices, double nq_inv, double oq_inv, i64 chain_min):
     """A closed mesh's plane groups and their rings (``collision._Groups``'s fields, in
     ``_Groups``' order from ``tri_normal``), or ``None`` when a group's rounded normals
     disagree (a hash collision: the caller splits).  Triangles are keyed by their rounded
@@ -571,8 +582,9 @@ def plane_groups(const i64[:, ::1] faces, const i64[::1] twin, const double[:, :
     into rings -- at a vertex the k-th edge coming in is followed by the k-th going out, a
     ring starts after its smallest edge and ends with it, rings by smallest edge -- and a
     smaller one keeps its triangles as rings."""
-    cdef i64 nf = faces.shape[0], t, k, i, j, g, n_ok = 0, ng, e, a, b, m, r0, nr, nvid, cur
-    cdef double l
+    cdef i64 nf = faces.shape[0], nv = vertices.shape[0], t, k, i, j, g, n_ok = 0, ng, e, a, b
+    cdef i64 m, r0, nr, nvid, cur
+    cdef double l, vx = vertices[0, 0], vy = vertices[0, 1], vz = vertices[0, 2]
     cdef unsigned long long h
     cdef long long NOAREA = (1 << 40) - 1
     ln_a = np.empty(nf)
@@ -594,7 +606,9 @@ def plane_groups(const i64[:, ::1] faces, const i64[::1] twin, const double[:, :
         for k in range(3):
             n[t, k] = tn[t, k] / l
             q[t, k] = <i64>rint(n[t, k] * nq_inv) + (1 << 20)
-        off = <i64>rint(_dot3(n[t, 0], n[t, 1], n[t, 2], tc[t, 0, 0], tc[t, 0, 1], tc[t, 0, 2]) * oq_inv)
+        j = faces[t, 0]
+        off = <i64>rint(_dot3(n[t, 0], n[t, 1], n[t, 2], vertices[j, 0] - vx, vertices[j, 1] - vy,
+                              vertices[j, 2] - vz) * oq_inv)
         h = <unsigned long long>((q[t, 0] << 42) | (q[t, 1] << 21) | q[t, 2]) * 0x9E3779B97F4A7C15ULL
         h = (h ^ <unsigned long long>off) * 0xBF58476D1CE4E5B9ULL
         key[t] = <i64>(h >> 24)
@@ -659,13 +673,15 @@ def plane_groups(const i64[:, ::1] faces, const i64[::1] twin, const double[:, :
     for g in range(ng):
         if g_nt[g] <= chain_min:
             continue
-        j = g_first[g]
-        d_g = _dot3(g_normal[g, 0], g_normal[g, 1], g_normal[g, 2], tc[j, 0, 0], tc[j, 0, 1], tc[j, 0, 2])
+        j = faces[g_first[g], 0]
+        d_g = _dot3(g_normal[g, 0], g_normal[g, 1], g_normal[g, 2], vertices[j, 0] - vx,
+                    vertices[j, 1] - vy, vertices[j, 2] - vz)
         for i in range(g_tstart[g], g_tstart[g] + g_nt[g]):
             t = tri_order[i]
             for k in range(3):
-                dk = fabs(_dot3(g_normal[g, 0], g_normal[g, 1], g_normal[g, 2],
-                                tc[t, k, 0], tc[t, k, 1], tc[t, k, 2]) - d_g)
+                j = faces[t, k]
+                dk = fabs(_dot3(g_normal[g, 0], g_normal[g, 1], g_normal[g, 2], vertices[j, 0] - vx,
+                                vertices[j, 1] - vy, vertices[j, 2] - vz) - d_g)
                 if dk > g_dev[g]:
                     g_dev[g] = dk
     # rings, group by group: at most 3 vertices per triangle

@@ -40,7 +40,8 @@ towards +Z).
 *Few rings.*  The triangles are grouped once per part by plane (outward normal and
 offset, rounded); a group's triangles sum, as a chain of directed edges, to the group's
 *boundary*: the edges whose twin triangle lies in another group (the shared ones cancel).
-Those are strung into rings once per part (pointer jumping, vectorized).  A group wholly on
+Those are strung into rings once per part (with the closedness check and the grouping, in
+two compiled calls).  A group wholly on
 the kept side of its cut plane enters with its boundary rings: a planar face of a CAD part
 with hundreds of triangles is its outline and holes.  Only groups that straddle their cut
 plane (and groups whose triangles do not all face one way in a frame) go in triangle by
@@ -243,8 +244,7 @@ class _Oriented:
                              self.loose_sign)
         if got is None:
             return _EMPTY
-        pts, sizes, box, above = got
-        total = np.array([box[:, 0].min(), box[:, 1].min(), box[:, 2].max(), box[:, 3].max()])
+        pts, sizes, box, above, total = got
         return _RingSet(pts, sizes, 1.0 if above else -1.0, box, total)
 
 
@@ -372,30 +372,28 @@ class PartSolid:
 def _closed(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray | None, tuple | None]:
     """For a closed mesh, each directed edge's reverse twin ``(3f,)`` (edge ``3t + k`` runs
     from corner ``k`` to corner ``k + 1`` of triangle ``t``) and per-triangle data for the
-    plane groups (cross products, corners relative to vertex 0); ``(None, None)`` when some
+    plane groups (their cross products, as a 1-tuple); ``(None, None)`` when some
     edge is not shared by exactly two triangles in opposite directions, or the signed volume
     is not positive.  The edge check and the per-triangle data are one compiled call."""
     got = _ck.closed_twins(vertices, faces)
     if got is None:
         return None, None
-    twin, tn, tc = got
+    twin, tn, t0 = got
     # corners relative to a vertex of the part (the volume's sign stays well conditioned)
-    if not np.einsum("ij,ij->", tc[:, 0], tn) > 0:
+    if not np.einsum("ij,ij->", t0, tn) > 0:
         return None, None
-    return twin, (tn, tc)
+    return twin, (tn,)
 
 
-def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn: np.ndarray,
-                  tc: np.ndarray) -> _Groups:
+def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn: np.ndarray) -> _Groups:
     """Group a closed mesh's triangles by plane (unit normal and offset, rounded and hashed);
     string each large group's boundary (edges whose twin lies in another group) into rings:
     one compiled call (:func:`gripdb._collisionkernel.plane_groups`).  ``tn``: the
-    triangles' cross products, ``tc``: their corners (shifted)."""
-    got = _ck.plane_groups(faces, twin, tn, tc, len(vertices), 1.0 / _NORMAL_Q, 1.0 / _OFFSET_Q,
-                           _CHAIN_MIN)
+    triangles' cross products."""
+    got = _ck.plane_groups(faces, twin, tn, vertices, 1.0 / _NORMAL_Q, 1.0 / _OFFSET_Q, _CHAIN_MIN)
     if got is None:  # a hash collision put two planes in one group
         ln = np.sqrt(np.einsum("ij,ij->i", tn, tn))
-        return _plane_groups_split(vertices, faces, twin, tn, tc, None, None, ln > 0)
+        return _plane_groups_split(faces, tn, ln > 0)
     (ln, grp, g_normal, g_dev, g_vstart, g_nv, g_nt, tri_order, tsg, vids, sizes, rg, vg,
      eids) = got
     return _Groups(
@@ -406,7 +404,7 @@ def _plane_groups(vertices: np.ndarray, faces: np.ndarray, twin: np.ndarray, tn:
     )
 
 
-def _plane_groups_split(vertices, faces, twin, tn, tc, ends, grp, ok) -> _Groups:
+def _plane_groups_split(faces, tn, ok) -> _Groups:
     """A hash collision put two planes in one group (rare): every triangle its own group."""
     nf = len(faces)
     ln = np.sqrt(np.einsum("ij,ij->i", tn, tn))
