@@ -57,7 +57,7 @@ def test_query_csv_and_filters(tmp_path, db_url):
     part = write_mesh(box_mesh(), tmp_path / "box.stl")
     run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
     csv_out = run(["--db", db_url, "query", "--format", "csv", "--limit", "5"]).output.splitlines()
-    assert csv_out[0].split(",")[-4:] == ["qx", "qy", "qz", "qw"]
+    assert csv_out[0].split(",")[-5:] == ["qx", "qy", "qz", "qw", "collision_free"]
     assert len(csv_out) == 6
     allg = json.loads(run(["--db", db_url, "query", "--format", "json"]).output)["grasps"]
     one = json.loads(run(["--db", db_url, "query", "--rotations-per-point", "1", "--format", "json"]).output)["grasps"]
