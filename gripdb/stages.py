@@ -289,8 +289,11 @@ class GripperSource(Protocol):
     source: str
     #: one line for ``gripdb grippers``
     description: str
-    #: a mesh of the finger body, or ``None``
+    #: a mesh of the finger body, or ``None`` (kept from 0.1; collisions use ``body``)
     finger_mesh: str | None
+    #: fingers, palm, clearance and TCP for the collision check
+    #: (:class:`gripdb.body.GripperBody`), or ``None`` for pads only
+    body: object | None
 
     @property
     def finger_b(self) -> np.ndarray:
@@ -307,9 +310,15 @@ class GripperSource(Protocol):
         """sha256 hex of :meth:`definition`: stored runs are found by it."""
         ...
 
+    @property
+    def pads_hash(self) -> str:
+        """sha256 hex of the pads and openings alone (the definition without the body):
+        grippers sharing it share their overlaps."""
+        ...
+
     def definition(self) -> dict:
         """What makes the gripper what it is, as JSON-able values: ``jaw_a``, ``jaw_b``
-        (lists of ``[u, v]``), ``opening_min``, ``opening_max``."""
+        (lists of ``[u, v]``), ``opening_min``, ``opening_max`` and, with a body, ``body``."""
         ...
 
 
