@@ -48,20 +48,16 @@ TOL = 1e-3
 
 def jobs_for(path: Path):
     from gripdb.mesh import load_part
-    from gripdb.pipeline import RunSettings, analyse_part, orientations, pair_job
+    from gripdb.pipeline import analyse_part
+    from gripdb.placement import potential_jobs
     from gripdb.plugins import get_registry
+    from gripdb.settings import RunSettings
 
     reg = get_registry()
     part = load_part(str(path))
     geom = analyse_part(part, reg)
     grip = reg.get("gripper", "jaw-20x30")
-    jobs = []
-    for pair, rev in orientations(geom, grip):
-        job = pair_job(geom, pair, rev, RunSettings())
-        if len(job.placements):
-            fb = geom.frames[job.ib]
-            jobs.append((geom.frames[job.ia], fb.normal, float(fb.normal @ fb.origin), job.placements))
-    return reg, part, geom, grip, jobs
+    return reg, part, geom, grip, potential_jobs(geom, grip, RunSettings())
 
 
 def box_poses(job, grip, body):

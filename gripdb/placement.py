@@ -104,3 +104,17 @@ def count_placements(geom: PartGeometry, gripper, settings: RunSettings) -> int:
         nx, ny = grid_shape(geom.regions[pair.b if rev else pair.a].bounds, settings.distance)
         total += nx * ny * settings.rotations
     return total
+
+
+def potential_jobs(geom: PartGeometry, gripper, settings: RunSettings
+                   ) -> list[tuple[Frame, np.ndarray, float, np.ndarray]]:
+    """Every (pair, way round) ``gripper`` reaches that has potential placements, as
+    ``(face A's frame, face B's normal, face B's offset, placements (k, 3))``: what the
+    collision check and its benchmark take per pair."""
+    out = []
+    for pair, rev in orientations(geom, gripper):
+        job = pair_job(geom, pair, rev, settings)
+        if len(job.placements):
+            fb = geom.frames[job.ib]
+            out.append((geom.frames[job.ia], fb.normal, float(fb.normal @ fb.origin), job.placements))
+    return out

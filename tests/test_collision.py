@@ -111,7 +111,7 @@ def check_sandwich(ref, ours, args, body, opening_max=200.0):
 def pipeline_jobs(path, units="mm"):
     from gripdb.mesh import load_part
     from gripdb.pipeline import analyse_part
-    from gripdb.placement import orientations, pair_job
+    from gripdb.placement import potential_jobs
     from gripdb.plugins import get_registry
     from gripdb.settings import RunSettings
 
@@ -119,13 +119,7 @@ def pipeline_jobs(path, units="mm"):
     part = load_part(str(path), units=units)
     geom = analyse_part(part, reg)
     grip = reg.get("gripper", "jaw-20x30")
-    jobs = []
-    for pair, rev in orientations(geom, grip):
-        job = pair_job(geom, pair, rev, RunSettings())
-        if len(job.placements):
-            fb = geom.frames[job.ib]
-            jobs.append((geom.frames[job.ia], fb.normal, float(fb.normal @ fb.origin), job.placements))
-    return part, grip, jobs
+    return part, grip, potential_jobs(geom, grip, RunSettings())
 
 
 @pytest.fixture(scope="module")
