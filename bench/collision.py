@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripdb.bench import best_time
 from gripdb.body import GripperBody, effective_clearance
 from gripdb.collision import PartSolid, collision_mask, finger_b_depth
 from gripdb.frames import grasp_frames
@@ -91,29 +92,12 @@ def run_fcl(fcl, obj, poses) -> np.ndarray:
     return mask
 
 
-def best_time(fn, repeat):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
-
-
 def candidate_jobs(reg, geom, grip):
     """The stored candidates of ``compute_grasps`` (fast backend), as jobs per pair side."""
-    from gripdb.pipeline import RunSettings, compute_grasps, orientations
+    from gripdb.pipeline import RunSettings, candidate_jobs, compute_grasps
 
     c = compute_grasps(geom, grip, reg.get("backend", "fast"), RunSettings()).candidates
-    jobs = []
-    for pair, rev in orientations(geom, grip):
-        sel = (c["pair"] == pair.index) & (c["reversed"] == rev)
-        if sel.any():
-            ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
-            fb = geom.frames[ib]
-            pl = np.column_stack([c["x"][sel], c["y"][sel], c["angle"][sel]])
-            jobs.append((geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), pl))
-    return jobs
+    return [job[1:] for job in candidate_jobs(geom, c)]
 
 
 def check_all(part, grip, body, jobs):
@@ -126,8 +110,10 @@ def check_all(part, grip, body, jobs):
 
 def ingest(path: Path, body: GripperBody | None):
     """load -> analyse -> clip (fast) [-> body check of the candidates]: seconds."""
+    from dataclasses import replace
+
     from gripdb.mesh import load_part
-    from gripdb.pipeline import RunSettings, analyse_part, compute_grasps, orientations
+    from gripdb.pipeline import RunSettings, analyse_part, body_collisions, compute_grasps
     from gripdb.plugins import get_registry
 
     reg = get_registry()
@@ -137,16 +123,7 @@ def ingest(path: Path, body: GripperBody | None):
     grip = reg.get("gripper", "jaw-20x30")
     res = compute_grasps(geom, grip, reg.get("backend", "fast"), RunSettings())
     if body is not None:
-        c = res.candidates
-        solid = PartSolid.from_part(part)
-        for pair, rev in orientations(geom, grip):
-            sel = (c["pair"] == pair.index) & (c["reversed"] == rev)
-            if sel.any():
-                ia, ib = (pair.b, pair.a) if rev else (pair.a, pair.b)
-                fb = geom.frames[ib]
-                pl = np.column_stack([c["x"][sel], c["y"][sel], c["angle"][sel]])
-                collision_mask(solid, geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), pl,
-                               grip.jaw_a, grip.finger_b, body, grip.opening_max, TOL)
+        body_collisions(PartSolid.from_part(part), geom, replace(grip, body=body), res.candidates, TOL)
     return time.perf_counter() - t
 
 

@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from gripdb.bench import best_time
 from gripdb.clipping.fast import FastBackend
 from gripdb.geometry import Region
 from gripdb.tables import markdown
@@ -54,15 +54,6 @@ def placements_for(region, step: float, rotations: int = 6) -> np.ndarray:
 
     pl = grid(region.bounds, step, rotations)
     return pl[region.contains(pl[:, :2])]
-
-
-def best_time(fn, repeat: int) -> tuple[float, np.ndarray]:
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def compare(region, jaw, pl, subset: int, repeat: int) -> dict:

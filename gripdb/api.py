@@ -13,7 +13,7 @@ import numpy as np
 import sqlalchemy as sa
 
 from . import __version__
-from .body import GripperBody, effective_clearance
+from .body import GripperBody
 from .collision import PartSolid
 from .errors import GripdbError, InputError, NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
@@ -216,7 +216,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             geom = repo.load_geometry(s, arow, prow)
             rep.reused_analysis = True
             rep.saved_seconds = arow.seconds
-            poses = [pose_from_row(r) for r in repo.poses_of(s, arow.id)] or None
+            poses = [pose_from_row(r) for r in reads.resting_poses(s, arow.id)] or None
             if grip.body is not None:
                 shared = repo.shared_overlaps(s, arow.id, grip, plan.run, prep.backend.name)
                 shared = shared and repo.run_candidates(s, shared)
@@ -303,7 +303,7 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
         prow = repo.find_part(s, c.part.content_hash, c.part.units) or repo.add_part(s, c.part)
         arow = (repo.find_analysis(s, prow.id, plan.analysis)
                 or repo.add_analysis(s, prow.id, plan.analysis, c.geom))
-        if c.poses and not repo.poses_of(s, arow.id):
+        if c.poses and not reads.resting_poses(s, arow.id):
             repo.add_poses(s, arow.id, c.poses)
         grow = repo.gripper_row(s, prep.gripper)
         existing = repo.find_run(s, arow.id, grow.id, plan.run, prep.backend.name)
@@ -511,21 +511,10 @@ def _layout(s, runs: list[reads.Answering], g: dict[str, np.ndarray], resting_po
 def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) -> np.ndarray:
     """The corners of the body's volumes (fingers' sweeps from pre-grasp, palm) of each
     grasp in the part's frame: ``(k, p, 3)`` (``p = 0`` without a body)."""
-    k = len(fr["width"])
     if body is None:
-        return np.zeros((k, 0, 3))
-    widths = np.round(fr["width"], 9)
-    out = None
-    for w in np.unique(widths):
-        rows = np.flatnonzero(widths == w)
-        c = float(effective_clearance(body, w, opening_max))
-        local = np.concatenate(body.corners(geo.jaw_a, geo.jaw_b, float(w), c))  # (p, 3)
-        pose = fr["pose"][rows]
-        pts = np.einsum("kij,pj->kpi", pose[:, :3, :3], local) + pose[:, None, :3, 3]
-        if out is None:
-            out = np.zeros((k, len(local), 3))
-        out[rows] = pts
-    return out
+        return np.zeros((len(fr["width"]), 0, 3))
+    return np.concatenate(body.placed_corners(geo.jaw_a, geo.jaw_b, fr["pose"], fr["width"],
+                                              opening_max), axis=1)
 
 
 def _records(layout, limit: int | None) -> list[dict]:

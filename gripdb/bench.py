@@ -21,6 +21,17 @@ from .geometry import place_many, signed_area
 TOL = 1e-6  # of the jaw's area
 
 
+def best_time(fn, repeat: int):
+    """``(seconds, result)`` of the fastest of ``repeat`` calls of ``fn()`` (the bench
+    scripts' timer)."""
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
 def default_parts() -> list[str]:
     for root in (Path.cwd(), Path(__file__).resolve().parent.parent):
         found = sorted((root / "samples").glob("object_*.stl"))

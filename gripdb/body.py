@@ -417,6 +417,22 @@ class GripperBody:
         half_a, half_b = 0.5 * width, 0.5 * width + lift_b
         return [v.corners(half_a, half_b, clearance) for v in self.volumes(jaw_a, jaw_b)]
 
+    def placed_corners(self, jaw_a: np.ndarray, jaw_b: np.ndarray | None, poses: np.ndarray,
+                        widths: np.ndarray, opening_max: float) -> list[np.ndarray]:
+        """The corners of each volume (fingers' sweeps from pre-grasp to contact, the palm) at
+        grasps of ``poses`` ``(k, 4, 4)`` and ``widths`` ``(k,)``, in the part's frame: one
+        ``(k, p, 3)`` array per volume.  Grasps of one width share their local corners."""
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+        w_all = np.round(np.asarray(widths, dtype=np.float64).reshape(-1), 9)
+        out = [np.zeros((len(poses), 2 * len(v.footprint), 3)) for v in self.volumes(jaw_a, jaw_b)]
+        for w in np.unique(w_all):
+            rows = np.flatnonzero(w_all == w)
+            c = float(effective_clearance(self, w, opening_max))
+            for placed, local in zip(out, self.corners(jaw_a, jaw_b, float(w), c), strict=True):
+                placed[rows] = (np.einsum("kij,pj->kpi", poses[rows, :3, :3], local)
+                                + poses[rows, None, :3, 3])
+        return out
+
 
 def effective_clearance(body: GripperBody, opening, opening_max: float) -> np.ndarray:
     """``min(c, (opening_max − opening)/2)``, at least 0, for openings ``(k,)``."""

@@ -215,24 +215,33 @@ def compute_grasps(
     return res
 
 
+def candidate_jobs(geom: PartGeometry, candidates: dict[str, np.ndarray]
+                   ) -> list[tuple[np.ndarray, Frame, np.ndarray, float, np.ndarray]]:
+    """A run's candidates by (pair, way round): ``(rows, face A's frame, face B's normal,
+    face B's offset, placements (k, 3))``, what :func:`gripdb.collision.collision_mask`
+    takes per pair."""
+    if not len(candidates["x"]):
+        return []
+    keys = np.column_stack([candidates["pair"].astype(np.int64), candidates["reversed"].astype(np.int64)])
+    pairs = {p.index: p for p in geom.pairs}
+    out = []
+    for key in np.unique(keys, axis=0):
+        rows = np.flatnonzero((keys == key).all(axis=1))
+        pair = pairs[int(key[0])]
+        ia, ib = (pair.b, pair.a) if key[1] else (pair.a, pair.b)
+        fb = geom.frames[ib]
+        pl = np.column_stack([candidates["x"][rows], candidates["y"][rows], candidates["angle"][rows]])
+        out.append((rows, geom.frames[ia], fb.normal, float(fb.normal @ fb.origin), pl))
+    return out
+
+
 def body_collisions(solid: PartSolid, geom: PartGeometry, gripper: Gripper,
                     candidates: dict[str, np.ndarray], tol: float = COLLISION_TOL) -> np.ndarray:
     """For a gripper with a body: which volumes of the body meet the part at each
     candidate (0 free; bits 1 finger A, 2 finger B, 4 palm; see :mod:`gripdb.collision`),
     one batch per (pair, way round)."""
-    n = len(candidates["x"])
-    out = np.zeros(n, dtype=np.int64)
-    if n == 0:
-        return out
-    keys = np.column_stack([candidates["pair"].astype(np.int64), candidates["reversed"].astype(np.int64)])
-    pairs = {p.index: p for p in geom.pairs}
-    for key in np.unique(keys, axis=0):
-        rows = np.flatnonzero((keys == key).all(axis=1))
-        pair = pairs[int(key[0])]
-        ia, ib = (pair.b, pair.a) if key[1] else (pair.a, pair.b)
-        fa, fb = geom.frames[ia], geom.frames[ib]
-        pl = np.column_stack([candidates["x"][rows], candidates["y"][rows], candidates["angle"][rows]])
-        out[rows] = collision_mask(solid, fa, fb.normal, float(fb.normal @ fb.origin), pl,
-                                   gripper.jaw_a, gripper.finger_b, gripper.body,
-                                   gripper.opening_max, tol=tol)
+    out = np.zeros(len(candidates["x"]), dtype=np.int64)
+    for rows, frame_a, normal_b, offset_b, pl in candidate_jobs(geom, candidates):
+        out[rows] = collision_mask(solid, frame_a, normal_b, offset_b, pl, gripper.jaw_a,
+                                   gripper.finger_b, gripper.body, gripper.opening_max, tol=tol)
     return out

@@ -480,12 +480,9 @@ def body_vertices(body, jaw_a: np.ndarray, jaw_b: np.ndarray, grasp: dict,
                   opening_max: float) -> list[np.ndarray]:
     """The corners of the body's volumes (finger A's and finger B's sweeps from pre-grasp
     to contact, the palm) at one query record, in the part's frame: a list of ``(2m, 3)``."""
-    from .body import effective_clearance
-
-    w = float(grasp["width"])
-    c = float(effective_clearance(body, w, opening_max))
-    pose = np.asarray(grasp["pose"], dtype=np.float64)
-    return [v @ pose[:3, :3].T + pose[:3, 3] for v in body.corners(jaw_a, jaw_b, w, c)]
+    placed = body.placed_corners(jaw_a, jaw_b, np.asarray(grasp["pose"], dtype=np.float64)[None],
+                                 [float(grasp["width"])], opening_max)
+    return [v[0] for v in placed]
 
 
 def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap: float = 100.0,

@@ -303,11 +303,6 @@ def run_candidates(s: Session, run: RunRow) -> RunResult:
                      suitable=run.suitable)
 
 
-def poses_of(s: Session, analysis_id: int) -> list[PoseRow]:
-    return list(s.scalars(sa.select(PoseRow).where(PoseRow.analysis_id == analysis_id)
-                          .order_by(PoseRow.idx)))
-
-
 def add_poses(s: Session, analysis_id: int, poses) -> None:
     """Store resting poses (:class:`gripdb.poses.RestingPose`) of an analysis."""
     _bulk_insert(s, PoseRow.__tablename__,
