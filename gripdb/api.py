@@ -401,9 +401,7 @@ def query(
     if order not in ORDERS:
         raise SettingsError(f"unknown order {order!r}", field="order",
                             hint="use one of " + ", ".join(ORDERS))
-    if not (0 <= min_overlap <= 100):
-        raise SettingsError(f"the overlap threshold must be within 0..100 %, got {min_overlap}",
-                            field="min_overlap")
+    reads.check_percent(min_overlap)  # before the runs are looked up: a usage error first
     if approach_cone is not None:
         if resting_pose is None:
             raise SettingsError("an approach cone needs a resting pose (straight down in which pose?)",
@@ -415,7 +413,7 @@ def query(
         raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
     with store.read() as s:
         runs = reads.answering_runs(s, part, gripper)
-        reads.check_threshold(runs, min_overlap)
+        reads.check_floor(runs, min_overlap)
         # the threshold is a filter too; filters that can say it in SQL (sql()) narrow the
         # rows read, through the (run_id, min_overlap) index; the others run on the rows
         active = [(reg.get("filter", name), value)

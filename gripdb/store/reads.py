@@ -66,12 +66,22 @@ def answering_runs(s: Session, part: str | None = None, gripper: str | None = No
     return [Answering(r, p, g) for r, p, g in rows]
 
 
-def check_threshold(runs: list[Answering], min_overlap: float) -> None:
-    """``min_overlap`` must be a percentage and reach the storage floor of every run that
-    answers (below it, grasps were never stored)."""
+def check_percent(min_overlap: float) -> None:
+    """An overlap threshold is a percentage."""
     if not (0 <= min_overlap <= 100):
         raise SettingsError(f"the overlap threshold must be within 0..100 %, got {min_overlap}",
                             field="min_overlap")
+
+
+def check_threshold(runs: list[Answering], min_overlap: float) -> None:
+    """``min_overlap`` must be a percentage (:func:`check_percent`) and reach the storage
+    floor of every run that answers (below it, grasps were never stored)."""
+    check_percent(min_overlap)
+    check_floor(runs, min_overlap)
+
+
+def check_floor(runs: list[Answering], min_overlap: float) -> None:
+    """``min_overlap`` reaches the storage floor of every run in ``runs``."""
     for a in runs:
         floor = a.run.store_min_overlap
         if min_overlap < floor - DEFAULT.overlap_eps:
