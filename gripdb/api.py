@@ -31,6 +31,7 @@ from .poses import (
     pose_in_table,
     stable_poses,
 )
+from .records import Answer, Grasp, RunInfo, output_scale
 from .results import PartGeometry, RunResult
 from .settings import AnalysisSettings, IngestPlan, RunSettings
 from .store import grippers as stored_grippers
@@ -54,7 +55,12 @@ class IngestReport:
     seconds: float = 0.0
     clip_seconds: float = 0.0
     clipped: int = 0
-    status: str = "computed"  # computed | already stored | replaced
+    status: str = "computed"  # computed | already stored | made current | replaced
+    #: the stored part version (content hash) and the run that holds its grasps
+    part_hash: str | None = None
+    run_id: int | None = None
+    #: the version the name pointed at before ``replace`` moved it here
+    replaced_version: str | None = None
     reused_analysis: bool = False
     #: seconds the reused analysis took when it was computed (what reuse saved)
     saved_seconds: float = 0.0
@@ -132,6 +138,8 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
     Closing the generator early stops the workers.
     """
     prep = prepare(store, _plan(gripper, plan, options), registry)
+    if prep.plan.name is not None and len(paths) > 1:
+        raise SettingsError(f"one name for {len(paths)} files: a name is for one part", field="name")
     jobs = prep.plan.jobs
     if jobs <= 1 or len(paths) < 2:
         for k, path in enumerate(paths):
@@ -198,13 +206,20 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     plan = prep.plan
     loader = _loader_for(prep.registry, path)
     digest = _hash_file(path)
-    if not plan.force:
-        done = _stored_run(store, path, digest, prep)
-        if done is not None:
-            done.seconds = time.perf_counter() - t0
-            return done
+    name = plan.name or part_name(path)
+    if digest is not None:
+        # a name points at one version: a different file under it is refused before any work
+        with store.read() as s:
+            repoint = repo.check_name(repo.name_target(s, name), name, digest, plan.units, plan.replace)
+        if not plan.force:
+            done = _stored_run(store, path, digest, prep)
+            if done is not None:
+                done.name = name
+                done.seconds = time.perf_counter() - t0
+                return _Repoint(done, name, digest, t0) if repoint else done
     part = load_part(path, loader=loader, units=plan.units, tol=plan.analysis.tolerances,
                      content_hash=digest)
+    part.name = name
     rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
     # read what is stored already; no lock is held while computing
     geom, poses, new_poses, shared = None, None, None, None
@@ -249,6 +264,18 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter())
 
 
+@dataclass
+class _Repoint:
+    """A stored run of this very file whose name must be pointed at it (a new name for a
+    stored version, or ``replace`` making it current again): only that is written."""
+
+    rep: IngestReport
+    name: str
+    digest: str
+    t0: float
+    t_done: float = 0.0
+
+
 def _resting_poses(part: Part, rep: IngestReport) -> list:
     """The part's resting poses; what they had to assume becomes a warning of the report,
     and a part with none (a flat one) gets a warning and no poses."""
@@ -290,6 +317,8 @@ def _write(store: Store, prep: _Prepared, c: _Computed) -> IngestReport:
     t0 = c.t0 + (time.perf_counter() - c.t_done)  # not counting a wait for the writer
     for attempt in range(3):
         try:
+            if isinstance(c, _Repoint):
+                return _write_name(store, prep, c)
             return _write_run(store, prep, c, t0)
         except sa.exc.IntegrityError:
             if attempt == 2:
@@ -297,10 +326,25 @@ def _write(store: Store, prep: _Prepared, c: _Computed) -> IngestReport:
     raise AssertionError("unreachable")
 
 
+def _write_name(store: Store, prep: _Prepared, c: _Repoint) -> IngestReport:
+    rep = c.rep
+    with store.write() as s:
+        prow = repo.find_part(s, c.digest, prep.plan.units)
+        before = repo.name_target(s, c.name)
+        if repo.point_name(s, c.name, prow, prep.plan.replace) and before is not None:
+            rep.status, rep.replaced_version = "made current", before.content_hash
+    rep.seconds = time.perf_counter() - c.t0
+    return rep
+
+
 def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> IngestReport:
     rep, plan, result = c.rep, prep.plan, c.result
     with store.write() as s:
         prow = repo.find_part(s, c.part.content_hash, c.part.units) or repo.add_part(s, c.part)
+        before = repo.name_target(s, c.part.name)
+        if repo.point_name(s, c.part.name, prow, plan.replace) and before is not None:
+            rep.replaced_version = before.content_hash
+        rep.part_hash = prow.content_hash
         arow = (repo.find_analysis(s, prow.id, plan.analysis)
                 or repo.add_analysis(s, prow.id, plan.analysis, c.geom))
         if c.poses and not reads.resting_poses(s, arow.id):
@@ -312,13 +356,14 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
             rep.status = "already stored"
             rep.pairs, rep.potential, rep.suitable = existing.pair_count, existing.potential, existing.suitable
             rep.stored = existing.candidate_count
+            rep.run_id = existing.id
             rep.seconds = time.perf_counter() - t0
             return rep
         if existing is not None:
             s.delete(existing)
             s.flush()
             rep.status = "replaced"
-        repo.add_run(s, arow.id, grow.id, plan.run, prep.backend.name, __version__, result)
+        rep.run_id = repo.add_run(s, arow.id, grow.id, plan.run, prep.backend.name, __version__, result).id
         rep.pairs = len(result.pairs_used)
         rep.potential, rep.suitable = result.potential, result.suitable
         rep.stored = len(result.candidates["x"])
@@ -349,7 +394,7 @@ def _stored_run(store: Store, path: str, digest: str | None, prep: _Prepared) ->
         if not existing:
             return None
         return IngestReport(
-            path=path, name=part_name(path), faces=arow.face_count,
+            path=path, name=part_name(path), part_hash=digest, run_id=existing.id, faces=arow.face_count,
             surfaces=repo.surface_count(s, arow.id), pairs=existing.pair_count,
             potential=existing.potential, suitable=existing.suitable,
             stored=existing.candidate_count, status="already stored", reused_analysis=True,
@@ -381,9 +426,18 @@ def query(
     include_colliding: bool = False,
     resting_pose: int | None = None,
     approach_cone: float | None = None,
-) -> list[dict]:
-    """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`) as
-    DESIGN.md's JSON records.
+    *,
+    run: int | None = None,
+    distance: float | None = None,
+    rotations: int | None = None,
+    units: str = "mm",
+) -> Answer:
+    """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`: the
+    newest run of each part's current version × gripper, or the run ``run``, or the newest
+    with grid step ``distance`` / ``rotations``), as :class:`~gripdb.records.Grasp` records
+    (DESIGN.md's JSON record) in an :class:`~gripdb.records.Answer` that also says which
+    runs answered.  ``part`` is a name or a content-hash prefix; lengths are in ``units``
+    (``mm`` or ``m``).
 
     Filters see the candidates best first (both overlaps, then the lower one); ``order``
     then sorts what they kept: ``best``, ``pair`` (pair, centre, angle) or ``width``
@@ -402,6 +456,9 @@ def query(
         raise SettingsError(f"unknown order {order!r}", field="order",
                             hint="use one of " + ", ".join(ORDERS))
     reads.check_percent(min_overlap)  # before the runs are looked up: a usage error first
+    scale = output_scale(units)
+    if limit is not None and not (isinstance(limit, int) and limit >= 0):
+        raise SettingsError(f"the limit must be a number of grasps >= 0, got {limit}", field="limit")
     if approach_cone is not None:
         if resting_pose is None:
             raise SettingsError("an approach cone needs a resting pose (straight down in which pose?)",
@@ -412,7 +469,8 @@ def query(
     if resting_pose is not None and resting_pose < 0:
         raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
     with store.read() as s:
-        runs = reads.answering_runs(s, part, gripper)
+        runs = reads.answering_runs(s, part, gripper, run=run, distance=distance, rotations=rotations)
+        infos = [_run_info(a) for a in runs]
         reads.check_floor(runs, min_overlap)
         # the threshold is a filter too; filters that can say it in SQL (sql()) narrow the
         # rows read, through the (run_id, min_overlap) index; the others run on the rows
@@ -429,7 +487,7 @@ def query(
                 where.append(clause)
         cols = reads.grasp_columns(s, [a.run.id for a in runs], where)
         if not len(cols["id"]):
-            return []
+            return Answer([], infos, units)
         keep = np.ones(len(cols["id"]), dtype=bool)
         for f, value in in_python:
             sub = {k: v[keep] for k, v in cols.items()}
@@ -445,7 +503,13 @@ def query(
         if limit is not None and resting_pose is None:
             sel = sel[:limit]
         layout = _layout(s, runs, {k: v[sel] for k, v in cols.items()}, resting_pose, approach_cone)
-    return _records(layout, limit)
+    return Answer(_records(layout, limit, scale, units), infos, units)
+
+
+def _run_info(a: reads.Answering) -> RunInfo:
+    return RunInfo(run_id=a.run.id, part=a.name, part_hash=a.part.content_hash,
+                   part_units=a.part.units, gripper=a.gripper.name, settings=a.run.settings,
+                   backend=a.run.backend, created_at=a.run.created_at.isoformat())
 
 
 @dataclass
@@ -477,8 +541,8 @@ def _layout(s, runs: list[reads.Answering], g: dict[str, np.ndarray], resting_po
         if resting_pose is not None:
             poses = reads.resting_poses(s, a.run.analysis_id)
             if resting_pose >= len(poses):
-                raise NotFoundError(f"part {a.part.name!r} has {len(poses)} resting poses, "
-                                    f"no pose {resting_pose}", hint=f"'gripdb poses {a.part.name}' lists them")
+                raise NotFoundError(f"part {a.name!r} has {len(poses)} resting poses, "
+                                    f"no pose {resting_pose}", hint=f"'gripdb poses {a.name}' lists them")
             rest = pose_from_row(poses[resting_pose])
             body = None if a.gripper.body is None else GripperBody.from_definition(a.gripper.body)
         idxs = np.asarray(idxs)
@@ -500,8 +564,8 @@ def _layout(s, runs: list[reads.Answering], g: dict[str, np.ndarray], resting_po
                 if cone is not None:
                     ok &= approach_angle_deg(table[:, :3, 2], np.array([0.0, 0.0, -1.0])) <= cone + 1e-9
                 keep[sub] &= ok
-            base = {"part": a.part.name, "gripper": a.gripper.name, "pair": int(key[0]),
-                    "face_a": int(fa), "face_b": int(fb)}
+            base = {"run_id": rid, "part": a.name, "part_hash": a.part.content_hash,
+                    "gripper": a.gripper.name, "pair": int(key[0]), "face_a": int(fa), "face_b": int(fb)}
             groups.append(_Group(sub, base, fr, ca, cb, table))
     return g, groups, keep
 
@@ -515,14 +579,16 @@ def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) ->
                                               opening_max), axis=1)
 
 
-def _records(layout, limit: int | None) -> list[dict]:
+def _records(layout, limit: int | None, scale: float = 1.0, units: str = "mm") -> list[Grasp]:
+    """The records of the kept rows, in their order; lengths times ``scale`` (mm to the
+    output ``units``)."""
     g, groups, keep = layout
     order = np.flatnonzero(keep)
     if limit is not None:
         order = order[:limit]
     wanted = np.zeros(len(keep), dtype=bool)
     wanted[order] = True
-    out_index: dict[int, dict] = {}
+    out_index: dict[int, Grasp] = {}
     for grp in groups:
         take = wanted[grp.rows]
         if not take.any():
@@ -530,27 +596,35 @@ def _records(layout, limit: int | None) -> list[dict]:
         sub = grp.rows[take]
         fr = {k: v[take] for k, v in grp.frames.items()}
         quat = quaternions(fr["pose"][:, :3, :3])
+        poses = _scaled_poses(fr["pose"], scale)
         # round and convert whole arrays at once: building records is the hot part
-        pose, origin, width, qs = _rl(fr["pose"]), _rl(fr["origin"]), _rl(fr["width"]), _rl(quat)
-        ca_l, cb_l = _rl(grp.contact_a[take]), _rl(grp.contact_b[take])
-        xs, ys, angs = _rl(g["x"][sub]), _rl(g["y"][sub]), _rl(g["angle_deg"][sub])
+        pose, origin, width, qs = _rl(poses), _rl(fr["origin"] * scale), _rl(fr["width"] * scale), _rl(quat)
+        ca_l, cb_l = _rl(grp.contact_a[take] * scale), _rl(grp.contact_b[take] * scale)
+        xs, ys, angs = _rl(g["x"][sub] * scale), _rl(g["y"][sub] * scale), _rl(g["angle_deg"][sub])
         oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
-        coll = g["collision"][sub].tolist()
-        table = None if grp.table is None else _rl(grp.table[take])
+        coll, ids = g["collision"][sub].tolist(), g["id"][sub].tolist()
+        table = None if grp.table is None else _rl(_scaled_poses(grp.table[take], scale))
         for j, i in enumerate(sub.tolist()):
             q = qs[j]
-            rec = {
-                **grp.base, "x": xs[j], "y": ys[j], "angle_deg": angs[j],
-                "overlap_a": oas[j], "overlap_b": obs[j], "width": width[j],
-                "pose": pose[j], "position": origin[j],
-                "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
-                "contact_a": ca_l[j], "contact_b": cb_l[j],
-                "collision_free": None if coll[j] < 0 else coll[j] == 0,
-            }
-            if table is not None:
-                rec["pose_table"] = table[j]
-            out_index[i] = rec
+            out_index[i] = Grasp(
+                grasp_id=ids[j], **grp.base, x=xs[j], y=ys[j], angle_deg=angs[j],
+                overlap_a=oas[j], overlap_b=obs[j], width=width[j],
+                pose=pose[j], position=origin[j],
+                orientation={"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
+                contact_a=ca_l[j], contact_b=cb_l[j],
+                collision_free=None if coll[j] < 0 else coll[j] == 0,
+                units=units, pose_table=None if table is None else table[j],
+            )
     return [out_index[i] for i in order.tolist()]
+
+
+def _scaled_poses(poses: np.ndarray, scale: float) -> np.ndarray:
+    """4 × 4 poses with their translations times ``scale``."""
+    if scale == 1.0:
+        return poses
+    out = np.array(poses, dtype=np.float64, copy=True)
+    out[..., :3, 3] *= scale
+    return out
 
 
 def _rl(a: np.ndarray) -> list:
@@ -565,6 +639,27 @@ def list_parts(store: Store) -> list[dict]:
     """Each stored part once, with its runs under it."""
     with store.read() as s:
         return reads.list_parts(s)
+
+
+def list_runs(store: Store, part: str | None = None) -> list[dict]:
+    """Every stored run (of ``part``: a name, all versions stored under it, or a hash), with
+    its part version, gripper, settings and counts; ``answers`` marks the runs that answer
+    a query by default (:func:`gripdb.store.reads.answering_runs`)."""
+    with store.read() as s:
+        return reads.list_runs(s, part)
+
+
+def remove_part(store: Store, part: str, cascade: bool = False) -> dict:
+    """Delete a part: a name (every version stored under it) or a content-hash prefix (that
+    version).  Its analyses go with it; its runs and grasps only with ``cascade`` (without,
+    a part with runs is refused).  Returns what was deleted."""
+    with store.write() as s:
+        rows = [p for _, p in reads.part_versions(s, part)]
+        if not reads.is_hash_request(s, part):
+            rows += [p for p in s.scalars(sa.select(reads.PartRow).where(reads.PartRow.name == part))
+                     if p.id not in {r.id for r in rows}]
+        runs, grasps = repo.delete_parts(s, rows, cascade, part)
+        return {"part": part, "versions": [r.content_hash for r in rows], "runs": runs, "grasps": grasps}
 
 
 def stats(store: Store) -> dict:
@@ -603,6 +698,82 @@ def list_stages(registry: Registry | None = None) -> list[dict]:
     return out
 
 
+EXPORT_FORMATS = ("json", "csv", "moveit")
+
+
+@dataclass(frozen=True)
+class MoveItOptions:
+    """What a MoveIt export needs beyond the grasps (lengths in mm): the frame names, the
+    finger joints and their linear map (joint = ``joint_scale`` × opening in m +
+    ``joint_offset``; default: two joints, each half the opening), the opening before
+    closing (default: the gripper's widest), the approach and retreat distances."""
+
+    part_frame: str | None = None
+    flange_frame: str = "flange"
+    joints: tuple[str, ...] | None = None
+    joint_scale: float = 0.5
+    joint_offset: float = 0.0
+    pre_opening: float | None = None
+    approach: float = 100.0
+    min_approach: float | None = None
+    retreat: float = 100.0
+    min_retreat: float | None = None
+
+
+def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, min_overlap: float = 100.0,
+                  units: str = "mm", include_colliding: bool = False, select: dict | None = None,
+                  moveit: MoveItOptions | None = None) -> tuple[str, Answer]:
+    """A part's grasps for one gripper as the text of an export: ``json`` (the query's
+    JSON), ``csv`` (the query's CSV) or ``moveit`` (a YAML list of ROS 2
+    ``moveit_msgs/msg/Grasp``, in metres whatever ``units``, :mod:`gripdb.moveit`)."""
+    from .records import grasps_csv
+
+    if fmt not in EXPORT_FORMATS:
+        raise SettingsError(f"unknown export format {fmt!r}", field="format",
+                            hint="use one of " + ", ".join(EXPORT_FORMATS))
+    answer = query(store, part=part, gripper=gripper, min_overlap=min_overlap,
+                   include_colliding=include_colliding, units="mm" if fmt == "moveit" else units,
+                   **(select or {}))
+    if fmt == "json":
+        import json
+
+        return json.dumps(answer.to_dict(), indent=2) + "\n", answer
+    if fmt == "csv":
+        return grasps_csv(answer), answer
+    return _moveit_yaml(store, answer, moveit or MoveItOptions()), answer
+
+
+def _moveit_yaml(store: Store, answer: Answer, o: MoveItOptions) -> str:
+    from . import moveit
+
+    run = answer.runs[0]
+    with store.read() as s:
+        a = reads.answering_runs(s, run=run.run_id)[0]
+        grow = a.gripper
+        jaw_a = np.asarray(grow.jaw_a, dtype=np.float64)
+        jaw_b = jaw_a if grow.jaw_b is None else np.asarray(grow.jaw_b, dtype=np.float64)
+        tcp = (GripperBody.from_definition(grow.body).tcp_matrix(jaw_a, jaw_b) if grow.body is not None
+               else np.eye(4))
+        opening_max = float(grow.opening_max)
+    part_frame = o.part_frame or moveit.frame_name(run.part)
+    g = moveit.frame_name(run.gripper)
+    joints = moveit.JointMap(o.joints or (f"{g}_finger_a_joint", f"{g}_finger_b_joint"),
+                             o.joint_scale, o.joint_offset)
+
+    def motion(desired: float, minimum: float | None):
+        return moveit.Motion(desired * 1e-3, (desired / 2 if minimum is None else minimum) * 1e-3)
+
+    msgs = moveit.grasp_messages(answer, tcp, part_frame, o.flange_frame, joints,
+                                 opening_max if o.pre_opening is None else o.pre_opening,
+                                 motion(o.approach, o.min_approach), motion(o.retreat, o.min_retreat))
+    head = (f"moveit_msgs/msg/Grasp list from gripdb {__version__}: {len(msgs)} grasps, metres\n"
+            f"{run.describe()}\npart {run.part} hash {run.part_hash}; frame {part_frame!r} is the part's "
+            f"frame, {o.flange_frame!r} the end-effector's parent link\n"
+            + ("TCP: the gripper body's" if grow.body is not None
+               else "TCP: none given (the gripper has no body): grasp_pose is the grasp frame"))
+    return moveit.to_yaml(msgs, head)
+
+
 def plot(store: Store, part: str, gripper: str, out: str, **options):
     """Draw a part's stored grasps for one gripper (:func:`gripdb.viz.plot_grasps`)."""
     from .viz import plot_grasps
@@ -612,18 +783,26 @@ def plot(store: Store, part: str, gripper: str, out: str, **options):
 
 def export_scene(store: Store, part: str, gripper: str, out: str, top: int = 20,
                  min_overlap: float = 100.0, body: bool = False,
-                 include_colliding: bool = False) -> list[dict]:
-    """The part and its ``top`` best grasps as a 3-D scene (:func:`gripdb.viz.export_scene`),
-    the grasps those :func:`query` answers (collision-free ones only for a gripper with a
-    body, unless ``include_colliding``); ``body`` draws the gripper's body at each."""
+                 include_colliding: bool = False, select: dict | None = None) -> list:
+    """The part and its ``top`` best grasps as a 3-D scene in metres
+    (:func:`gripdb.viz.export_scene`), the grasps :func:`query` answers (collision-free
+    ones only for a gripper with a body, unless ``include_colliding``; ``select``: ``run``,
+    ``distance``, ``rotations`` as for a query); ``body`` draws the gripper's body at each.
+    No grasp at the threshold: :class:`~gripdb.errors.NotFoundError`, as for a plot."""
     from .viz import export_scene as write_scene
 
     if top < 0:
         raise SettingsError(f"the number of grasps to draw must be >= 0, got {top}", field="top")
     grasps = (query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=top,
-                    include_colliding=include_colliding) if top else [])
-    return write_scene(store, part, gripper, out, grasps, min_overlap, body=body)
+                    include_colliding=include_colliding, **(select or {})) if top else [])
+    if top and not grasps:
+        raise NotFoundError(f"no grasps of part {part!r} with gripper {gripper!r} at {min_overlap:g} % overlap"
+                            + ("" if include_colliding else " (collision-free)"),
+                            hint="try a lower overlap threshold" + ("" if include_colliding else
+                                                                    " or --include-colliding"))
+    return write_scene(store, part, gripper, out, grasps, min_overlap, body=body, select=select)
 
 
 __all__ = ["IngestReport", "IngestPlan", "RunSettings", "AnalysisSettings", "ingest", "ingest_many",
-           "query", "resolve_gripper", "list_parts", "stats", "list_stages", "plot", "export_scene"]
+           "query", "resolve_gripper", "list_parts", "list_runs", "remove_part", "stats", "list_stages",
+           "plot", "export_scene", "export_grasps", "Grasp", "Answer", "RunInfo"]

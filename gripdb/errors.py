@@ -9,6 +9,7 @@ EXIT_USAGE = 2
 EXIT_INPUT = 3
 EXIT_NOT_FOUND = 4
 EXIT_STORE = 5
+EXIT_CONFLICT = 6
 
 
 class GripdbError(Exception):
@@ -55,3 +56,9 @@ class StoreError(GripdbError):
     """The database cannot be opened, read or written."""
 
     exit_code = EXIT_STORE
+
+
+class ConflictError(GripdbError):
+    """A request that would change what a name means: a different part under a stored name."""
+
+    exit_code = EXIT_CONFLICT

@@ -99,6 +99,10 @@ class IngestPlan:
     units: str = "mm"
     force: bool = False
     jobs: int = 1
+    #: the part's name (one file only); default: the file name without its extension
+    name: str | None = None
+    #: a file whose content differs from the version its name points at becomes current
+    replace: bool = False
 
     def validate(self) -> None:
         """Raise :class:`~gripdb.errors.SettingsError` (naming its field) for anything off."""
@@ -107,5 +111,9 @@ class IngestPlan:
         self.run.validate()
         self.analysis.validate()
         unit_scale(self.units)
+        if self.name is not None and not (isinstance(self.name, str) and self.name.strip()
+                                          and len(self.name) <= 255 and self.name.isprintable()):
+            raise SettingsError(f"a part name is 1 to 255 printable characters, got {self.name!r}",
+                                field="name")
         if not (isinstance(self.jobs, int) and self.jobs >= 1):
             raise SettingsError(f"the number of processes must be >= 1, got {self.jobs}", field="jobs")

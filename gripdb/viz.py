@@ -122,13 +122,15 @@ class PlotData:
         return self.reachable is not None
 
 
-def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -> PlotData:
+def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
+                   select: dict | None = None) -> PlotData:
     """Every (pair, way round) of the run that answers for ``part`` × ``gripper``
     (:func:`gripdb.store.reads.answering_runs`) that has grasps at ``min_overlap``, most
     grasps first (for a gripper with a body: most collision-free grasps first, colliding
-    ones kept, with their ``collision`` bits); from the database only."""
+    ones kept, with their ``collision`` bits); from the database only.  ``select`` (``run``,
+    ``distance``, ``rotations``) chooses another run, as for a query."""
     with store.read() as s:
-        answering = reads.answering_runs(s, part, gripper)
+        answering = reads.answering_runs(s, part, gripper, **(select or {}))
         reads.check_threshold(answering, min_overlap)
         a = answering[-1]
         geo = reads.run_geometry(s, a)
@@ -154,7 +156,7 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -
     panels.sort(key=lambda x: (-x.reachable, -x.count, x.pair, x.reversed))
     bodied = a.gripper.body is not None
     reachable = int((np.asarray(cols["collision"]) == 0).sum()) if bodied else None
-    return PlotData(a.part.name, a.gripper.name, float(min_overlap), panels, len(keys), reachable)
+    return PlotData(a.name, a.gripper.name, float(min_overlap), panels, len(keys), reachable)
 
 
 def spread_out(points: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
@@ -319,7 +321,7 @@ def draw_panel(ax, p: Panel, max_footprints: int) -> None:
 
 def plot_grasps(
     store, part: str, gripper: str, out: str, pair: int | None = None, all_pairs: bool = False,
-    min_overlap: float = 100.0, max_footprints: int = 12, dpi: int = 130,
+    min_overlap: float = 100.0, max_footprints: int = 12, dpi: int = 130, select: dict | None = None,
 ) -> PlotData:
     """Draw a part's stored grasps for one gripper to ``out`` (.png, .svg, .pdf, …).
 
@@ -329,7 +331,7 @@ def plot_grasps(
     if max_footprints < 0:
         raise SettingsError(f"the footprints to draw must be >= 0, got {max_footprints}",
                             field="max_footprints")
-    data = load_plot_data(store, part, gripper, min_overlap)
+    data = load_plot_data(store, part, gripper, min_overlap, select)
     if not data.panels:
         raise NotFoundError(f"no grasps of part {part!r} with gripper {gripper!r} at "
                             f"{min_overlap:g} % overlap", hint="try a lower overlap threshold")
@@ -486,7 +488,7 @@ def body_vertices(body, jaw_a: np.ndarray, jaw_b: np.ndarray, grasp: dict,
 
 
 def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap: float = 100.0,
-                body: bool = False):
+                body: bool = False, select: dict | None = None):
     """The part's mesh (geometry ``part``) and, for each of ``grasps`` (query records,
     best first), plates ``grasp_<k>_a`` and ``grasp_<k>_b`` on its two contact polygons;
     with ``body``, also ``grasp_<k>_body``: the gripper's volumes (:func:`body_vertices`)
@@ -496,7 +498,7 @@ def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap:
     from .body import GripperBody
 
     with store.read() as s:
-        answering = reads.answering_runs(s, part, gripper)
+        answering = reads.answering_runs(s, part, gripper, **(select or {}))
         reads.check_threshold(answering, min_overlap)
         a = answering[-1]
         vertices, faces = repo.mesh_from_blob(a.part.mesh)
@@ -541,14 +543,16 @@ def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap:
 
 
 def export_scene(store, part: str, gripper: str, out: str, grasps: list[dict],
-                 min_overlap: float = 100.0, body: bool = False) -> list[dict]:
-    """Write :func:`build_scene` to ``out``: ``.glb`` (binary glTF) or ``.html`` (trimesh's
+                 min_overlap: float = 100.0, body: bool = False, select: dict | None = None) -> list[dict]:
+    """Write :func:`build_scene` (``grasps`` in mm, as a query gives them by default) to
+    ``out`` in metres, as glTF means: ``.glb`` (binary glTF) or ``.html`` (trimesh's
     three.js viewer, with three.js and the scene inlined: no network needed)."""
     ext = out.rsplit(".", 1)[-1].lower() if "." in out else ""
     if ext not in ("glb", "html"):
         raise SettingsError(f"cannot write a scene as {ext or 'a file without extension'!r}",
                             hint="use .glb or .html")
-    scene = build_scene(store, part, gripper, grasps, min_overlap, body=body)
+    scene = build_scene(store, part, gripper, grasps, min_overlap, body=body, select=select)
+    scene = scene.scaled(1e-3)  # mm to m: glTF's unit is the metre
     if ext == "glb":
         write_atomic(out, scene.export(file_type="glb"))
     else:

@@ -276,7 +276,7 @@ SETTINGS = [
     (["query", "--min-overlap", "-5"], 2, "--min-overlap: the overlap threshold must be within 0..100"),
     (["ingest", "{good}", "-g", "no-such-gripper"], 4, "unknown gripper 'no-such-gripper'"),
     (["ingest", "{good}", *GRIP, "--backend", "nope"], 4, "unknown backend 'nope'"),
-    (["query", "--part", "nothing"], 4, "no stored grasps for part 'nothing'"),
+    (["query", "--part", "nothing"], 4, "no part named 'nothing'"),
 ]
 
 

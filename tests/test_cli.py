@@ -28,9 +28,13 @@ def test_ingest_then_query_json(tmp_path, db_url):
     assert doc["count"] == len(doc["grasps"]) > 0
     keys = {"part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
             "overlap_b", "width", "pose", "position", "orientation", "contact_a", "contact_b",
-            "collision_free"}
+            "collision_free", "grasp_id", "run_id", "part_hash", "units"}
+    assert set(doc) == {"count", "units", "runs", "grasps"} and doc["units"] == "mm"
+    (answered,) = doc["runs"]
+    assert answered["part"] == "object_1" and answered["gripper"] == "jaw-20x30"
     for g in doc["grasps"]:
         assert set(g) == keys
+        assert (g["run_id"], g["part_hash"], g["units"]) == (answered["run_id"], answered["part_hash"], "mm")
         assert min(g["overlap_a"], g["overlap_b"]) >= 90
         assert len(g["pose"]) == 4 and set(g["orientation"]) == {"x", "y", "z", "w"}
     # best first
@@ -56,8 +60,9 @@ def test_reingest_is_a_noop_and_force_replaces(tmp_path, db_url):
 def test_query_csv_and_filters(tmp_path, db_url):
     part = write_mesh(box_mesh(), tmp_path / "box.stl")
     run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
-    csv_out = run(["--db", db_url, "query", "--format", "csv", "--limit", "5"]).output.splitlines()
-    assert csv_out[0].split(",")[-5:] == ["qx", "qy", "qz", "qw", "collision_free"]
+    csv_out = run(["--db", db_url, "query", "--format", "csv", "--limit", "5"]).stdout.splitlines()
+    assert csv_out[0].split(",")[-6:] == ["qx", "qy", "qz", "qw", "collision_free", "units"]
+    assert csv_out[0].split(",")[:4] == ["grasp_id", "run_id", "part", "part_hash"]
     assert len(csv_out) == 6
     allg = json.loads(run(["--db", db_url, "query", "--format", "json"]).output)["grasps"]
     one = json.loads(run(["--db", db_url, "query", "--rotations-per-point", "1", "--format", "json"]).output)["grasps"]
@@ -88,7 +93,8 @@ def test_listings(tmp_path, db_url):
     assert {"loader", "clusterer", "contours", "backend", "filter", "gripper"} <= kinds
     assert "vatti" in {s["name"] for s in stages if s["kind"] == "backend"}
     table = run(["--db", db_url, "parts"]).output.splitlines()
-    assert table[0].split()[:3] == ["name", "units", "triangles"] and table[2].split()[0] == "box"
+    assert table[0].split()[:4] == ["name", "version", "content_hash", "units"]
+    assert table[2].split()[:2] == ["box", "current"]
 
 
 @pytest.mark.parametrize(
@@ -100,7 +106,7 @@ def test_listings(tmp_path, db_url):
         (["ingest", "{box}", "-g", "jaw-20x30", "--rotations", "0"], 2, "--rotations: the rotations per grid point must be >= 1"),
         (["ingest", "{missing}", "-g", "jaw-20x30"], 3, "no such file"),
         (["ingest", "{empty}", "-g", "jaw-20x30"], 3, "file is empty"),
-        (["query", "--part", "nothing"], 4, "no stored grasps for part 'nothing'"),
+        (["query", "--part", "nothing"], 4, "no part named 'nothing'"),
     ],
 )
 def test_errors_are_one_line_with_an_exit_code(tmp_path, args, code, words):
@@ -203,8 +209,9 @@ def test_parts_side_by_side_store_what_one_by_one_does(tmp_path):
     for j in (1, 2):
         assert [p["part"] for p in docs[j]["parts"]] == ["object_3", "object_1", "object_2"]
         assert docs[j]["failed"] == [str(empty)]
-    strip = [{k: v for k, v in p.items() if k != "seconds"} for p in docs[1]["parts"]]
-    assert strip == [{k: v for k, v in p.items() if k != "seconds"} for p in docs[2]["parts"]]
+    # run ids follow the order the parts ended in: not a result
+    strip = [{k: v for k, v in p.items() if k not in ("seconds", "run")} for p in docs[1]["parts"]]
+    assert strip == [{k: v for k, v in p.items() if k not in ("seconds", "run")} for p in docs[2]["parts"]]
     one, two = _grasp_rows(urls[1]), _grasp_rows(urls[2])
     assert len(one) == sum(p["stored"] for p in docs[1]["parts"]) > 0
     assert one == two

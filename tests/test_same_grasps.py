@@ -33,7 +33,7 @@ def _r6(o):
 
 
 #: record fields added since the fingerprints were taken (none of them changes a grasp)
-ADDED = ("collision_free",)
+ADDED = ("collision_free", "grasp_id", "run_id", "part_hash", "units")
 
 
 def fingerprint(grasps: list[dict]) -> str:

@@ -134,23 +134,27 @@ def test_export_scene_glb(db, name, tmp_path):
     assert isinstance(scene, trimesh.Scene)
     names = set(scene.geometry)
     with _store(db) as store:
-        grasps = api.query(store, part=name, gripper=GRIPPER, min_overlap=100.0, limit=top)
+        # glTF is in metres: the scene is compared with the query's records in metres
+        grasps = api.query(store, part=name, gripper=GRIPPER, min_overlap=100.0, limit=top, units="m")
     n = len(grasps)
     assert n == min(top, n) and n > 0
     assert names == {"part"} | {f"grasp_{k}_{s}" for k in range(n) for s in "ab"}
     part = scene.geometry["part"]
     assert len(part.faces) > 100 and part.is_watertight
+    mesh = trimesh.load(str(SAMPLES / f"{name}.stl"))
+    assert part.extents == pytest.approx(mesh.extents * 1e-3, rel=1e-6)  # mm on disk, m in the scene
+    mm = 1e-3
     for k, g in enumerate(grasps):
         y = np.asarray(g["pose"])[:3, 1]
         origin = np.asarray(g["position"])
         for side, sign in (("a", -1), ("b", 1)):
             plate = scene.geometry[f"grasp_{k}_{side}"]
             assert plate.is_watertight
-            assert plate.volume == pytest.approx(600 * viz.PLATE_THICKNESS, rel=1e-3)
+            assert plate.volume == pytest.approx(600 * viz.PLATE_THICKNESS * mm ** 3, rel=1e-3)
             # outside the part, just off the face, on the side of its finger
             off = (plate.vertices.mean(axis=0) - origin) @ y
-            want = sign * (g["width"] / 2 + viz.PLATE_GAP + viz.PLATE_THICKNESS / 2)
-            assert off == pytest.approx(want, abs=0.05)
+            want = sign * (g["width"] / 2 + (viz.PLATE_GAP + viz.PLATE_THICKNESS / 2) * mm)
+            assert off == pytest.approx(want, abs=0.05 * mm)
 
 
 def test_export_scene_html_is_self_contained(db, tmp_path):
@@ -166,8 +170,8 @@ def test_export_scene_html_is_self_contained(db, tmp_path):
 @pytest.mark.parametrize(
     ("args", "code", "words"),
     [
-        (["plot", "no_such_part", "-g", GRIPPER, "-o", "x.png"], 4, "no part of that name is stored"),
-        (["export-scene", "no_such_part", "-g", GRIPPER, "-o", "x.glb"], 4, "no part of that name is stored"),
+        (["plot", "no_such_part", "-g", GRIPPER, "-o", "x.png"], 4, "no part named 'no_such_part'"),
+        (["export-scene", "no_such_part", "-g", GRIPPER, "-o", "x.glb"], 4, "no part named 'no_such_part'"),
         (["plot", "object_1", "-g", "no-such-gripper", "-o", "x.png"], 4, "no stored grasps"),
         (["plot", "object_1", "-g", GRIPPER, "--pair", "99", "-o", "x.png"], 4, "pair 99"),
         (["plot", "object_1", "-g", GRIPPER, "--pair", "0", "--all-pairs", "-o", "x.png"], 2, "exclude"),
@@ -405,7 +409,7 @@ def test_export_scene_with_body(bodied_db, tmp_path):
     res = run(bodied_db, ["export-scene", "object_1", "-g", BODIED, "--top", str(top), "--body",
                           "-o", str(out)])
     assert f"{top} bodies" in res.stderr
-    scene = trimesh.load(str(out))
+    scene = trimesh.load(str(out)).scaled(1e3)  # written in metres; compared in mm
     with _store(bodied_db) as store:
         grasps = api.query(store, part="object_1", gripper=BODIED, min_overlap=100.0, limit=top)
     assert len(grasps) == top and all(g["collision_free"] for g in grasps)
@@ -435,7 +439,7 @@ def test_export_scene_with_colliding_bodies(bodied_db, tmp_path):
     out = tmp_path / "colliding.glb"
     run(bodied_db, ["export-scene", "object_1", "-g", BODIED, "--top", str(top), "--body",
                     "--include-colliding", "-o", str(out)])
-    scene = trimesh.load(str(out))
+    scene = trimesh.load(str(out)).scaled(1e3)  # written in metres; compared in mm
     with _store(bodied_db) as store:
         grasps = api.query(store, part="object_1", gripper=BODIED, min_overlap=100.0, limit=top,
                            include_colliding=True)

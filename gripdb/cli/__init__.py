@@ -14,9 +14,10 @@ import sys
 import click
 
 from .. import __version__
-from ..errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError
+from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError
 from .output import (
     Progress,
+    answered_by,
     echo_json,
     emit,
     err,
@@ -24,6 +25,7 @@ from .output import (
     format_option,
     grasps_csv,
     print_grippers,
+    run_options,
 )
 from .output import render_table as render_table
 
@@ -91,18 +93,26 @@ def make_cli() -> click.Group:
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
+    @click.option("--name", default=None, help="The part's name (one file only) [default: the file name without extension].")
+    @click.option("--replace", is_flag=True,
+                  help="A file whose content differs from the part stored under its name becomes the current version.")
     @click.option("--jobs", "-j", type=int, default=None,
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
-    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
-        """Compute and store the grasp sets of PARTS for one gripper."""
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force,
+               name, replace, jobs, fmt):
+        """Compute and store the grasp sets of PARTS for one gripper.
+
+        A part's name points at one version of it (its content and units): a different file
+        under a stored name is refused (exit 6) unless --replace or --name."""
         from .. import api
         from ..settings import IngestPlan, RunSettings
 
         if jobs is None:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
+                          name=name, replace=replace,
                           run=RunSettings(distance=distance, rotations=rotations,
                                           store_min_overlap=store_min_overlap))
         reports, failed = {}, []
@@ -119,36 +129,43 @@ def make_cli() -> click.Group:
                 bar.done()
                 if got.path is None:
                     got.path = path
-                if obj.debug or got.exit_code != EXIT_INPUT:
+                if obj.debug or got.exit_code not in (EXIT_INPUT, EXIT_CONFLICT):
                     outcomes.close()
                     raise got  # a database or settings problem stops the batch (the group prints it)
                 err(one_line(got))
-                failed.append((k, path))
+                failed.append((k, path, got.exit_code))
                 continue
             if got.warnings and not obj.quiet:
                 bar.done()
                 for w in got.warnings:
                     click.echo(f"warning: {path}: {w}", err=True)
+            if got.replaced_version and not obj.quiet:
+                bar.done()
+                click.echo(f"note: part {got.name!r} is now {got.part_hash[:12]} "
+                           f"(was {got.replaced_version[:12]}; its runs stay, reached by that hash)", err=True)
             reports[k] = got
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
-        failed = [p for _, p in sorted(failed)]  # in the order given, whatever ended first
+        codes = {c for _, _, c in sorted(failed)}
+        failed = [p for _, p, _ in sorted(failed)]  # in the order given, whatever ended first
         rows = [
-            {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
+            {"part": r.name, "part_hash": r.part_hash, "run": r.run_id, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
              "reachable": r.reachable, "seconds": round(r.seconds, 3), "status": r.status,
              "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
             for r in reports
         ]
-        emit(fmt, {"parts": rows, "failed": failed}, rows,
-             ["part", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
-              *(["reachable"] if any(r.reachable is not None for r in reports) else []),
-              "seconds", "status", "reused"])
+        if rows or fmt == "json":  # a table with no rows says nothing: the errors said it
+            emit(fmt, {"parts": rows, "failed": failed}, rows,
+                 ["part", "run", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
+                  *(["reachable"] if any(r.reachable is not None for r in reports) else []),
+                  "seconds", "status", "reused"])
         if fmt != "json":
             if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
         if failed:
-            sys.exit(EXIT_INPUT)
+            # 6 when every failure was a refused name, else 3 (a part could not be read)
+            sys.exit(EXIT_CONFLICT if codes == {EXIT_CONFLICT} else EXIT_INPUT)
 
     @cli.command()
     @click.option("--part", "-p", default=None, help="Part name (file name without extension).")
@@ -160,7 +177,10 @@ def make_cli() -> click.Group:
     @click.option("--max-points", type=int, default=None, help="At most N grasps per face pair.")
     @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
                   help="Sort the kept grasps: best overlap first, by face pair and position, or narrowest first.")
-    @click.option("--limit", type=int, default=None, help="At most N grasps in all.")
+    @click.option("--limit", type=click.IntRange(min=0), default=None, help="At most N grasps in all.")
+    @run_options
+    @click.option("--units", type=click.Choice(["mm", "m"]), default="mm", show_default=True,
+                  help="Units of positions, contacts and widths in the output.")
     @click.option("--include-colliding", is_flag=True,
                   help="For a gripper with a body: also the grasps where the body meets the part.")
     @click.option("--resting-pose", type=int, default=None, metavar="K",
@@ -170,8 +190,12 @@ def make_cli() -> click.Group:
     @format_option("table", "json", "csv")
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
-              limit, include_colliding, resting_pose, approach_cone, fmt):
-        """Grasps from the database, best first (no geometry is recomputed)."""
+              limit, run, distance, rotations, units, include_colliding, resting_pose, approach_cone, fmt):
+        """Grasps from the database, best first (no geometry is recomputed).
+
+        By default the newest run of each part's current version answers; --run or
+        --distance/--rotations choose another ('gripdb runs' lists them).  PART may also be
+        a content hash (prefix), which reaches a replaced version."""
         from .. import api
 
         grasps = api.query(
@@ -179,30 +203,18 @@ def make_cli() -> click.Group:
             filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
                      "max-points": max_points},
             order=order, include_colliding=include_colliding, resting_pose=resting_pose,
-            approach_cone=approach_cone,
+            approach_cone=approach_cone, run=run, distance=distance, rotations=rotations, units=units,
         )
         if fmt == "json":
-            echo_json({"count": len(grasps), "grasps": grasps})
+            echo_json(grasps.to_dict())
         elif fmt == "csv":
             click.echo(grasps_csv(grasps), nl=False)
         else:
-            click.echo(render_table(grasps, ["part", "gripper", "pair", "face_a", "face_b", "x", "y",
-                                             "angle_deg", "overlap_a", "overlap_b", "width",
+            click.echo(render_table(grasps, ["grasp_id", "part", "gripper", "pair", "face_a", "face_b", "x",
+                                             "y", "angle_deg", "overlap_a", "overlap_b", "width",
                                              "collision_free"]))
-            if not obj.quiet:
-                click.echo(f"{len(grasps)} grasps", err=True)
-
-    @cli.command()
-    @format_option("table", "json")
-    @click.pass_obj
-    def parts(obj: Context, fmt):
-        """The stored parts, each once."""
-        from .. import api
-
-        rows = api.list_parts(obj.store)
-        table = [{**r, "runs": len(r["runs"]),
-                  "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
-        emit(fmt, {"parts": rows}, table, ["name", "units", "triangles", "runs", "grippers", "content_hash"])
+        if not obj.quiet and fmt != "json":
+            click.echo(answered_by(grasps), err=True)
 
     @cli.command()
     @click.argument("part")

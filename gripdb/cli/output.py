@@ -10,9 +10,11 @@ import sys
 
 import click
 
+from ..records import grasps_csv
 from ..tables import render_table
 
-__all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers",
+__all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers", "answered_by",
+           "run_options",
            "Progress", "err", "flag_for"]
 
 
@@ -22,14 +24,32 @@ def format_option(*choices: str):
                         show_default=True, help="Output format.")
 
 
+def run_options(f):
+    """``--run``, ``--distance``, ``--rotations``: which stored run answers."""
+    f = click.option("--rotations", type=click.IntRange(min=1), default=None,
+                     help="Answer from the newest run with this many rotations.")(f)
+    f = click.option("--distance", type=click.FloatRange(min=0, min_open=True), default=None,
+                     help="Answer from the newest run with this grid step (mm).")(f)
+    return click.option("--run", type=click.IntRange(min=1), default=None, metavar="ID",
+                        help="Answer from this run ('gripdb runs' lists them).")(f)
+
+
 def echo_json(obj) -> None:
     click.echo(json.dumps(obj, indent=2))
 
 
 def emit(fmt: str, doc: dict, rows: list[dict], columns: list[str]) -> None:
-    """``doc`` as JSON when ``fmt`` is ``json``, else ``rows`` as a table of ``columns``."""
+    """``doc`` as JSON when ``fmt`` is ``json``; else ``rows``' ``columns`` as CSV (``csv``)
+    or as a table."""
     if fmt == "json":
         echo_json(doc)
+    elif fmt == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(columns)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else r.get(c) for c in columns])
+        click.echo(buf.getvalue(), nl=False)
     else:
         click.echo(render_table(rows, columns))
 
@@ -44,23 +64,12 @@ def flag_for(field: str | None) -> str | None:
     return None if not field else "--" + field.replace("_", "-")
 
 
-#: the CSV columns of a grasp record
-CSV_COLUMNS = ["part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
-               "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw", "collision_free"]
-
-
-def grasps_csv(grasps: list[dict]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CSV_COLUMNS)
-    for g in grasps:
-        px, py, pz = g["position"]
-        o = g["orientation"]
-        w.writerow([g["part"], g["gripper"], g["pair"], g["face_a"], g["face_b"], g["x"], g["y"],
-                    g["angle_deg"], g["overlap_a"], g["overlap_b"], g["width"], px, py, pz,
-                    o["x"], o["y"], o["z"], o["w"],
-                    "" if g.get("collision_free") is None else str(g["collision_free"]).lower()])
-    return buf.getvalue()
+def answered_by(answer) -> str:
+    """The stderr line saying which runs answered a query."""
+    runs = answer.runs
+    if len(runs) == 1:
+        return f"{len(answer)} grasps from {runs[0].describe()}"
+    return f"{len(answer)} grasps from {len(runs)} runs ({', '.join(str(r.run_id) for r in runs)}; 'gripdb runs' lists them)"
 
 
 def print_grippers(obj, fmt: str) -> None:

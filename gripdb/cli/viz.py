@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import click
 
+from .output import run_options
+
 
 def add_commands(cli: click.Group) -> None:
     """Add the drawing commands to ``cli``."""
@@ -23,8 +25,10 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--dpi", type=int, default=130, show_default=True, help="Resolution of raster output.")
     @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
                   help="Picture file: .png, .svg or .pdf.")
+    @run_options
     @click.pass_obj
-    def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output):
+    def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output, run, distance,
+             rotations):
         """Draw PART's stored grasps for one gripper, face pair by face pair (like the
         paper's Fig. 6): faces, grasp centres, jaw footprints, jaw-face intersections (red).
 
@@ -40,7 +44,8 @@ def add_commands(cli: click.Group) -> None:
         if dpi <= 0:
             raise SettingsError(f"the resolution must be > 0 dpi, got {dpi}", field="dpi")
         data = api.plot(obj.store, part, gripper, output, pair=pair, all_pairs=all_pairs,
-                           min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi)
+                           min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi,
+                           select={"run": run, "distance": distance, "rotations": rotations})
         if not obj.quiet:
             pairs = ", ".join(str(p.pair) for p in data.panels)
             n = sum(p.count for p in data.panels)
@@ -64,15 +69,19 @@ def add_commands(cli: click.Group) -> None:
                        "meets the part [default: collision-free grasps only].")
     @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
                   help="Scene file: .glb (binary glTF) or .html (self-contained three.js viewer).")
+    @run_options
     @click.pass_obj
-    def export_scene_cmd(obj, part, gripper, top, min_overlap, body, include_colliding, output):
+    def export_scene_cmd(obj, part, gripper, top, min_overlap, body, include_colliding, output, run, distance,
+                         rotations):
         """Write PART's mesh with its best grasps' contact polygons as thin plates on both
-        faces (mm), and with --body the gripper's fingers and palm at each."""
+        faces, and with --body the gripper's fingers and palm at each; in metres, as glTF
+        means."""
         from .. import api
 
         _check_ext(output, ("glb", "html"))
         grasps = api.export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap,
-                                  body=body, include_colliding=include_colliding)
+                                  body=body, include_colliding=include_colliding,
+                                  select={"run": run, "distance": distance, "rotations": rotations})
         if not obj.quiet:
             extra = f", {len(grasps)} bodies" if body else ""
             click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates{extra})",

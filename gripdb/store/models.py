@@ -54,6 +54,18 @@ class PartRow(Base):
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
 
 
+class PartNameRow(Base):
+    """A part name and the part version (content + units) it points at: the current one.
+
+    A version may have several names; a replaced version keeps its rows but no name, so it
+    answers only when asked for by its hash."""
+
+    __tablename__ = "part_names"
+    name: Mapped[str] = mapped_column(String(255), primary_key=True)
+    part_id: Mapped[int] = mapped_column(ForeignKey("parts.id", ondelete="CASCADE"), index=True)
+    updated_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now, onupdate=_now)
+
+
 class AnalysisRow(Base):
     """Faces, surfaces and pairs of one part under one set of analysis settings."""
 

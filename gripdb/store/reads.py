@@ -8,6 +8,7 @@ gripper; ``query``, ``plot``, ``export``, ``export-scene`` all go through it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,53 +18,164 @@ from sqlalchemy.orm import Session
 from ..contours import Frame
 from ..errors import NotFoundError, SettingsError
 from ..tolerances import DEFAULT
-from .models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, PoseRow, RunRow, SurfaceRow
+from .models import (
+    AnalysisRow,
+    GraspRow,
+    GripperRow,
+    PairRow,
+    PartNameRow,
+    PartRow,
+    PoseRow,
+    RunRow,
+    SurfaceRow,
+)
 
 
 @dataclass
 class Answering:
-    """A run that answers, with its part and gripper rows."""
+    """A run that answers, with its part version and gripper rows, and the part's name as
+    the request knows it (the name that points at the version, else the name it was
+    stored under)."""
 
     run: RunRow
     part: PartRow
     gripper: GripperRow
+    name: str = ""
+
+    def __post_init__(self):
+        if not self.name:
+            self.name = self.part.name
 
 
-def answering_runs(s: Session, part: str | None = None, gripper: str | None = None) -> list[Answering]:
-    """The runs that answer a request for ``part`` × ``gripper`` (either may be ``None``
-    for all): the newest stored run of each part name × gripper name.
+_HEX = set("0123456789abcdef")
+#: the shortest content-hash prefix taken as a part version's id
+MIN_HASH_PREFIX = 6
 
-    Raises :class:`~gripdb.errors.NotFoundError` when none does, naming what is missing.
+
+def part_versions(s: Session, part: str | None = None) -> list[tuple[str, PartRow]]:
+    """``(name, version)`` of the part versions a request means: for a name, the version it
+    points at (the current one); for a content-hash prefix (>= 6 hex digits), the versions
+    with that content; for ``None``, every current version (each once, by its first name).
+
+    Raises :class:`~gripdb.errors.NotFoundError` for an unknown name or hash and
+    :class:`~gripdb.errors.SettingsError` for an ambiguous hash prefix."""
+    if part is None:
+        rows = s.execute(sa.select(PartNameRow.name, PartRow)
+                         .join(PartRow, PartNameRow.part_id == PartRow.id)
+                         .order_by(PartNameRow.name)).all()
+        seen, out = set(), []
+        for name, prow in rows:
+            if prow.id not in seen:
+                seen.add(prow.id)
+                out.append((name, prow))
+        return out
+    prow = s.scalar(sa.select(PartRow).join(PartNameRow, PartNameRow.part_id == PartRow.id)
+                    .where(PartNameRow.name == part))
+    if prow is not None:
+        return [(part, prow)]
+    low = part.lower()
+    if len(low) >= MIN_HASH_PREFIX and set(low) <= _HEX:
+        rows = list(s.scalars(sa.select(PartRow).where(PartRow.content_hash.like(low + "%"))
+                              .order_by(PartRow.id)))
+        hashes = {r.content_hash for r in rows}
+        if len(hashes) > 1:
+            raise SettingsError(f"the hash prefix {part!r} matches {len(hashes)} part versions",
+                                field="part", hint="give more digits")
+        if rows:
+            return [(current_name(s, r), r) for r in rows]
+    raise NotFoundError(f"no part named {part!r} is stored",
+                        hint="'gripdb parts' lists the stored parts and their hashes")
+
+
+def is_hash_request(s: Session, part: str) -> bool:
+    """Whether ``part`` names a version by hash (it is no part name)."""
+    return s.get(PartNameRow, part) is None and len(part) >= MIN_HASH_PREFIX and set(part.lower()) <= _HEX
+
+
+def current_name(s: Session, prow: PartRow) -> str:
+    """The first name pointing at a part version, else the name it was stored under."""
+    name = s.scalar(sa.select(PartNameRow.name).where(PartNameRow.part_id == prow.id)
+                    .order_by(PartNameRow.name).limit(1))
+    return name or prow.name
+
+
+def _matches(run: RunRow, distance: float | None, rotations: int | None) -> bool:
+    st = run.settings or {}
+    if distance is not None and not math.isclose(float(st.get("distance", math.nan)), distance,
+                                                 rel_tol=1e-9, abs_tol=1e-12):
+        return False
+    return rotations is None or int(st.get("rotations", -1)) == rotations
+
+
+def describe_settings(run: RunRow) -> str:
+    """``distance 5, rotations 6, backend fast``: what tells a run from its siblings."""
+    st = run.settings or {}
+    return f"distance {st.get('distance', '?'):g}, rotations {st.get('rotations', '?')}, backend {run.backend}"
+
+
+def answering_runs(s: Session, part: str | None = None, gripper: str | None = None, *,
+                   run: int | None = None, distance: float | None = None,
+                   rotations: int | None = None) -> list[Answering]:
+    """The one rule deciding which stored runs answer a request; every command that reads
+    grasps (``query``, ``export``, ``plot``, ``export-scene``, ``stats``) goes through it.
+
+    ``part`` is a name (its current version) or a content-hash prefix (that version, also
+    a replaced one); ``None`` means every current part.  ``gripper`` is a gripper name or
+    ``None`` for all.  Of the runs of each part version × gripper name, optionally only
+    those with grid step ``distance`` and ``rotations``, the newest answers.  ``run`` picks
+    one run by id instead (``part`` and ``gripper``, when given, must agree with it).
+
+    Raises :class:`~gripdb.errors.NotFoundError` when none answers, naming what is missing.
     """
+    if run is not None:
+        return [_one_run(s, run, part, gripper)]
+    versions = part_versions(s, part)
+    by_id = {prow.id: (name, prow) for name, prow in versions}
     q = (
-        sa.select(sa.func.max(RunRow.id))
+        sa.select(RunRow, AnalysisRow.part_id, GripperRow)
         .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
-        .join(PartRow, AnalysisRow.part_id == PartRow.id)
         .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .group_by(PartRow.name, GripperRow.name)
+        .where(AnalysisRow.part_id.in_(list(by_id)))
+        .order_by(RunRow.id)
     )
-    if part:
-        q = q.where(PartRow.name == part)
     if gripper:
         q = q.where(GripperRow.name == gripper)
-    ids = list(s.scalars(q))
-    if not ids:
+    stored = s.execute(q).all()
+    newest: dict[tuple[int, str], tuple[RunRow, GripperRow]] = {}
+    for r, part_id, g in stored:
+        if _matches(r, distance, rotations):
+            newest[(part_id, g.name)] = (r, g)  # ordered by id: the last is the newest
+    if not newest:
         what = " and ".join(x for x in (part and f"part {part!r}", gripper and f"gripper {gripper!r}") if x)
-        known = part and s.scalar(sa.select(PartRow.id).where(PartRow.name == part).limit(1))
-        if part and known is None:
-            raise NotFoundError(f"no stored grasps for {what}: no part of that name is stored",
-                                hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
+        chosen = ", ".join(x for x in (distance is not None and f"distance {distance:g}",
+                                       rotations is not None and f"rotations {rotations}") if x)
+        if stored and chosen:
+            have = "; ".join(sorted({describe_settings(r) for r, _, _ in stored}))
+            raise NotFoundError(f"no stored run for {what or 'any part'} with {chosen}",
+                                hint=f"stored: {have}; 'gripdb runs' lists them")
         raise NotFoundError(f"no stored grasps for {what or 'any part'}",
-                            hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
-    rows = s.execute(
+                            hint="run 'gripdb ingest' first; 'gripdb runs' lists what is stored")
+    out = [Answering(r, by_id[pid][1], g, by_id[pid][0]) for (pid, _), (r, g) in newest.items()]
+    return sorted(out, key=lambda a: a.run.id)
+
+
+def _one_run(s: Session, run_id: int, part: str | None, gripper: str | None) -> Answering:
+    row = s.execute(
         sa.select(RunRow, PartRow, GripperRow)
         .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
         .join(PartRow, AnalysisRow.part_id == PartRow.id)
         .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .where(RunRow.id.in_(ids))
-        .order_by(RunRow.id)
-    ).all()
-    return [Answering(r, p, g) for r, p, g in rows]
+        .where(RunRow.id == run_id)
+    ).first()
+    if row is None:
+        raise NotFoundError(f"no run {run_id} is stored", hint="'gripdb runs' lists them")
+    r, prow, g = row
+    if part is not None and prow.id not in {v.id for _, v in part_versions(s, part)}:
+        raise SettingsError(f"run {run_id} is of part {current_name(s, prow)!r} "
+                            f"({prow.content_hash[:12]}), not {part!r}", field="run")
+    if gripper is not None and g.name != gripper:
+        raise SettingsError(f"run {run_id} is of gripper {g.name!r}, not {gripper!r}", field="run")
+    return Answering(r, prow, g, current_name(s, prow))
 
 
 def check_percent(min_overlap: float) -> None:
@@ -123,11 +235,9 @@ def resting_poses(s: Session, analysis_id: int) -> list[PoseRow]:
 
 
 def part_poses(s: Session, part: str) -> tuple[PartRow, list[PoseRow]]:
-    """The resting poses of the part called ``part`` (its newest analysis with poses)."""
-    prow = s.scalar(sa.select(PartRow).where(PartRow.name == part).order_by(PartRow.id.desc()).limit(1))
-    if prow is None:
-        raise NotFoundError(f"unknown part {part!r}",
-                            hint="run 'gripdb ingest' first; 'gripdb parts' lists what is stored")
+    """The resting poses of ``part`` (a name or hash, :func:`part_versions`): those of its
+    newest analysis with poses."""
+    prow = part_versions(s, part)[-1][1]
     aids = list(s.scalars(sa.select(AnalysisRow.id).where(AnalysisRow.part_id == prow.id)
                           .order_by(AnalysisRow.id.desc())))
     for aid in aids:
@@ -168,44 +278,97 @@ def run_geometry(s: Session, a: Answering) -> RunGeometry:
     return RunGeometry(pairs, surfaces, jaw_a, jaw_b)
 
 
+def run_record(run: RunRow, gripper: str, part: PartRow, name: str) -> dict:
+    """A run as ``gripdb runs`` and ``gripdb parts`` list it."""
+    return {
+        "run": run.id, "part": name, "part_hash": part.content_hash, "part_units": part.units,
+        "gripper": gripper, "backend": run.backend, "settings": run.settings,
+        "pairs": run.pair_count, "potential": run.potential, "suitable": run.suitable,
+        "stored": run.candidate_count, "seconds": round(run.seconds, 3),
+        "code_version": run.code_version, "created_at": run.created_at.isoformat(),
+    }
+
+
+def _names(s: Session) -> dict[int, list[str]]:
+    """Part version id → the names pointing at it."""
+    out: dict[int, list[str]] = {}
+    for name, pid in s.execute(sa.select(PartNameRow.name, PartNameRow.part_id).order_by(PartNameRow.name)):
+        out.setdefault(pid, []).append(name)
+    return out
+
+
+def list_runs(s: Session, part: str | None = None) -> list[dict]:
+    """Every stored run (of ``part``'s versions, current and replaced, when given: a name
+    means every version stored under it), oldest first; ``answers`` says whether the run
+    is the one that answers for its part × gripper by default (:func:`answering_runs`)."""
+    names = _names(s)
+    q = (sa.select(RunRow, PartRow, GripperRow.name)
+         .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
+         .join(PartRow, AnalysisRow.part_id == PartRow.id)
+         .join(GripperRow, RunRow.gripper_id == GripperRow.id)
+         .order_by(RunRow.id))
+    if part is not None:
+        ids = {p.id for _, p in part_versions(s, part)}
+        ids |= set(s.scalars(sa.select(PartRow.id).where(PartRow.name == part)))
+        q = q.where(PartRow.id.in_(ids))
+    default = set()
+    try:
+        default = {a.run.id for a in answering_runs(s)}
+    except NotFoundError:
+        pass
+    out = []
+    for run, prow, gname in s.execute(q).all():
+        rec = run_record(run, gname, prow, (names.get(prow.id) or [prow.name])[0])
+        rec["current_version"] = prow.id in names
+        rec["answers"] = run.id in default
+        out.append(rec)
+    return out
+
+
 def list_parts(s: Session) -> list[dict]:
-    """Each stored part once, with its runs (gripper, settings, backend, counts) under it."""
+    """Each stored part version once (current ones first, by name), with the names pointing
+    at it and its runs (gripper, settings, backend, counts) under it."""
+    names = _names(s)
     runs: dict[int, list[dict]] = {}
     q = (
-        sa.select(AnalysisRow.part_id, RunRow, GripperRow.name)
-        .join(RunRow, RunRow.analysis_id == AnalysisRow.id)
-        .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .order_by(RunRow.id)
-    )
-    for part_id, run, gname in s.execute(q).all():
-        runs.setdefault(part_id, []).append({
-            "run": run.id, "gripper": gname, "backend": run.backend,
-            "settings": run.settings, "pairs": run.pair_count, "potential": run.potential,
-            "suitable": run.suitable, "stored": run.candidate_count,
-            "seconds": round(run.seconds, 3), "created_at": run.created_at.isoformat(),
-        })
-    return [
-        {"name": p.name, "content_hash": p.content_hash, "units": p.units,
-         "triangles": p.triangle_count, "source_path": p.source_path,
-         "runs": runs.get(p.id, [])}
-        for p in s.scalars(sa.select(PartRow).order_by(PartRow.name, PartRow.id))
-    ]
-
-
-def counts(s: Session) -> dict:
-    """Runs and grasps per part × gripper, and the totals."""
-    q = (
-        sa.select(PartRow.name, GripperRow.name, sa.func.count(sa.distinct(RunRow.id)),
-                  sa.func.count(GraspRow.id))
-        .select_from(RunRow)
+        sa.select(RunRow, PartRow, GripperRow.name)
         .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
         .join(PartRow, AnalysisRow.part_id == PartRow.id)
         .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .outerjoin(GraspRow, GraspRow.run_id == RunRow.id)
-        .group_by(PartRow.name, GripperRow.name)
-        .order_by(PartRow.name, GripperRow.name)
+        .order_by(RunRow.id)
     )
-    rows = [{"part": p, "gripper": g, "runs": int(r), "grasps": int(n)} for p, g, r, n in s.execute(q).all()]
+    for run, prow, gname in s.execute(q).all():
+        runs.setdefault(prow.id, []).append(run_record(run, gname, prow, prow.name))
+    rows = [
+        {"name": (names.get(p.id) or [p.name])[0], "names": names.get(p.id, []),
+         "current": p.id in names, "content_hash": p.content_hash, "units": p.units,
+         "triangles": p.triangle_count, "source_path": p.source_path,
+         "created_at": p.created_at.isoformat(), "runs": runs.get(p.id, [])}
+        for p in s.scalars(sa.select(PartRow).order_by(PartRow.name, PartRow.id))
+    ]
+    return sorted(rows, key=lambda r: (not r["current"], r["name"]))
+
+
+def counts(s: Session) -> dict:
+    """Per part × gripper (current versions): the run that answers, its grasps and how many
+    runs are stored for that part's versions; and the totals."""
+    try:
+        answering = answering_runs(s)
+    except NotFoundError:
+        answering = []
+    names = {a.part.id: a.name for a in answering}
+    stored: dict[tuple[str, str], int] = {}
+    q = (sa.select(PartRow.id, PartRow.name, GripperRow.name)
+         .select_from(RunRow)
+         .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
+         .join(PartRow, AnalysisRow.part_id == PartRow.id)
+         .join(GripperRow, RunRow.gripper_id == GripperRow.id))
+    for pid, pname, gname in s.execute(q).all():
+        key = (names.get(pid, pname), gname)
+        stored[key] = stored.get(key, 0) + 1
+    rows = [{"part": a.name, "gripper": a.gripper.name, "run": a.run.id, "part_hash": a.part.content_hash,
+             "grasps": a.run.candidate_count, "runs": stored.get((a.name, a.gripper.name), 0)}
+            for a in sorted(answering, key=lambda a: (a.name, a.gripper.name))]
 
     def total(table) -> int:
         return int(s.scalar(sa.select(sa.func.count()).select_from(table)))

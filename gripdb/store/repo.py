@@ -11,7 +11,7 @@ import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
 from ..contours import Frame
-from ..errors import SettingsError
+from ..errors import ConflictError, SettingsError
 from ..faces import PlanarFace, Surface
 from ..geometry import Region
 from ..grippers import USER_SOURCE, Gripper, is_user_source
@@ -25,6 +25,7 @@ from .models import (
     GraspRow,
     GripperRow,
     PairRow,
+    PartNameRow,
     PartRow,
     PoseRow,
     RunRow,
@@ -60,6 +61,70 @@ def add_part(s: Session, part: Part) -> PartRow:
     s.add(row)
     s.flush()
     return row
+
+
+def name_target(s: Session, name: str) -> PartRow | None:
+    """The part version ``name`` points at, or None."""
+    return s.scalar(sa.select(PartRow).join(PartNameRow, PartNameRow.part_id == PartRow.id)
+                    .where(PartNameRow.name == name))
+
+
+def check_name(target: PartRow | None, name: str, content_hash: str, units: str, replace: bool) -> bool:
+    """Whether ``name`` must be pointed at the version ``content_hash`` × ``units``:
+    False when it points there already; :class:`~gripdb.errors.ConflictError` when it
+    points at another version and ``replace`` is off."""
+    if target is None:
+        return True
+    if (target.content_hash, target.units) == (content_hash, units):
+        return False
+    if not replace:
+        raise ConflictError(
+            f"part {name!r} is stored with other content ({target.content_hash[:12]}, {target.units}); "
+            f"this file is {content_hash[:12]} ({units})",
+            hint="--replace makes this version current, --name stores it under another name")
+    return True
+
+
+def point_name(s: Session, name: str, prow: PartRow, replace: bool) -> bool:
+    """Point ``name`` at the version ``prow`` (in the caller's transaction), checked as
+    :func:`check_name`; True when the name was new or moved."""
+    target = name_target(s, name)
+    if not check_name(target, name, prow.content_hash, prow.units, replace):
+        return False
+    row = s.get(PartNameRow, name)
+    if row is None:
+        s.add(PartNameRow(name=name, part_id=prow.id))
+    else:
+        row.part_id = prow.id
+    s.flush()
+    return True
+
+
+def delete_parts(s: Session, rows: list[PartRow], cascade: bool, label: str) -> tuple[int, int]:
+    """Delete part versions and every name pointing at them; with ``cascade`` their runs
+    and grasps too (analyses, faces, pairs and poses always go with the part).  Without it,
+    a part with stored runs is refused.  Returns the numbers of runs and grasps deleted."""
+    ids = [r.id for r in rows]
+    run_ids = list(s.scalars(sa.select(RunRow.id).join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
+                             .where(AnalysisRow.part_id.in_(ids))))
+    grasps = 0
+    if run_ids:
+        grasps = int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow)
+                              .where(GraspRow.run_id.in_(run_ids))))
+        if not cascade:
+            raise SettingsError(
+                f"part {label!r} has {len(run_ids)} stored run{'s' if len(run_ids) > 1 else ''} "
+                f"({grasps} grasps)", hint="--cascade deletes them with it", field="cascade")
+        s.execute(sa.delete(GraspRow).where(GraspRow.run_id.in_(run_ids)))
+        s.execute(sa.delete(RunRow).where(RunRow.id.in_(run_ids)))
+    analyses = sa.select(AnalysisRow.id).where(AnalysisRow.part_id.in_(ids))
+    for table in (FaceRow, SurfaceRow, PairRow, PoseRow):
+        s.execute(sa.delete(table).where(table.analysis_id.in_(analyses)))
+    s.execute(sa.delete(AnalysisRow).where(AnalysisRow.part_id.in_(ids)))
+    s.execute(sa.delete(PartNameRow).where(PartNameRow.part_id.in_(ids)))
+    s.execute(sa.delete(PartRow).where(PartRow.id.in_(ids)))
+    s.flush()
+    return len(run_ids), grasps
 
 
 def find_analysis(s: Session, part_id: int, settings: AnalysisSettings) -> AnalysisRow | None:

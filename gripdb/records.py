@@ -1,0 +1,147 @@
+"""The records a query answers with: :class:`Grasp` (one grasp, DESIGN's JSON record),
+:class:`RunInfo` (a run that answered) and :class:`Answer` (the grasps, best first, with the
+runs that gave them).  Lengths are in the answer's ``units`` (``mm`` or ``m``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, fields
+
+from .errors import SettingsError
+
+#: output length units and their size in mm: CAD is mm, ROS is m
+OUTPUT_UNITS = {"mm": 1.0, "m": 1000.0}
+
+
+def output_scale(units: str) -> float:
+    """The factor taking mm to ``units`` (``mm`` or ``m``)."""
+    try:
+        return 1.0 / OUTPUT_UNITS[units]
+    except (KeyError, TypeError):
+        raise SettingsError(f"unknown output units {units!r}", field="units",
+                            hint="use " + " or ".join(OUTPUT_UNITS)) from None
+
+
+@dataclass(frozen=True, slots=True)
+class Grasp(Mapping):
+    """One grasp as DESIGN.md's JSON record.
+
+    ``grasp_id`` is the stored row's id (stable across queries and exports of its run),
+    ``run_id`` the run it belongs to, ``part_hash`` the part version's content hash.
+    ``x``, ``y`` are the grasp centre in face A's 2-D frame; ``pose`` the 4 × 4 grasp frame
+    in the part's frame (y = finger A's closing direction, z = approach, origin midway
+    between the faces); ``position`` and ``orientation`` (x, y, z, w) the same pose;
+    ``contact_a``/``contact_b`` the jaw polygons on the faces (3-D, part frame).
+    ``collision_free`` is None for a gripper without a body; ``pose_table`` (the pose in
+    the table's frame) is set only when a query asked for a resting pose.
+
+    A record also reads like the JSON dict (``g["x"]``, ``dict(g)``); :meth:`to_dict` is
+    the dict itself.
+    """
+
+    grasp_id: int
+    run_id: int
+    part: str
+    part_hash: str
+    gripper: str
+    pair: int
+    face_a: int
+    face_b: int
+    x: float
+    y: float
+    angle_deg: float
+    overlap_a: float
+    overlap_b: float
+    width: float
+    pose: list
+    position: list
+    orientation: dict
+    contact_a: list
+    contact_b: list
+    collision_free: bool | None
+    units: str = "mm"
+    pose_table: list | None = None
+
+    def to_dict(self) -> dict:
+        """The JSON record (``pose_table`` only when set)."""
+        return {k: getattr(self, k) for k in self}
+
+    def __getitem__(self, key: str):
+        if key in _FIELDS and not (key == "pose_table" and self.pose_table is None):
+            return getattr(self, key)
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_FIELDS if self.pose_table is not None else _FIELDS[:-1])
+
+    def __len__(self) -> int:
+        return len(_FIELDS) - (self.pose_table is None)
+
+
+_FIELDS = tuple(f.name for f in fields(Grasp))
+assert _FIELDS[-1] == "pose_table"  # __iter__ leaves it out when unset
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """A run that answered a query: which part version, gripper and settings."""
+
+    run_id: int
+    part: str
+    part_hash: str
+    part_units: str
+    gripper: str
+    settings: dict
+    backend: str
+    created_at: str
+
+    def to_dict(self) -> dict:
+        return {"run_id": self.run_id, "part": self.part, "part_hash": self.part_hash,
+                "part_units": self.part_units, "gripper": self.gripper,
+                "settings": self.settings, "backend": self.backend, "created_at": self.created_at}
+
+    def describe(self) -> str:
+        st = self.settings or {}
+        return (f"run {self.run_id}: part {self.part} ({self.part_hash[:12]}) with {self.gripper}, "
+                f"distance {st.get('distance', '?'):g} mm, rotations {st.get('rotations', '?')}, "
+                f"{self.backend}")
+
+
+class Answer(list):
+    """The grasps a query answers (:class:`Grasp`, best first, a list) and ``runs``: the
+    :class:`RunInfo` of every run that answered, and the ``units`` of their lengths."""
+
+    def __init__(self, grasps=(), runs: list[RunInfo] | None = None, units: str = "mm"):
+        super().__init__(grasps)
+        self.runs = list(runs or [])
+        self.units = units
+
+    def to_dict(self) -> dict:
+        """The query's JSON document: ``count``, ``units``, ``runs`` and ``grasps``."""
+        return {"count": len(self), "units": self.units,
+                "runs": [r.to_dict() for r in self.runs], "grasps": [g.to_dict() for g in self]}
+
+
+#: the CSV columns of a grasp record
+CSV_COLUMNS = ["grasp_id", "run_id", "part", "part_hash", "gripper", "pair", "face_a", "face_b", "x", "y",
+               "angle_deg", "overlap_a", "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw",
+               "collision_free", "units"]
+
+
+def grasps_csv(grasps) -> str:
+    """Grasp records as CSV (:data:`CSV_COLUMNS`: the pose as position and quaternion)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for g in grasps:
+        px, py, pz = g["position"]
+        o = g["orientation"]
+        w.writerow([g["grasp_id"], g["run_id"], g["part"], g["part_hash"], g["gripper"], g["pair"],
+                    g["face_a"], g["face_b"], g["x"], g["y"], g["angle_deg"], g["overlap_a"],
+                    g["overlap_b"], g["width"], px, py, pz, o["x"], o["y"], o["z"], o["w"],
+                    "" if g.get("collision_free") is None else str(g["collision_free"]).lower(),
+                    g["units"]])
+    return buf.getvalue()
