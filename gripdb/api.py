@@ -722,7 +722,8 @@ class MoveItOptions:
 
 def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, min_overlap: float = 100.0,
                   units: str = "mm", include_colliding: bool = False, select: dict | None = None,
-                  moveit: MoveItOptions | None = None) -> tuple[str, Answer]:
+                  moveit: MoveItOptions | None = None, limit: int | None = None,
+                  order: str = "best") -> tuple[str, Answer]:
     """A part's grasps for one gripper as the text of an export: ``json`` (the query's
     JSON), ``csv`` (the query's CSV) or ``moveit`` (a YAML list of ROS 2
     ``moveit_msgs/msg/Grasp``, in metres whatever ``units``, :mod:`gripdb.moveit`)."""
@@ -731,7 +732,7 @@ def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, m
     if fmt not in EXPORT_FORMATS:
         raise SettingsError(f"unknown export format {fmt!r}", field="format",
                             hint="use one of " + ", ".join(EXPORT_FORMATS))
-    answer = query(store, part=part, gripper=gripper, min_overlap=min_overlap,
+    answer = query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit, order=order,
                    include_colliding=include_colliding, units="mm" if fmt == "moveit" else units,
                    **(select or {}))
     if fmt == "json":

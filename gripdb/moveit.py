@@ -133,5 +133,7 @@ def to_yaml(messages: list[dict], comment: str = "") -> str:
     """The messages as a YAML list (PyYAML), under ``comment`` lines."""
     import yaml
 
+    # libyaml's emitter when PyYAML has it (its wheels do): 10x the pure-Python one
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
     head = "".join(f"# {line}\n" for line in comment.splitlines())
-    return head + yaml.safe_dump(messages, sort_keys=False, default_flow_style=False, width=100)
+    return head + yaml.dump(messages, Dumper=dumper, sort_keys=False, default_flow_style=False, width=100)

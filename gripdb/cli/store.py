@@ -12,6 +12,9 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--part", "-p", required=True, help="Part name (or content hash).")
     @click.option("--gripper", "-g", required=True, help="Gripper name.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True)
+    @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
+                  help="Sort as query does.")
+    @click.option("--limit", type=click.IntRange(min=0), default=None, help="The first N grasps only.")
     @click.option("--include-colliding", is_flag=True,
                   help="For a gripper with a body: also the grasps where the body meets the part.")
     @run_options
@@ -34,7 +37,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--retreat", type=click.FloatRange(min=0), default=100.0, show_default=True,
                   help="moveit: post-grasp retreat distance (mm); the minimum is half of it.")
     @click.pass_obj
-    def export(obj, part, gripper, min_overlap, include_colliding, run, distance, rotations, units, fmt,
+    def export(obj, part, gripper, min_overlap, order, limit, include_colliding, run, distance, rotations, units, fmt,
                output, part_frame, flange_frame, joints, joint_scale, joint_offset, approach, retreat):
         """Write a part's grasps for one gripper to a file: the query's JSON or CSV, or
         MoveIt grasps (a YAML list of ROS 2 moveit_msgs/msg/Grasp, metres)."""
@@ -52,7 +55,7 @@ def add_commands(cli: click.Group) -> None:
                                joint_scale=joint_scale, joint_offset=joint_offset, approach=approach,
                                retreat=retreat)
         text, grasps = api.export_grasps(
-            obj.store, part, gripper, fmt, min_overlap=min_overlap, units=units,
+            obj.store, part, gripper, fmt, min_overlap=min_overlap, units=units, limit=limit, order=order,
             include_colliding=include_colliding,
             select={"run": run, "distance": distance, "rotations": rotations}, moveit=mo)
         if output == "-":

@@ -98,6 +98,13 @@ class Store:
         self.engine.dispose()
         self.write_engine.dispose()
 
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """``with gripdb.open_store(url) as store:`` closes its connections at the end."""
+        self.dispose()
+
 
 def operational_error(exc: sa.exc.OperationalError, where: str) -> StoreError:
     """A database's operational failure as one clear line."""
