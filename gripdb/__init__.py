@@ -7,6 +7,7 @@ The API a notebook or a robot program uses is here, at the package root::
     store = gripdb.open_store("sqlite:///grasps.sqlite")
     report = gripdb.ingest(store, "samples/object_1.stl", "jaw-20x30")
     grasps = gripdb.query(store, part="object_1", gripper="jaw-20x30", min_overlap=90)
+    grasps[0].pose, grasps[0].grasp_id, grasps.runs  # typed records (gripdb.Grasp)
 
 The names are imported on first use, so ``from gripdb import hookimpl`` (what a plugin
 needs) stays cheap.
@@ -38,6 +39,13 @@ _API = {
     "resolve_gripper": "gripdb.api",
     "list_parts": "gripdb.api",
     "stats": "gripdb.api",
+    "list_runs": "gripdb.api",
+    "remove_part": "gripdb.api",
+    "export_grasps": "gripdb.api",
+    "MoveItOptions": "gripdb.api",
+    "Grasp": "gripdb.records",
+    "Answer": "gripdb.records",
+    "RunInfo": "gripdb.records",
     "Gripper": "gripdb.grippers",
     "rectangle": "gripdb.grippers",
     "IngestPlan": "gripdb.settings",
@@ -47,7 +55,20 @@ _API = {
 }
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ imports lazily
-    from .api import IngestReport, ingest, ingest_many, list_parts, query, resolve_gripper, stats
+    from .api import (
+        IngestReport,
+        MoveItOptions,
+        export_grasps,
+        ingest,
+        ingest_many,
+        list_parts,
+        list_runs,
+        query,
+        remove_part,
+        resolve_gripper,
+        stats,
+    )
+    from .records import Answer, Grasp, RunInfo
     from .errors import GripdbError
     from .grippers import Gripper, rectangle
     from .settings import AnalysisSettings, IngestPlan, RunSettings
@@ -69,6 +90,7 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "hookimpl", "__version__", "open_store", "Store", "ingest", "ingest_many", "query",
-    "IngestReport", "resolve_gripper", "list_parts", "stats", "Gripper", "rectangle",
+    "IngestReport", "resolve_gripper", "list_parts", "list_runs", "remove_part", "export_grasps",
+    "MoveItOptions", "Grasp", "Answer", "RunInfo", "stats", "Gripper", "rectangle",
     "IngestPlan", "RunSettings", "AnalysisSettings", "GripdbError",
 ]

@@ -13,7 +13,7 @@ def test_bench_json_rows(tmp_path):
         cli,
         ["--db", str(tmp_path / "b.sqlite"), "bench", str(SAMPLES / "object_2.stl"),
          "--backend", "vatti", "--backend", "manifold", "--backend", "triangles",
-         "--repeat", "1", "--subset", "20", "--json"],
+         "--repeat", "1", "--subset", "20", "--format", "json"],
         catch_exceptions=False,
     )
     assert res.exit_code == 0, res.output
@@ -57,7 +57,7 @@ def test_bench_ingest_reports_each_whole_ingest_in_its_own_process(tmp_path):
     part = str(SAMPLES / "object_3.stl")
     res = CliRunner().invoke(cli, ["bench", part, "--backend", "fast", "--repeat", "1",
                                    "--ingest", part, "--ingest-distance", "5",
-                                   "--ingest-distance", "10", "--json"], catch_exceptions=False)
+                                   "--ingest-distance", "10", "--format", "json"], catch_exceptions=False)
     assert res.exit_code == 0, res.output
     whole = json.loads(res.output)["ingest"]
     assert [(w["part"], w["distance mm"]) for w in whole] == [("object_3", 5.0), ("object_3", 10.0)]

@@ -114,3 +114,40 @@ def test_plugin_hooks_have_tests(hook):
     used = [p.name for p in TESTS.glob("test_*.py")
             if p.name != "test_docs.py" and re.search(rf"\b{hook}\b", p.read_text())]
     assert used, f"no test uses the hook {hook}"
+
+
+def test_the_design_page_lists_every_table_and_column():
+    """docs/design.md's "Tables" names each model table and every one of its columns."""
+    from gripdb.store.models import Base
+
+    text = (ROOT / "docs" / "design.md").read_text()
+    listed = {}
+    for line in text.splitlines():
+        m = re.match(r"^\| `(\w+)` \|[^|]*\| (.*) \|$", line)
+        if m:
+            listed[m.group(1)] = set(re.findall(r"`(\w+)`", m.group(2)))
+    for name, table in Base.metadata.tables.items():
+        assert name in listed, f"docs/design.md lists no table {name}"
+        missing = {c.name for c in table.columns} - listed[name]
+        assert not missing, f"docs/design.md: table {name} lacks columns {sorted(missing)}"
+    assert set(listed) == set(Base.metadata.tables)
+
+
+def test_the_api_page_example_runs(tmp_path, monkeypatch):
+    """docs/api.md's example runs (from a folder holding the samples)."""
+    import shutil
+
+    text = (ROOT / "docs" / "api.md").read_text()
+    (code,) = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    shutil.copytree(ROOT / "samples", tmp_path / "samples")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "docs/api.md", "exec"), {})  # noqa: S102 - our own docs
+    assert (tmp_path / "api-doc.sqlite").exists()
+
+
+def test_the_api_page_names_every_root_export():
+    import gripdb
+
+    text = (ROOT / "docs" / "api.md").read_text()
+    missing = [n for n in gripdb.__all__ if n not in ("hookimpl", "__version__") and f"{n}" not in text]
+    assert not missing, f"docs/api.md does not mention {missing}"

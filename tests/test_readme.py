@@ -88,7 +88,7 @@ def test_readme_plugin_example_registers_a_gripper():
     assert g.opening_max == 80 and reg.entries["gripper"]["my-gripper"].plugin == "readme_plugin"
 
 
-@pytest.mark.parametrize("code", [0, 1, 2, 3, 4, 5])
+@pytest.mark.parametrize("code", [0, 1, 2, 3, 4, 5, 6])
 def test_readme_documents_every_exit_code(code):
     from gripdb import errors
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from .output import format_option
+
 
 def add_commands(cli: click.Group) -> None:
     @cli.command()
@@ -21,9 +23,10 @@ def add_commands(cli: click.Group) -> None:
                        "step, and report its time and peak resident memory.")
     @click.option("--ingest-distance", "distances", multiple=True, type=float,
                   help="Grid steps for --ingest (repeatable) [default: 5 and 1 mm].")
-    @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+    @format_option("table", "json")
+    @click.option("--json", "as_json", is_flag=True, hidden=True, help="Same as --format json (deprecated).")
     @click.pass_obj
-    def bench(obj, parts, backends, gripper, subset, repeat, seed, ingests, distances, as_json):
+    def bench(obj, parts, backends, gripper, subset, repeat, seed, ingests, distances, fmt, as_json):
         """Measure clipping backends on PARTS [default: the shipped samples]: potential and
         suitable positions, µs per position, and stability (share of placements whose
         overlap matches the exact reference within 1e-6 of the jaw's area)."""
@@ -38,6 +41,9 @@ def add_commands(cli: click.Group) -> None:
 
             whole = ingest_memory(list(ingests), tuple(distances) or (5.0, 1.0), gripper)
         if as_json:
+            click.echo("warning: --json is deprecated: use --format json", err=True)
+            fmt = "json"
+        if fmt == "json":
             from ..bench import peak_rss_mb
 
             echo_json({"rows": rows, "peak_rss_mb": peak_rss_mb(), "ingest": whole})
