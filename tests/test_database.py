@@ -217,3 +217,28 @@ def test_opening_a_non_database_file_loses_nothing(tmp_path):
     with pytest.raises(StoreError, match="not a SQLite database"):
         open_store(f"sqlite:///{db}")
     assert db.read_bytes() == before
+
+
+def test_migration_0005_points_each_name_at_its_newest_version(tmp_path):
+    """A database of 0004 with two versions under one name: after the upgrade the name
+    points at the newest (whose runs answered before), and both versions are kept."""
+    from alembic import command
+
+    from gripdb.store.db import alembic_config
+
+    db = tmp_path / "old.sqlite"
+    url = f"sqlite:///{db}"
+    e = sa.create_engine(url)
+    cfg = alembic_config()
+    with e.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.upgrade(cfg, "0004")
+    with sqlite3.connect(db) as c:
+        for pid, h, name in ((1, "a" * 64, "bracket"), (2, "b" * 64, "bracket"), (3, "c" * 64, "plate")):
+            c.execute("INSERT INTO parts (id, content_hash, units, name, source_path, triangle_count, bounds,"
+                      " mesh, created_at) VALUES (?, ?, 'mm', ?, '-', 0, '[]', x'', '2026-01-01')", (pid, h, name))
+    e.dispose()
+    with open_store(url) as store, store.engine.connect() as conn:
+        got = sorted(conn.exec_driver_sql("SELECT name, part_id FROM part_names").fetchall())
+        n = conn.exec_driver_sql("SELECT COUNT(*) FROM parts").scalar()
+    assert got == [("bracket", 2), ("plate", 3)] and n == 3
