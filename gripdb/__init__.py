@@ -68,9 +68,9 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ impo
         resolve_gripper,
         stats,
     )
-    from .records import Answer, Grasp, RunInfo
     from .errors import GripdbError
     from .grippers import Gripper, rectangle
+    from .records import Answer, Grasp, RunInfo
     from .settings import AnalysisSettings, IngestPlan, RunSettings
     from .store.db import Store, open_store
 

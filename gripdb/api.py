@@ -654,10 +654,7 @@ def remove_part(store: Store, part: str, cascade: bool = False) -> dict:
     version).  Its analyses go with it; its runs and grasps only with ``cascade`` (without,
     a part with runs is refused).  Returns what was deleted."""
     with store.write() as s:
-        rows = [p for _, p in reads.part_versions(s, part)]
-        if not reads.is_hash_request(s, part):
-            rows += [p for p in s.scalars(sa.select(reads.PartRow).where(reads.PartRow.name == part))
-                     if p.id not in {r.id for r in rows}]
+        rows = reads.versions_of(s, part)
         runs, grasps = repo.delete_parts(s, rows, cascade, part)
         return {"part": part, "versions": [r.content_hash for r in rows], "runs": runs, "grasps": grasps}
 

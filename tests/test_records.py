@@ -151,6 +151,20 @@ def test_parts_rm(db_url, versions, tmp_path):
     assert "no part named 'bracket'" in errors(res)[0]
 
 
+def test_a_name_whose_current_version_was_removed(db_url, versions):
+    """The current version deleted by hash: the name answers no more, but says where the
+    replaced version is; 'parts rm NAME' then finds the versions stored under it."""
+    v1, v2 = versions
+    run(["--db", db_url, "ingest", v1, "-g", GRIPPER])
+    run(["--db", db_url, "ingest", v2, "-g", GRIPPER, "--replace"])
+    run(["--db", db_url, "parts", "rm", _hash(v2), "--cascade"])
+    res = run(["--db", db_url, "query", "-p", "bracket"], code=4)
+    assert "is current" in errors(res)[0] and _hash(v1)[:12] in errors(res)[0]
+    assert len(json.loads(run(["--db", db_url, "runs", "--part", "bracket", "--format", "json"]).stdout)["runs"]) == 1
+    run(["--db", db_url, "parts", "rm", "bracket", "--cascade"])
+    assert rows(db_url)["parts"] == 0
+
+
 def test_runs_and_their_selection(db_url, tmp_path):
     box = write_mesh(box_mesh(), tmp_path / "box.stl")
     run(["--db", db_url, "ingest", box, "-g", GRIPPER])

@@ -83,8 +83,33 @@ def part_versions(s: Session, part: str | None = None) -> list[tuple[str, PartRo
                                 field="part", hint="give more digits")
         if rows:
             return [(current_name(s, r), r) for r in rows]
+    old = stored_under(s, part)
+    if old:
+        raise NotFoundError(f"no part named {part!r} is current",
+                            hint="versions stored under that name answer by their hash: "
+                                 + ", ".join(p.content_hash[:12] for p in old))
     raise NotFoundError(f"no part named {part!r} is stored",
                         hint="'gripdb parts' lists the stored parts and their hashes")
+
+
+def stored_under(s: Session, name: str) -> list[PartRow]:
+    """Every part version first stored under ``name`` (current or replaced)."""
+    return list(s.scalars(sa.select(PartRow).where(PartRow.name == name).order_by(PartRow.id)))
+
+
+def versions_of(s: Session, part: str) -> list[PartRow]:
+    """What ``runs --part`` and ``parts rm`` mean by ``part``: a hash prefix, that version;
+    a name, the version it points at and every version stored under it."""
+    if is_hash_request(s, part):
+        return [p for _, p in part_versions(s, part)]
+    rows = {p.id: p for p in stored_under(s, part)}
+    target = s.scalar(sa.select(PartRow).join(PartNameRow, PartNameRow.part_id == PartRow.id)
+                      .where(PartNameRow.name == part))
+    if target is not None:
+        rows[target.id] = target
+    if not rows:
+        part_versions(s, part)  # raises the not-found error
+    return [rows[k] for k in sorted(rows)]
 
 
 def is_hash_request(s: Session, part: str) -> bool:
@@ -308,9 +333,7 @@ def list_runs(s: Session, part: str | None = None) -> list[dict]:
          .join(GripperRow, RunRow.gripper_id == GripperRow.id)
          .order_by(RunRow.id))
     if part is not None:
-        ids = {p.id for _, p in part_versions(s, part)}
-        ids |= set(s.scalars(sa.select(PartRow.id).where(PartRow.name == part)))
-        q = q.where(PartRow.id.in_(ids))
+        q = q.where(PartRow.id.in_([p.id for p in versions_of(s, part)]))
     default = set()
     try:
         default = {a.run.id for a in answering_runs(s)}
