@@ -29,18 +29,32 @@ from .output import render_table as render_table
 
 
 class Context:
-    def __init__(self, db: str | None, debug: bool, quiet: bool):
+    def __init__(self, db: str | None, debug: bool, quiet: bool, init: bool = False):
         self.db_url = db
         self.debug = debug
         self.quiet = quiet
+        self.init = init
         self._store = None
 
     @property
     def store(self):
+        """The database for a command that writes (created and migrated as needed)."""
+        if self._store is None or self._store.readonly:
+            from ..store import open_store
+
+            if self._store is not None:
+                self._store.dispose()
+            self._store = open_store(self.db_url, init=self.init)
+        return self._store
+
+    @property
+    def reader(self):
+        """The database for a command that only reads: opened read-only (``mode=ro``, no
+        migration, nothing created), so it works on a read-only file or folder."""
         if self._store is None:
             from ..store import open_store
 
-            self._store = open_store(self.db_url)
+            self._store = open_store(self.db_url, readonly=True)
         return self._store
 
     def close(self):
@@ -72,13 +86,16 @@ def make_cli() -> click.Group:
     @click.group(cls=GripdbGroup, context_settings={"help_option_names": ["-h", "--help"]})
     @click.option("--db", envvar="GRIPDB_DATABASE", default=None, metavar="URL",
                   help="Database URL or SQLite file [default: ./gripdb.sqlite; env GRIPDB_DATABASE].")
+    @click.option("--init", is_flag=True,
+                  help="Add gripdb's tables to an existing SQLite file that holds other tables "
+                       "(refused without it).")
     @click.option("--debug", is_flag=True, help="Show tracebacks.")
     @click.option("--quiet", "-q", is_flag=True, help="No progress or notes on stderr.")
     @click.version_option(__version__, prog_name="gripdb")
     @click.pass_context
-    def cli(ctx, db, debug, quiet):
+    def cli(ctx, db, init, debug, quiet):
         """Area-contact grasps for parallel-jaw grippers, computed once and queried fast."""
-        ctx.obj = Context(db, debug, quiet)
+        ctx.obj = Context(db, debug, quiet, init)
         ctx.call_on_close(ctx.obj.close)
 
     @cli.command()
@@ -175,7 +192,7 @@ def make_cli() -> click.Group:
         from .. import api
 
         grasps = api.query(
-            obj.store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
+            obj.reader, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
             filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
                      "max-points": max_points},
             order=order, include_colliding=include_colliding, resting_pose=resting_pose,
@@ -199,7 +216,7 @@ def make_cli() -> click.Group:
         """The stored parts, each once."""
         from .. import api
 
-        rows = api.list_parts(obj.store)
+        rows = api.list_parts(obj.reader)
         table = [{**r, "runs": len(r["runs"]),
                   "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
         emit(fmt, {"parts": rows}, table, ["name", "units", "triangles", "runs", "grippers", "content_hash"])
@@ -214,7 +231,7 @@ def make_cli() -> click.Group:
         table's."""
         from .. import api
 
-        rows = api.poses(obj.store, part)
+        rows = api.poses(obj.reader, part)
         table = [{"index": p["index"], "probability": round(p["probability"], 4),
                   "down (part frame)": " ".join(f"{v:.3g}" for v in p["down"])} for p in rows]
         emit(fmt, {"part": part, "poses": [{k: p[k] for k in ("index", "probability", "transform")}
@@ -227,6 +244,15 @@ def make_cli() -> click.Group:
     def grippers(obj: Context, fmt):
         """The grippers gripdb knows: built-in, from plugins, and added to the database."""
         print_grippers(obj, fmt)
+
+    @cli.command()
+    @click.pass_obj
+    def migrate(obj: Context):
+        """Create the database or bring its schema to this gripdb's (reading commands never
+        change the database; every writing command migrates too)."""
+        obj.store  # noqa: B018 - opening for writing migrates
+        if not obj.quiet:
+            click.echo("database schema is up to date", err=True)
 
     @cli.command()
     @format_option("table", "json")

@@ -149,7 +149,7 @@ def add_commands(cli: click.Group) -> None:
         """One gripper (built-in, plugin or database): polygons, opening, source, hash."""
         from ..store.grippers import show as show_gripper
 
-        d = show_gripper(obj.store, name)
+        d = show_gripper(obj.reader, name)
         if fmt == "json":
             echo_json(d)
             return

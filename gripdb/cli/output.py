@@ -67,7 +67,7 @@ def print_grippers(obj, fmt: str) -> None:
     """``gripdb grippers`` and ``gripdb gripper list``."""
     from ..store.grippers import list_all_grippers
 
-    rows = list_all_grippers(obj.store)
+    rows = list_all_grippers(obj.reader)
     emit(fmt, {"grippers": rows}, rows, ["name", "opening_min", "opening_max", "jaw_a_area",
                                          "symmetric", "plugin", "description"])
 

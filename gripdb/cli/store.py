@@ -13,7 +13,9 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--gripper", "-g", required=True, help="Gripper name.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True)
     @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
-                  help="FILE.json (the query's JSON) or FILE.csv (the query's CSV).")
+                  help="FILE.json (the query's JSON) or FILE.csv (the query's CSV); '-' writes "
+                       "the JSON to stdout (for a pipe, FIFO or device: files are written only "
+                       "as regular files, never through a link).")
     @click.pass_obj
     def export(obj, part, gripper, min_overlap, output):
         """Write a part's grasps for one gripper to a file, in the query's schema."""
@@ -22,12 +24,15 @@ def add_commands(cli: click.Group) -> None:
         from ..files import write_atomic
         from .output import grasps_csv
 
-        ext = output.rsplit(".", 1)[-1].lower() if "." in output else ""
+        ext = "json" if output == "-" else output.rsplit(".", 1)[-1].lower() if "." in output else ""
         if ext not in ("json", "csv"):
             raise SettingsError(f"cannot export to .{ext or '(none)'}", hint="use .json or .csv")
-        grasps = api.query(obj.store, part=part, gripper=gripper, min_overlap=min_overlap)
+        grasps = api.query(obj.reader, part=part, gripper=gripper, min_overlap=min_overlap)
         text = (json.dumps({"count": len(grasps), "grasps": grasps}, indent=2) + "\n"
                 if ext == "json" else grasps_csv(grasps))
+        if output == "-":
+            click.echo(text, nl=False)
+            return
         write_atomic(output, text)  # never a half-written export, never through a link
         if not obj.quiet:
             click.echo(f"wrote {len(grasps)} grasps to {output}", err=True)
@@ -40,7 +45,7 @@ def add_commands(cli: click.Group) -> None:
         from .. import api
         from .output import echo_json, render_table
 
-        st = api.stats(obj.store)
+        st = api.stats(obj.reader)
         if fmt == "json":
             echo_json(st)
             return

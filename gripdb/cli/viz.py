@@ -39,7 +39,7 @@ def add_commands(cli: click.Group) -> None:
         _check_ext(output, ("png", "svg", "pdf"))
         if dpi <= 0:
             raise SettingsError(f"the resolution must be > 0 dpi, got {dpi}", field="dpi")
-        data = api.plot(obj.store, part, gripper, output, pair=pair, all_pairs=all_pairs,
+        data = api.plot(obj.reader, part, gripper, output, pair=pair, all_pairs=all_pairs,
                            min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi)
         if not obj.quiet:
             pairs = ", ".join(str(p.pair) for p in data.panels)
@@ -71,7 +71,7 @@ def add_commands(cli: click.Group) -> None:
         from .. import api
 
         _check_ext(output, ("glb", "html"))
-        grasps = api.export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap,
+        grasps = api.export_scene(obj.reader, part, gripper, output, top=top, min_overlap=min_overlap,
                                   body=body, include_colliding=include_colliding)
         if not obj.quiet:
             extra = f", {len(grasps)} bodies" if body else ""

@@ -33,6 +33,12 @@ def _now() -> dt.datetime:
     return dt.datetime.now(dt.timezone.utc).replace(tzinfo=None)
 
 
+#: the alembic revision these models are (``tests/test_store.py`` holds it to the newest
+#: migration): a read compares the database's ``alembic_version`` with it in one select,
+#: without loading alembic
+SCHEMA_REVISION = "0004"
+
+
 class Base(DeclarativeBase):
     metadata = MetaData(naming_convention=NAMING)
 
