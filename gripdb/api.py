@@ -589,7 +589,8 @@ def poses(store: Store, part: str) -> list[dict]:
 
 
 def list_stages(registry: Registry | None = None) -> list[dict]:
-    """Every registered stage, its plugin, and whether it works here (and why not)."""
+    """Every registered stage, its plugin, and whether it works here (and why not); then a
+    row of kind ``plugin`` for each plugin that failed to load or register."""
     from .plugins import KINDS
 
     reg = registry or get_registry()
@@ -599,7 +600,11 @@ def list_stages(registry: Registry | None = None) -> list[dict]:
             reason = e.obj.unavailable_reason() if hasattr(e.obj, "unavailable_reason") else None
             out.append({"kind": kind, "name": e.name, "plugin": e.plugin,
                         "available": reason is None, "reason": reason,
-                        "description": getattr(e.obj, "description", "")})
+                        "description": getattr(e.obj, "description", "")
+                        + (f" (replaces {e.replaced}'s)" if e.replaced else "")})
+    for plugin, why in reg.problems:  # plugins left out, and why (the other stages work)
+        out.append({"kind": "plugin", "name": plugin, "plugin": plugin, "available": False,
+                    "reason": why, "description": why})
     return out
 
 

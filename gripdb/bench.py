@@ -150,12 +150,14 @@ def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20
         for d in distances:
             with tempfile.TemporaryDirectory() as tmp:
                 db = os.path.join(tmp, "bench.sqlite")
-                cmd = [sys.executable, "-m", "gripdb", "--quiet", "--db", db, "ingest", path,
+                # isolated (-I: no working folder, PYTHONPATH or user site on the path) and
+                # run in the empty temporary folder: no code from where bench was started
+                cmd = [sys.executable, "-I", "-m", "gripdb", "--quiet", "--db", db, "ingest", path,
                        "-g", gripper, "--distance", str(d), "--jobs", "1", "--format", "json"]
                 out_path, err_path = os.path.join(tmp, "out"), os.path.join(tmp, "err")
                 t0 = time.perf_counter()
                 with open(out_path, "w") as out_f, open(err_path, "w") as err_f:
-                    proc = subprocess.Popen(cmd, stdout=out_f, stderr=err_f)
+                    proc = subprocess.Popen(cmd, stdout=out_f, stderr=err_f, cwd=tmp)
                     # wait4: this child's own peak memory (RUSAGE_CHILDREN keeps the maximum
                     # over every child so far)
                     _, status, usage = os.wait4(proc.pid, 0)

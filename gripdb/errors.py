@@ -30,7 +30,9 @@ class GripdbError(Exception):
         text = f"{self.path}: {self.message}" if self.path else self.message
         if self.hint:
             text += f" ({self.hint})"
-        return text.replace("\n", " ")
+        from .tables import printable
+
+        return printable(text)
 
 
 class InputError(GripdbError):

@@ -318,6 +318,8 @@ def gripper_from_toml(name: str, path: str) -> Gripper:
         raise InputError(f"not a valid TOML file: {exc}", path=path) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the gripper file: {exc}", path=path) from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise InputError("not a usable TOML file: nested too deeply", path=path) from None
     unknown = sorted(set(doc) - TOML_KEYS)
     if unknown:
         raise InputError(f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}",

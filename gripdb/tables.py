@@ -3,6 +3,17 @@
 from __future__ import annotations
 
 
+def printable(text: str) -> str:
+    """``text`` with every character a terminal would act on (newlines, tabs, escape
+    sequences, other control and format characters) written as its Python escape
+    (``\\n``, ``\\x1b``, ``\\u202e``), so a name prints as one visible line.  JSON output
+    escapes by itself and is not passed through this."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
+
+
 def render_table(rows: list[dict], columns: list[str]) -> str:
     """``rows`` as aligned text columns under a header (numbers right-aligned)."""
     if not rows:
@@ -20,7 +31,7 @@ def render_table(rows: list[dict], columns: list[str]) -> str:
 def _cell(v) -> str:
     if isinstance(v, float):
         return f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1e6 else f"{v:.4g}"
-    return "" if v is None else str(v)
+    return "" if v is None else printable(str(v))
 
 
 def _numeric(v: str) -> bool:

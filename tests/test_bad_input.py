@@ -70,8 +70,10 @@ def stderr_lines(res) -> list[str]:
 
 
 def snapshot(db: Path) -> dict[str, bytes]:
-    """The database file's bytes, and its -wal file's if there is one."""
-    return {sfx: Path(f"{db}{sfx}").read_bytes() for sfx in ("", "-wal") if Path(f"{db}{sfx}").exists()}
+    """The database file's bytes, and its -wal file's if it holds any (a read-only reader
+    of a WAL database leaves SQLite's empty -wal beside it: no data)."""
+    return {sfx: Path(f"{db}{sfx}").read_bytes() for sfx in ("", "-wal")
+            if Path(f"{db}{sfx}").exists() and Path(f"{db}{sfx}").stat().st_size}
 
 
 @pytest.fixture(scope="module")

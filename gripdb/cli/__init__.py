@@ -23,6 +23,7 @@ from .output import (
     flag_for,
     format_option,
     grasps_csv,
+    note,
     print_grippers,
 )
 from .output import render_table as render_table
@@ -145,7 +146,7 @@ def make_cli() -> click.Group:
             if got.warnings and not obj.quiet:
                 bar.done()
                 for w in got.warnings:
-                    click.echo(f"warning: {path}: {w}", err=True)
+                    note(f"warning: {path}: {w}")
             reports[k] = got
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
@@ -163,7 +164,7 @@ def make_cli() -> click.Group:
               "seconds", "status", "reused"])
         if fmt != "json":
             if failed and len(parts) > 1:
-                click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
+                note(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed))
         if failed:
             sys.exit(EXIT_INPUT)
 

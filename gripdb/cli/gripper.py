@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import click
 
+from .output import note
+
 
 def add_commands(cli: click.Group) -> None:
     """Add the ``gripper`` command group to ``cli``."""
@@ -127,7 +129,7 @@ def add_commands(cli: click.Group) -> None:
                                body=body)
         if not obj.quiet:
             for n in notes:
-                click.echo(f"note: {n}", err=True)
+                note(f"note: {n}")
         status = add_user_gripper(obj.store, g, replace=replace, cascade=cascade, registry=reg)
         d = G.describe(g, "database")
         d["status"] = status
@@ -190,4 +192,4 @@ def add_commands(cli: click.Group) -> None:
         r = remove_user_gripper(obj.store, name, cascade=cascade)
         if not obj.quiet:
             extra = f" and {r['runs']} runs ({r['grasps']} grasps)" if r["runs"] else ""
-            click.echo(f"removed gripper {name!r}{extra}", err=True)
+            note(f"removed gripper {name!r}{extra}")

@@ -10,10 +10,10 @@ import sys
 
 import click
 
-from ..tables import render_table
+from ..tables import printable, render_table
 
 __all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers",
-           "Progress", "err", "flag_for"]
+           "Progress", "err", "note", "flag_for"]
 
 
 def format_option(*choices: str):
@@ -35,7 +35,13 @@ def emit(fmt: str, doc: dict, rows: list[dict], columns: list[str]) -> None:
 
 
 def err(msg: str) -> None:
-    click.echo(f"error: {msg}", err=True)
+    """One line on stderr: names in it are escaped (:func:`gripdb.tables.printable`)."""
+    click.echo(f"error: {printable(msg)}", err=True)
+
+
+def note(msg: str) -> None:
+    """A note or warning line on stderr, escaped like :func:`err`'s."""
+    click.echo(printable(msg), err=True)
 
 
 def flag_for(field: str | None) -> str | None:
@@ -81,7 +87,7 @@ class Progress:
 
     def for_part(self, path: str, k: int, n: int):
         """The callback for one part's face pairs."""
-        name = os.path.basename(path)
+        name = printable(os.path.basename(path))
         return self._callback(f"[{k + 1}/{n}] {name[:30]:<30} ", "pairs")
 
     def for_parts(self, n: int):

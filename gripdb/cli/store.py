@@ -6,6 +6,8 @@ import json
 
 import click
 
+from .output import note
+
 
 def add_commands(cli: click.Group) -> None:
     @cli.command()
@@ -35,7 +37,7 @@ def add_commands(cli: click.Group) -> None:
             return
         write_atomic(output, text)  # never a half-written export, never through a link
         if not obj.quiet:
-            click.echo(f"wrote {len(grasps)} grasps to {output}", err=True)
+            note(f"wrote {len(grasps)} grasps to {output}")
 
     @cli.command()
     @click.option("--format", "fmt", type=click.Choice(["table", "json"]), default="table", show_default=True)

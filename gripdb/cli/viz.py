@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import click
 
+from .output import note
+
 
 def add_commands(cli: click.Group) -> None:
     """Add the drawing commands to ``cli``."""
@@ -46,8 +48,7 @@ def add_commands(cli: click.Group) -> None:
             n = sum(p.count for p in data.panels)
             what = (f"{sum(p.reachable for p in data.panels)} reachable of {n} grasps" if data.bodied
                     else f"{n} grasps")
-            click.echo(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what}",
-                       err=True)
+            note(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what}")
 
     @cli.command("export-scene")
     @click.argument("part")
@@ -75,8 +76,7 @@ def add_commands(cli: click.Group) -> None:
                                   body=body, include_colliding=include_colliding)
         if not obj.quiet:
             extra = f", {len(grasps)} bodies" if body else ""
-            click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates{extra})",
-                       err=True)
+            note(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates{extra})")
 
 
 def _check_ext(path: str, allowed: tuple[str, ...]) -> None:
