@@ -14,7 +14,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--part", "-p", required=True, help="Part name.")
     @click.option("--gripper", "-g", required=True, help="Gripper name.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True)
-    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+    @click.option("--output", "-o", required=True, metavar="FILE",
                   help="FILE.json (the query's JSON) or FILE.csv (the query's CSV); '-' writes "
                        "the JSON to stdout (for a pipe, FIFO or device: files are written only "
                        "as regular files, never through a link).")

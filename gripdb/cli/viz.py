@@ -23,7 +23,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--max-footprints", type=int, default=12, show_default=True,
                   help="At most K jaw footprints per pair: spread-out grasps, centres at least the jaw's width apart.")
     @click.option("--dpi", type=int, default=130, show_default=True, help="Resolution of raster output.")
-    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+    @click.option("--output", "-o", required=True, metavar="FILE",
                   help="Picture file: .png, .svg or .pdf.")
     @click.pass_obj
     def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output):
@@ -63,7 +63,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--include-colliding", is_flag=True,
                   help="For a gripper with a body: show the best grasps whether or not the body "
                        "meets the part [default: collision-free grasps only].")
-    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+    @click.option("--output", "-o", required=True, metavar="FILE",
                   help="Scene file: .glb (binary glTF) or .html (self-contained three.js viewer).")
     @click.pass_obj
     def export_scene_cmd(obj, part, gripper, top, min_overlap, body, include_colliding, output):

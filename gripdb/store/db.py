@@ -225,16 +225,19 @@ def _check_sqlite_file(path: str) -> bool:
     return True
 
 
-def _needs_check(path: str) -> bool:
-    """Was the file not closed cleanly?  A WAL with frames or a rollback journal is left
-    behind by a process that ended inside a write (or by one still writing)."""
+def _needs_check(path: str, readonly: bool = True) -> bool:
+    """Run ``PRAGMA quick_check`` on this open?  Always when the file was not closed
+    cleanly (a WAL with frames or a rollback journal is left behind by a process that
+    ended inside a write, or by one still writing); and on every open for writing unless
+    ``GRIPDB_QUICK_CHECK=unclean`` (about 6 ms per MB: 0.33 s on a 54 MB database, whose
+    ingests take seconds), so a write never goes on into a corrupt file."""
     for ext in ("-wal", "-journal"):
         try:
             if os.path.getsize(path + ext) > 0:
                 return True
         except OSError:
             pass
-    return os.environ.get("GRIPDB_QUICK_CHECK", "") == "always"
+    return not readonly and os.environ.get("GRIPDB_QUICK_CHECK", "write") != "unclean"
 
 
 def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str | None]:
@@ -254,7 +257,7 @@ def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str 
         if "alembic_version" in tables:
             row = con.execute("SELECT version_num FROM alembic_version").fetchone()
             version = row[0] if row else None
-        if _needs_check(path):
+        if _needs_check(path, readonly):
             rows = [r[0] for r in con.execute("PRAGMA quick_check")]
             if rows != ["ok"]:
                 raise _corrupt(where, "quick_check: " + "; ".join(rows[:3]))
