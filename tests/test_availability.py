@@ -110,16 +110,18 @@ def test_export_into_a_missing_folder(tmp_path, monkeypatch):
     assert not (tmp_path / "missing").exists()
 
 
-def test_writes_replace_a_link_instead_of_following_it(tmp_path):
+def test_writes_refuse_a_link_instead_of_following_it(tmp_path):
+    from gripdb.errors import InputError
     from gripdb.files import write_atomic
 
     target = tmp_path / "target.txt"
     target.write_text("keep me")
     link = tmp_path / "out.json"
     link.symlink_to(target)
-    write_atomic(link, "{}")
+    with pytest.raises(InputError, match="symbolic link"):
+        write_atomic(link, "{}")
     assert target.read_text() == "keep me"
-    assert not link.is_symlink() and link.read_text() == "{}"
+    assert link.is_symlink()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json", "target.txt"]
 
 

@@ -22,7 +22,7 @@ from ..errors import StoreError
 DEFAULT_URL = "sqlite:///gripdb.sqlite"
 
 #: ``scheme://`` at the start of a ``--db`` value: a database URL; anything else is a path
-_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*://")
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+._\-]*://")
 
 
 def resolve_url(url: str | None) -> str | URL:
@@ -141,7 +141,9 @@ class Store:
         try:
             with Session(self.engine) as s:
                 yield s
-        except sa.exc.DatabaseError as exc:
+        except sa.exc.IntegrityError:
+            raise  # a constraint, not the file: callers handle it (api._write retries)
+        except sa.exc.DatabaseError as exc:  # operational failures, and a corrupt file
             raise operational_error(exc, _describe(self.url)) from exc
 
     @contextmanager
@@ -153,7 +155,9 @@ class Store:
         try:
             with maker.begin() as s:
                 yield s
-        except sa.exc.DatabaseError as exc:
+        except sa.exc.IntegrityError:
+            raise  # a constraint, not the file: callers handle it (api._write retries)
+        except sa.exc.DatabaseError as exc:  # operational failures, and a corrupt file
             raise operational_error(exc, _describe(self.url)) from exc
 
     def dispose(self) -> None:
