@@ -185,7 +185,7 @@ def operational_error(exc: sa.exc.DBAPIError | sqlite3.Error, where: str) -> Sto
 
 
 def _corrupt(where: str, detail: str) -> StoreError:
-    return StoreError(f"database is corrupt ({detail[:120]})", path=where,
+    return StoreError(f"database is corrupt ({' '.join(detail.split())[:120]})", path=where,
                       hint="restore it from a backup; gripdb did not change it")
 
 
@@ -315,11 +315,8 @@ def open_store(url: str | URL | None = None, migrate: bool = True, *, readonly: 
     migration, nothing created; a file that does not exist reads as empty).
 
     A SQLite file that holds other tables and no gripdb schema is refused unless ``init``;
-    a file that was not closed cleanly is checked (``PRAGMA quick_check``) first."""
-    from alembic import command
-    from alembic.runtime.migration import MigrationContext
-    from alembic.script import ScriptDirectory
-
+    a file that was not closed cleanly is checked (``PRAGMA quick_check``) first.  A SQLite
+    database already at the newest schema is opened without loading alembic."""
     url = resolve_url(url)
     try:
         backend = make_url(url).get_backend_name()
@@ -366,6 +363,10 @@ def open_store(url: str | URL | None = None, migrate: bool = True, *, readonly: 
         except sa.exc.ArgumentError as exc:  # NoSuchModuleError: an unknown driver name
             raise StoreError(f"unknown database driver in {make_url(url).drivername!r}", path=where,
                              hint=f"use postgresql://USER@HOST/DB ({' '.join(str(exc).split())[:80]})") from None
+    from alembic import command
+    from alembic.runtime.migration import MigrationContext
+    from alembic.script import ScriptDirectory
+
     try:
         with engine.connect() as conn:
             current = MigrationContext.configure(conn).get_current_revision()
