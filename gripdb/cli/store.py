@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .output import answered_by, emit, format_option, run_options
+from .output import answered_by, emit, format_option, note, run_options
 
 
 def add_commands(cli: click.Group) -> None:
@@ -22,8 +22,9 @@ def add_commands(cli: click.Group) -> None:
                   help="Units of positions, contacts and widths (json, csv; moveit is always m).")
     @click.option("--format", "fmt", type=click.Choice(["json", "csv", "moveit"]), default=None,
                   help="Output format [default: from the file's extension: .json, .csv, .yaml (moveit)].")
-    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False, allow_dash=True),
-                  help="FILE.json, FILE.csv, FILE.yaml, or - for stdout.")
+    @click.option("--output", "-o", required=True, metavar="FILE",
+                  help="FILE.json, FILE.csv, FILE.yaml, or - for stdout (files are written only as "
+                       "regular files, never through a link).")
     @click.option("--part-frame", default=None, help="moveit: the part's frame id [default: the part name].")
     @click.option("--flange-frame", default="flange", show_default=True,
                   help="moveit: the end-effector's parent link (grasp_pose is its pose).")
@@ -55,7 +56,7 @@ def add_commands(cli: click.Group) -> None:
                                joint_scale=joint_scale, joint_offset=joint_offset, approach=approach,
                                retreat=retreat)
         text, grasps = api.export_grasps(
-            obj.store, part, gripper, fmt, min_overlap=min_overlap, units=units, limit=limit, order=order,
+            obj.reader, part, gripper, fmt, min_overlap=min_overlap, units=units, limit=limit, order=order,
             include_colliding=include_colliding,
             select={"run": run, "distance": distance, "rotations": rotations}, moveit=mo)
         if output == "-":
@@ -63,8 +64,8 @@ def add_commands(cli: click.Group) -> None:
         else:
             write_atomic(output, text)  # never a half-written export, never through a link
         if not obj.quiet:
-            click.echo(f"wrote {len(grasps)} grasps to {'stdout' if output == '-' else output} "
-                       f"({answered_by(grasps).split(' from ', 1)[1]})", err=True)
+            note(f"wrote {len(grasps)} grasps to {'stdout' if output == '-' else output} "
+                 f"({answered_by(grasps).split(' from ', 1)[1]})")
 
     @cli.group(invoke_without_command=True)
     @format_option("table", "json", "csv")
@@ -76,7 +77,7 @@ def add_commands(cli: click.Group) -> None:
             return
         from .. import api
 
-        rows = api.list_parts(ctx.obj.store)
+        rows = api.list_parts(ctx.obj.reader)
         table = [{**r, "version": "current" if r["current"] else "replaced", "runs": len(r["runs"]),
                   "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]})),
                   "names": ", ".join(r["names"])} for r in rows]
@@ -95,8 +96,8 @@ def add_commands(cli: click.Group) -> None:
         done = api.remove_part(obj.store, part, cascade=cascade)
         if not obj.quiet:
             n = len(done["versions"])
-            click.echo(f"deleted part {part!r}: {n} version{'s' if n != 1 else ''}, {done['runs']} runs, "
-                       f"{done['grasps']} grasps", err=True)
+            note(f"deleted part {part!r}: {n} version{'s' if n != 1 else ''}, {done['runs']} runs, "
+                 f"{done['grasps']} grasps")
 
     @cli.command()
     @click.option("--part", "-p", default=None, help="Only the runs of this part (name: every version; or a hash).")
@@ -107,7 +108,7 @@ def add_commands(cli: click.Group) -> None:
         the run a query uses by default for its part and gripper."""
         from .. import api
 
-        rows = api.list_runs(obj.store, part)
+        rows = api.list_runs(obj.reader, part)
         table = [{**r, "part_hash": r["part_hash"][:12],
                   "distance": r["settings"].get("distance"), "rotations": r["settings"].get("rotations"),
                   "floor": r["settings"].get("store_min_overlap"),
@@ -124,7 +125,7 @@ def add_commands(cli: click.Group) -> None:
         from .. import api
         from .output import render_table
 
-        st = api.stats(obj.store)
+        st = api.stats(obj.reader)
         if fmt != "table":
             emit(fmt, st, st["by_part_gripper"], ["part", "gripper", "run", "grasps", "runs"])
             return

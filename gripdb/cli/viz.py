@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from .output import run_options
+from .output import note, run_options
 
 
 def add_commands(cli: click.Group) -> None:
@@ -23,7 +23,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--max-footprints", type=int, default=12, show_default=True,
                   help="At most K jaw footprints per pair: spread-out grasps, centres at least the jaw's width apart.")
     @click.option("--dpi", type=int, default=130, show_default=True, help="Resolution of raster output.")
-    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+    @click.option("--output", "-o", required=True, metavar="FILE",
                   help="Picture file: .png, .svg or .pdf.")
     @run_options
     @click.pass_obj
@@ -43,7 +43,7 @@ def add_commands(cli: click.Group) -> None:
         _check_ext(output, ("png", "svg", "pdf"))
         if dpi <= 0:
             raise SettingsError(f"the resolution must be > 0 dpi, got {dpi}", field="dpi")
-        data = api.plot(obj.store, part, gripper, output, pair=pair, all_pairs=all_pairs,
+        data = api.plot(obj.reader, part, gripper, output, pair=pair, all_pairs=all_pairs,
                            min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi,
                            select={"run": run, "distance": distance, "rotations": rotations})
         if not obj.quiet:
@@ -51,8 +51,7 @@ def add_commands(cli: click.Group) -> None:
             n = sum(p.count for p in data.panels)
             what = (f"{sum(p.reachable for p in data.panels)} reachable of {n} grasps" if data.bodied
                     else f"{n} grasps")
-            click.echo(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what}",
-                       err=True)
+            note(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what}")
 
     @cli.command("export-scene")
     @click.argument("part")
@@ -67,7 +66,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--include-colliding", is_flag=True,
                   help="For a gripper with a body: show the best grasps whether or not the body "
                        "meets the part [default: collision-free grasps only].")
-    @click.option("--output", "-o", required=True, type=click.Path(dir_okay=False),
+    @click.option("--output", "-o", required=True, metavar="FILE",
                   help="Scene file: .glb (binary glTF) or .html (self-contained three.js viewer).")
     @run_options
     @click.pass_obj
@@ -79,13 +78,12 @@ def add_commands(cli: click.Group) -> None:
         from .. import api
 
         _check_ext(output, ("glb", "html"))
-        grasps = api.export_scene(obj.store, part, gripper, output, top=top, min_overlap=min_overlap,
+        grasps = api.export_scene(obj.reader, part, gripper, output, top=top, min_overlap=min_overlap,
                                   body=body, include_colliding=include_colliding,
                                   select={"run": run, "distance": distance, "rotations": rotations})
         if not obj.quiet:
             extra = f", {len(grasps)} bodies" if body else ""
-            click.echo(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates{extra})",
-                       err=True)
+            note(f"wrote {output}: {part} with {len(grasps)} grasps ({2 * len(grasps)} plates{extra})")
 
 
 def _check_ext(path: str, allowed: tuple[str, ...]) -> None:
