@@ -18,7 +18,7 @@ from .collision import PartSolid
 from .errors import GripdbError, InputError, NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .grippers import Gripper
-from .mesh import Part, file_hash, load_part, part_name
+from .mesh import Part, file_hash, load_part, part_name, stores_float32
 from .pipeline import analyse_part, body_collisions, compute_grasps
 from .plugins import Registry, get_registry
 from .pool import fork_map
@@ -36,6 +36,7 @@ from .settings import AnalysisSettings, IngestPlan, RunSettings
 from .store import grippers as stored_grippers
 from .store import reads, repo
 from .store.db import Store
+from .tolerances import default_contact_tol
 
 #: ``progress(done, total)``
 Progress = Callable[[int, int], None]
@@ -62,6 +63,9 @@ class IngestReport:
     reachable: int | None = None
     #: seconds the body's collision check took
     body_seconds: float = 0.0
+    #: the contact tolerance (mm) the run's overlaps were judged with (None: a run stored
+    #: before gripdb kept it, judged with the fixed 1e-6 percentage points)
+    contact_tol: float | None = None
     warnings: list[str] = field(default_factory=list)
 
 
@@ -233,7 +237,8 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
         downs = (np.array([down_in_part(p) for p in poses]).reshape(-1, 3)
                  if grip.body is not None else None)
         result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
-                                progress=progress, jobs=jobs, downs=downs)
+                                progress=progress, jobs=jobs, downs=downs,
+                                contact_tol=part_contact_tol(part))
     if grip.body is not None:
         t = time.perf_counter()
         mask = body_collisions(PartSolid.from_part(part), geom, grip, result.candidates)
@@ -247,6 +252,13 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
             f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
     return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter())
+
+
+def part_contact_tol(part: Part) -> float:
+    """The contact tolerance (mm) ``part`` gets by default: float32 rounding of its
+    largest coordinate for a binary STL, at least 1 µm
+    (:func:`gripdb.tolerances.default_contact_tol`)."""
+    return default_contact_tol(float(np.abs(part.vertices).max()), stores_float32(part.path))
 
 
 def _resting_poses(part: Part, rep: IngestReport) -> list:
@@ -312,6 +324,7 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
             rep.status = "already stored"
             rep.pairs, rep.potential, rep.suitable = existing.pair_count, existing.potential, existing.suitable
             rep.stored = existing.candidate_count
+            rep.contact_tol = existing.contact_tol
             rep.seconds = time.perf_counter() - t0
             return rep
         if existing is not None:
@@ -323,6 +336,7 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
         rep.potential, rep.suitable = result.potential, result.suitable
         rep.stored = len(result.candidates["x"])
         rep.clip_seconds, rep.clipped = result.clip_seconds, result.clipped
+        rep.contact_tol = result.contact_tol
         if "collision" in result.candidates:
             rep.reachable = int((result.candidates["collision"] == 0).sum())
     rep.seconds = time.perf_counter() - t0
@@ -353,6 +367,7 @@ def _stored_run(store: Store, path: str, digest: str | None, prep: _Prepared) ->
             surfaces=repo.surface_count(s, arow.id), pairs=existing.pair_count,
             potential=existing.potential, suitable=existing.suitable,
             stored=existing.candidate_count, status="already stored", reused_analysis=True,
+            contact_tol=existing.contact_tol,
         )
 
 
@@ -416,7 +431,9 @@ def query(
         reads.check_floor(runs, min_overlap)
         # the threshold is a filter too; filters that can say it in SQL (sql()) narrow the
         # rows read, through the (run_id, min_overlap) index; the others run on the rows
-        active = [(reg.get("filter", name), value)
+        # the threshold carries each run's overlap allowances (its contact tolerance)
+        active = [(reg.get("filter", name),
+                   reads.overlap_threshold(runs, value) if name == "min-overlap" else value)
                   for name, value in {"min-overlap": min_overlap, **(filters or {})}.items()
                   if value is not None]
         where = [] if include_colliding else [reads.collision_free_only()]

@@ -7,8 +7,12 @@ sorted best first) and returns a boolean mask of those to keep.  No geometry is 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
 
 import numpy as np
+import sqlalchemy as sa
+
+from .tolerances import DEFAULT
 
 
 class Filter(ABC):
@@ -30,19 +34,53 @@ class Filter(ABC):
         return None
 
 
+@dataclass(frozen=True)
+class OverlapThreshold:
+    """The ``min-overlap`` filter's value as a query gives it: the threshold in percent
+    and, per run id, each finger's allowance in percentage points (finger A, finger B;
+    :func:`gripdb.tolerances.jaw_allowance` of the run's contact tolerance).  Runs not
+    listed, and a plain number given as the value, get the fixed ``overlap_eps``.
+    ``float()`` of it is the threshold."""
+
+    percent: float
+    allowances: dict[int, tuple[float, float]] = field(default_factory=dict)
+
+    def __float__(self) -> float:
+        return float(self.percent)
+
+
 class MinOverlap(Filter):
+    """Both overlaps reach the threshold, each within its finger's allowance."""
+
     name = "min-overlap"
-    description = "overlap on both faces at least P percent of the jaw"
+    description = "overlap on both faces at least P percent of the jaw (within the contact tolerance)"
 
     def apply(self, grasps, value):
-        from .tolerances import DEFAULT
-
-        return grasps["min_overlap"] >= float(value) - DEFAULT.overlap_eps
+        t = float(value)
+        if not isinstance(value, OverlapThreshold) or not value.allowances:
+            return grasps["min_overlap"] >= t - DEFAULT.overlap_eps
+        allow_a = np.full(len(grasps["min_overlap"]), DEFAULT.overlap_eps)
+        allow_b = allow_a.copy()
+        for run, (a, b) in value.allowances.items():
+            rows = grasps["run"] == run
+            allow_a[rows], allow_b[rows] = a, b
+        return (grasps["overlap_a"] >= t - allow_a) & (grasps["overlap_b"] >= t - allow_b)
 
     def sql(self, table, value):
-        from .tolerances import DEFAULT
-
-        return table.min_overlap >= float(value) - DEFAULT.overlap_eps
+        t = float(value)
+        if not isinstance(value, OverlapThreshold) or not value.allowances:
+            return table.min_overlap >= t - DEFAULT.overlap_eps
+        # runs with the same allowances share one clause; the min_overlap bound keeps the
+        # (run_id, min_overlap) index in use
+        by_allowance: dict[tuple[float, float], list[int]] = {}
+        for run, allow in value.allowances.items():
+            by_allowance.setdefault((float(allow[0]), float(allow[1])), []).append(run)
+        clauses = [sa.and_(table.run_id.in_(runs), table.min_overlap >= t - max(a, b),
+                           table.overlap_a >= t - a, table.overlap_b >= t - b)
+                   for (a, b), runs in by_allowance.items()]
+        clauses.append(sa.and_(table.run_id.not_in(list(value.allowances)),
+                               table.min_overlap >= t - DEFAULT.overlap_eps))
+        return sa.or_(*clauses)
 
 
 def _per_group(keys: np.ndarray) -> list[np.ndarray]:

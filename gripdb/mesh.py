@@ -201,6 +201,23 @@ def read_stl(path: str, limits: Limits, warns: list[str] | None = None) -> tuple
     return _read_binary_stl(path, count, limits)
 
 
+def stores_float32(path: str) -> bool:
+    """Whether the file keeps its coordinates as float32: a binary STL, told apart from
+    an ASCII one as :func:`read_stl` does.  (Other formats are taken as float64: their
+    contact tolerance is the floor unless one is given.)"""
+    if not path.lower().endswith(".stl"):
+        return False
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as fh:
+            head = fh.read(_SNIFF)
+    except OSError:
+        return False
+    if size >= 84 and 84 + 50 * int(np.frombuffer(head[80:84], "<u4")[0]) == size:
+        return True
+    return not (head.lstrip().startswith(b"solid") and b"\0" not in head)
+
+
 def _looks_like_text(head: bytes) -> bool:
     if not head or b"\0" in head:
         return False

@@ -28,7 +28,7 @@ from .pool import fork_map
 from .poses import topdown_angles
 from .results import PairOutcome, PartGeometry, RunResult
 from .settings import AnalysisSettings, RunSettings
-from .tolerances import DEFAULT, Tolerances
+from .tolerances import CONTACT_TOL_FLOOR_MM, DEFAULT, Tolerances, jaw_allowance
 
 #: penetration (mm) up to which a body touching the part counts as free (grazing)
 COLLISION_TOL = 1e-3
@@ -108,10 +108,15 @@ def topdown_placements(frame_a: Frame, grid_placements: np.ndarray, settings: Ru
 
 def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarray,
                   jaw_b: np.ndarray, backend: ClippingBackend, settings: RunSettings,
-                  suitable_overlap: float, tol: Tolerances,
+                  suitable_overlap: float, allowance: tuple[float, float],
                   downs: np.ndarray | None = None) -> PairOutcome:
     """Clip every potential placement of one pair: overlap on face A, then — where A
     reaches the storage floor — on face B at the same placement (the paper's counterpart).
+
+    ``allowance`` is each finger's shortfall in percentage points that still reaches a
+    threshold (:func:`gripdb.tolerances.jaw_allowance`): an overlap within it of the
+    suitable threshold or the storage floor counts as reaching it; the overlaps kept are
+    the exact ones.
 
     With ``downs`` (resting poses' down directions), the top-down placements of
     :func:`topdown_placements` are clipped too and kept as candidates; the paper's
@@ -123,20 +128,22 @@ def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarr
     extra = topdown_placements(geom.frames[job.ia], job.placements, settings, downs)
     placements = np.concatenate([job.placements, extra]) if len(extra) else job.placements
     n_all = len(placements)
-    floor = settings.store_min_overlap - tol.overlap_eps
+    allow_a, allow_b = allowance
+    floor_a = settings.store_min_overlap - allow_a
+    floor_b = settings.store_min_overlap - allow_b
     t = time.perf_counter()
     area_a, area_b = signed_area(jaw_a), signed_area(jaw_b)
     ov_a = np.clip(100.0 * backend.overlap_areas(job.region_a, jaw_a, placements) / area_a, 0, 100)
-    sel = np.flatnonzero(ov_a >= floor)
+    sel = np.flatnonzero(ov_a >= floor_a)
     ov_b = np.zeros(n_all)
     if len(sel):
         ov_b[sel] = np.clip(
             100.0 * backend.overlap_areas(job.region_b, jaw_b, placements[sel]) / area_b, 0, 100
         )
     clip_t = time.perf_counter() - t
-    keep = (ov_a >= floor) & (ov_b >= floor)
-    full = suitable_overlap - tol.overlap_eps
-    n_suit = int(((ov_a[:n_pot] >= full) & (ov_b[:n_pot] >= full)).sum())
+    keep = (ov_a >= floor_a) & (ov_b >= floor_b)
+    n_suit = int(((ov_a[:n_pot] >= suitable_overlap - allow_a)
+                  & (ov_b[:n_pot] >= suitable_overlap - allow_b)).sum())
     cols = None
     if keep.any():
         kp = placements[keep]
@@ -154,7 +161,7 @@ def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarr
 def _evaluate_in_worker(w: dict, k: int) -> PairOutcome:
     pair, rev = w["todo"][k]
     return evaluate_pair(w["geom"], pair, rev, w["jaw_a"], w["jaw_b"], w["backend"],
-                         w["settings"], w["suitable"], w["tol"], w["downs"])
+                         w["settings"], w["suitable"], w["allowance"], w["downs"])
 
 
 def compute_grasps(
@@ -169,6 +176,7 @@ def compute_grasps(
     jobs: int = 1,
     parallel_min: int = 20_000,
     downs: np.ndarray | None = None,
+    contact_tol: float | None = None,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
     both overlaps ≥ the storage floor.
@@ -177,7 +185,12 @@ def compute_grasps(
     at least ``parallel_min`` placements (below that, starting processes costs more than it
     saves); the result is the same as with one (pairs are put back in their order).
     ``progress``, if given, is called as ``progress(done, total)`` in face pairs.  ``downs``
-    adds each pair's top-down placements (:func:`topdown_placements`)."""
+    adds each pair's top-down placements (:func:`topdown_placements`).
+
+    ``contact_tol`` (mm) is how far an edge may be from the jaw's and still count as full
+    contact: ``settings.contact_tol`` when given, else this (what the input's precision
+    allows, :func:`gripdb.tolerances.default_contact_tol`), else the 1 µm floor.  The
+    result keeps the tolerance used (``contact_tol``)."""
     limits = limits or current_limits()
     n_placements = count_placements(geom, gripper, settings)
     if n_placements > limits.max_placements:
@@ -188,11 +201,16 @@ def compute_grasps(
         )
     t0 = time.perf_counter()
     jaw_a, jaw_b = gripper.jaw_a, gripper.finger_b
+    if settings.contact_tol is not None:
+        contact_tol = settings.contact_tol
+    elif contact_tol is None:
+        contact_tol = CONTACT_TOL_FLOOR_MM
+    allowance = (jaw_allowance(contact_tol, jaw_a), jaw_allowance(contact_tol, jaw_b))
     todo = list(orientations(geom, gripper))
     outcomes: list[PairOutcome] = []
     if jobs > 1 and len(todo) > 1 and n_placements >= parallel_min:
         work = dict(geom=geom, todo=todo, jaw_a=jaw_a, jaw_b=jaw_b, backend=backend,
-                    settings=settings, suitable=suitable_overlap, tol=tol, downs=downs)
+                    settings=settings, suitable=suitable_overlap, allowance=allowance, downs=downs)
         # largest pairs first; put back in their order afterwards
         sizes = [geom.surfaces[p.b if rev else p.a].area for p, rev in todo]
         order = sorted(range(len(todo)), key=lambda k: -sizes[k])
@@ -207,10 +225,11 @@ def compute_grasps(
             if progress is not None:
                 progress(n_done, len(todo))
             outcomes.append(evaluate_pair(geom, pair, rev, jaw_a, jaw_b, backend, settings,
-                                          suitable_overlap, tol, downs))
+                                          suitable_overlap, allowance, downs))
     if progress is not None:
         progress(len(todo), len(todo))
     res = RunResult.gather(outcomes)
+    res.contact_tol = float(contact_tol)
     res.seconds = time.perf_counter() - t0
     return res
 

@@ -57,6 +57,9 @@ class RunResult:
     seconds: float = 0.0
     clipped: int = 0
     per_pair: list[dict] = field(default_factory=list)
+    #: the contact tolerance (mm) the overlaps were judged with (None: a run stored before
+    #: gripdb kept it, judged with the fixed ``Tolerances.overlap_eps``)
+    contact_tol: float | None = None
 
     @classmethod
     def gather(cls, outcomes: list[PairOutcome]) -> RunResult:

@@ -71,8 +71,25 @@ class RunSettings(_Keyed):
     distance: float = 5.0
     rotations: int = 6
     store_min_overlap: float = 50.0
+    #: the contact tolerance in mm (:func:`gripdb.tolerances.default_contact_tol`): how far
+    #: an edge may be from the jaw's and still count as full contact.  ``None``: derived
+    #: from the input file (float32 rounding of a binary STL, at least 1 µm)
+    contact_tol: float | None = None
+
+    def as_dict(self) -> dict:
+        # the derived default is left out, so runs stored before the option keep their
+        # hash (a re-ingest with defaults finds them); a tolerance given is another run
+        d = asdict(self)
+        if d["contact_tol"] is None:
+            del d["contact_tol"]
+        return d
 
     def validate(self) -> None:
+        if self.contact_tol is not None and not (
+                isinstance(self.contact_tol, (int, float)) and math.isfinite(self.contact_tol)
+                and self.contact_tol > 0):
+            raise SettingsError(f"the contact tolerance must be a length > 0 mm, got {self.contact_tol}",
+                                field="contact_tol")
         if not (self.distance > 0 and math.isfinite(self.distance)):
             raise SettingsError(f"the grid step must be > 0, got {self.distance}", field="distance")
         if self.rotations < 1:

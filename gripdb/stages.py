@@ -250,7 +250,9 @@ class Filter(Protocol):
             ``pair``, ``reversed``, ``x``, ``y``, ``angle_deg``, ``overlap_a``,
             ``overlap_b``, ``min_overlap`` (percent), ``width`` (mm).
         value
-            The option's value as the user gave it (convert it yourself).
+            The option's value as the user gave it (convert it yourself).  The built-in
+            ``min-overlap`` gets a :class:`gripdb.filters.OverlapThreshold` (``float()``
+            of it is the percentage; it carries each run's contact-tolerance allowance).
 
         Returns
         -------

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -20,7 +22,8 @@ class Tolerances:
     coplanar_angle_deg: float = 0.5
     #: triangles with an area below this fraction of diagonal² are degenerate and dropped
     degenerate_area_rel: float = 1e-12
-    #: overlap comparisons accept this much floating-point shortfall (percentage points)
+    #: overlap comparisons of runs stored before the contact tolerance (``runs.contact_tol``
+    #: NULL) accept this much floating-point shortfall (percentage points)
     overlap_eps: float = 1e-6
 
     def plane_tol(self, diagonal: float) -> float:
@@ -28,3 +31,43 @@ class Tolerances:
 
 
 DEFAULT = Tolerances()
+
+
+#: the least contact tolerance (mm): 1 µm, what "flush" means for any input
+CONTACT_TOL_FLOOR_MM = 1e-3
+
+#: relative spacing of float32 numbers (one unit in the last place at 1.0)
+FLOAT32_ULP_REL = 2.0**-23
+
+
+def default_contact_tol(max_abs_coord: float, float32: bool) -> float:
+    """The contact tolerance (mm) a part gets by default: how far a face's edge may sit
+    from where it was meant to be and still count as full contact.
+
+    For coordinates stored as float32 (binary STL) that is one unit in the last place of
+    the largest coordinate, ``max|coord| × 2⁻²³`` (in mm, as stored in the file, after
+    the units' scaling): rounding moves an edge by at most half of it.  Never below
+    :data:`CONTACT_TOL_FLOOR_MM` (float64 and ASCII inputs get the floor)."""
+    tol = CONTACT_TOL_FLOOR_MM
+    if float32:
+        tol = max(tol, float(max_abs_coord) * FLOAT32_ULP_REL)
+    return tol
+
+
+def overlap_allowance(contact_tol: float | None, perimeter: float, area: float) -> float:
+    """The overlap shortfall (percentage points of the jaw's area) that still counts as
+    reaching a threshold: the area lost when every edge of a jaw of ``perimeter`` and
+    ``area`` is ``contact_tol`` mm short, ``100 × tol × perimeter / area``.
+    ``None`` (a run stored before gripdb kept the tolerance): the fixed ``overlap_eps``."""
+    if contact_tol is None:
+        return DEFAULT.overlap_eps
+    return 100.0 * float(contact_tol) * float(perimeter) / float(area)
+
+
+def jaw_allowance(contact_tol: float | None, jaw) -> float:
+    """:func:`overlap_allowance` of one jaw polygon ``(m, 2)`` (its perimeter and area)."""
+    ring = np.asarray(jaw, dtype=np.float64).reshape(-1, 2)
+    perimeter = float(np.linalg.norm(ring - np.roll(ring, -1, axis=0), axis=1).sum())
+    x, y = ring[:, 0], ring[:, 1]
+    area = abs(0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
+    return overlap_allowance(contact_tol, perimeter, area)

@@ -31,7 +31,6 @@ from .files import write_atomic
 from .geometry import Region, place, signed_area
 from .placement import project_region
 from .store import reads, repo
-from .tolerances import DEFAULT
 
 #: colours (RGB 0..1); the tests look for INTERSECTION_RGB in the pictures
 INTERSECTION_RGB = (0.86, 0.08, 0.08)
@@ -132,8 +131,7 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0) -
         reads.check_threshold(answering, min_overlap)
         a = answering[-1]
         geo = reads.run_geometry(s, a)
-        cols = reads.grasp_columns(s, [a.run.id],
-                                   [reads.GraspRow.min_overlap >= min_overlap - DEFAULT.overlap_eps])
+        cols = reads.grasp_columns(s, [a.run.id], [reads.min_overlap_clause([a], min_overlap)])
     groups: dict[tuple[int, bool], np.ndarray] = {}
     keys = list(zip(cols["pair"].tolist(), cols["reversed"].tolist(), strict=True))
     for k, key in enumerate(keys):

@@ -168,6 +168,10 @@ class RunRow(Base):
     suitable: Mapped[int] = mapped_column(Integer)
     candidate_count: Mapped[int] = mapped_column(Integer)
     seconds: Mapped[float] = mapped_column(Float)
+    #: the contact tolerance (mm) its overlaps were judged with: an overlap within
+    #: 100 × tol × the jaw's perimeter / its area of a threshold reaches it.  NULL: a run
+    #: stored before migration 0006, judged with the fixed Tolerances.overlap_eps
+    contact_tol: Mapped[float | None] = mapped_column(Float, nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
 
 

@@ -16,7 +16,8 @@ from sqlalchemy.orm import Session
 
 from ..contours import Frame
 from ..errors import NotFoundError, SettingsError
-from ..tolerances import DEFAULT
+from ..filters import MinOverlap, OverlapThreshold
+from ..tolerances import DEFAULT, jaw_allowance
 from .models import AnalysisRow, GraspRow, GripperRow, PairRow, PartRow, PoseRow, RunRow, SurfaceRow
 
 
@@ -84,11 +85,33 @@ def check_floor(runs: list[Answering], min_overlap: float) -> None:
     """``min_overlap`` reaches the storage floor of every run in ``runs``."""
     for a in runs:
         floor = a.run.store_min_overlap
+        # two thresholds compared (the allowance applies to both alike): only the user's
+        # float noise is forgiven
         if min_overlap < floor - DEFAULT.overlap_eps:
             raise SettingsError(
                 f"the overlap threshold {min_overlap:g} is below the storage floor {floor:g} "
                 f"of the stored run {a.run.id}", field="min_overlap",
                 hint="re-ingest with a lower storage floor, forced")
+
+
+def run_allowances(a: Answering) -> tuple[float, float]:
+    """Each finger's overlap allowance (percentage points) of a run: its contact tolerance
+    times the jaw's perimeter over its area (the fixed ``overlap_eps`` for a run stored
+    before the tolerance was kept)."""
+    jaw_a = np.asarray(a.gripper.jaw_a, dtype=np.float64)
+    jaw_b = jaw_a if a.gripper.jaw_b is None else np.asarray(a.gripper.jaw_b, dtype=np.float64)
+    return jaw_allowance(a.run.contact_tol, jaw_a), jaw_allowance(a.run.contact_tol, jaw_b)
+
+
+def overlap_threshold(runs: list[Answering], min_overlap: float) -> OverlapThreshold:
+    """The ``min-overlap`` filter's value for ``runs``: the threshold and their allowances."""
+    return OverlapThreshold(float(min_overlap), {a.run.id: run_allowances(a) for a in runs})
+
+
+def min_overlap_clause(runs: list[Answering], min_overlap: float):
+    """The SQL clause keeping the grasps of ``runs`` whose overlaps reach ``min_overlap``
+    within their run's allowances (the ``min-overlap`` filter's)."""
+    return MinOverlap().sql(GraspRow, overlap_threshold(runs, min_overlap))
 
 
 #: the grasp columns a query reads, in this order
@@ -182,7 +205,7 @@ def list_parts(s: Session) -> list[dict]:
             "run": run.id, "gripper": gname, "backend": run.backend,
             "settings": run.settings, "pairs": run.pair_count, "potential": run.potential,
             "suitable": run.suitable, "stored": run.candidate_count,
-            "seconds": round(run.seconds, 3), "created_at": run.created_at.isoformat(),
+            "contact_tol": run.contact_tol, "seconds": round(run.seconds, 3), "created_at": run.created_at.isoformat(),
         })
     return [
         {"name": p.name, "content_hash": p.content_hash, "units": p.units,

@@ -194,7 +194,7 @@ def add_run(
         settings=settings.as_dict(), backend=backend, code_version=version,
         store_min_overlap=settings.store_min_overlap, pair_count=len(result.pairs_used),
         potential=result.potential, suitable=result.suitable, candidate_count=len(c["x"]),
-        seconds=result.seconds,
+        seconds=result.seconds, contact_tol=result.contact_tol,
     )
     s.add(row)
     s.flush()
@@ -300,7 +300,7 @@ def run_candidates(s: Session, run: RunRow) -> RunResult:
             "overlap_a": arr[:, 5], "overlap_b": arr[:, 6], "width": arr[:, 7]}
     used = sorted({int(p) for p in cand["pair"].tolist()})
     return RunResult(candidates=cand, pairs_used=used, potential=run.potential,
-                     suitable=run.suitable)
+                     suitable=run.suitable, contact_tol=run.contact_tol)
 
 
 def add_poses(s: Session, analysis_id: int, poses) -> None:
