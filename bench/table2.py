@@ -1,5 +1,6 @@
 """The paper's Table 2 on our samples: potential and suitable positions with the paper's
-defaults (5 mm grid, 6 rotations, 100 % overlap), the reachable ones (suitable, and the
+defaults (5 mm grid, 6 rotations, 100 % overlap, within the contact tolerance an ingest
+uses: 1 µm here), the reachable ones (suitable, and the
 generic body of the README -- fingers 10 x 40 mm, palm 30 mm, no clearance -- meets nothing),
 and the Vatti time per position.
 
@@ -23,11 +24,13 @@ def rows(timing: bool = False) -> list[dict]:
 
     import numpy as np
 
+    from gripdb.api import part_contact_tol
     from gripdb.body import GripperBody
     from gripdb.collision import PartSolid
     from gripdb.mesh import load_part
     from gripdb.pipeline import analyse_part, body_collisions, compute_grasps
     from gripdb.plugins import get_registry
+    from gripdb.tolerances import jaw_allowance
 
     reg = get_registry()
     grip = reg.get("gripper", "jaw-20x30")
@@ -37,9 +40,11 @@ def rows(timing: bool = False) -> list[dict]:
     for i, label in ((1, "I"), (2, "II"), (3, "III")):
         part = load_part(str(ROOT / "samples" / f"object_{i}.stl"))
         geom = analyse_part(part, reg)
-        res = compute_grasps(geom, grip, vatti)
+        res = compute_grasps(geom, grip, vatti, contact_tol=part_contact_tol(part))
         c = res.candidates
-        full = np.minimum(c["overlap_a"], c["overlap_b"]) >= 100.0 - 1e-6
+        # suitable as the run counts them: each finger within its allowance of 100 %
+        full = ((c["overlap_a"] >= 100.0 - jaw_allowance(res.contact_tol, grip.jaw_a))
+                & (c["overlap_b"] >= 100.0 - jaw_allowance(res.contact_tol, grip.finger_b)))
         suitable = {k: v[full] for k, v in c.items()}
         free = body_collisions(PartSolid.from_part(part), geom, bodied, suitable) == 0
         row = {

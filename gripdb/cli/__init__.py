@@ -24,6 +24,7 @@ from .output import (
     format_option,
     grasps_csv,
     print_grippers,
+    tol_text,
 )
 from .output import render_table as render_table
 
@@ -88,6 +89,9 @@ def make_cli() -> click.Group:
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
     @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
                   help="Keep candidates whose overlap on both faces is at least this percentage.")
+    @click.option("--contact-tol", type=float, default=None, metavar="MM",
+                  help="How far (mm) an edge may be from the jaw's and still count as full contact "
+                       "[default: float32 rounding of the part's coordinates for binary STL, at least 0.001].")
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
@@ -95,7 +99,8 @@ def make_cli() -> click.Group:
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
-    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, contact_tol, backend, units,
+               force, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper."""
         from .. import api
         from ..settings import IngestPlan, RunSettings
@@ -104,7 +109,7 @@ def make_cli() -> click.Group:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
                           run=RunSettings(distance=distance, rotations=rotations,
-                                          store_min_overlap=store_min_overlap))
+                                          store_min_overlap=store_min_overlap, contact_tol=contact_tol))
         reports, failed = {}, []
         bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
         # several parts with jobs > 1: whole parts over the processes, each then on one;
@@ -136,14 +141,16 @@ def make_cli() -> click.Group:
         rows = [
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
-             "reachable": r.reachable, "seconds": round(r.seconds, 3), "status": r.status,
+             "reachable": r.reachable, "contact_tol": r.contact_tol,
+             "seconds": round(r.seconds, 3), "status": r.status,
              "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
             for r in reports
         ]
-        emit(fmt, {"parts": rows, "failed": failed}, rows,
+        table = [{**row, "contact tol": tol_text(row["contact_tol"])} for row in rows]
+        emit(fmt, {"parts": rows, "failed": failed}, table,
              ["part", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
               *(["reachable"] if any(r.reachable is not None for r in reports) else []),
-              "seconds", "status", "reused"])
+              "contact tol", "seconds", "status", "reused"])
         if fmt != "json":
             if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)
@@ -201,8 +208,11 @@ def make_cli() -> click.Group:
 
         rows = api.list_parts(obj.store)
         table = [{**r, "runs": len(r["runs"]),
-                  "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]}))} for r in rows]
-        emit(fmt, {"parts": rows}, table, ["name", "units", "triangles", "runs", "grippers", "content_hash"])
+                  "grippers": ", ".join(sorted({x["gripper"] for x in r["runs"]})),
+                  "contact tol": ", ".join(sorted({tol_text(x["contact_tol"]) for x in r["runs"]}))}
+                 for r in rows]
+        emit(fmt, {"parts": rows}, table,
+             ["name", "units", "triangles", "runs", "grippers", "contact tol", "content_hash"])
 
     @cli.command()
     @click.argument("part")

@@ -13,7 +13,7 @@ import click
 from ..tables import render_table
 
 __all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers",
-           "Progress", "err", "flag_for"]
+           "Progress", "err", "flag_for", "tol_text"]
 
 
 def format_option(*choices: str):
@@ -36,6 +36,12 @@ def emit(fmt: str, doc: dict, rows: list[dict], columns: list[str]) -> None:
 
 def err(msg: str) -> None:
     click.echo(f"error: {msg}", err=True)
+
+
+def tol_text(contact_tol: float | None) -> str:
+    """A run's contact tolerance for a table: ``0.001 mm``, or ``1e-06 pp`` for a run
+    stored before the tolerance was kept (judged with a fixed allowance)."""
+    return "1e-06 pp" if contact_tol is None else f"{contact_tol:.3g} mm"
 
 
 def flag_for(field: str | None) -> str | None:
