@@ -22,8 +22,6 @@ ROOT = Path(__file__).resolve().parent.parent
 def rows(timing: bool = False) -> list[dict]:
     from dataclasses import replace
 
-    import numpy as np
-
     from gripdb.api import part_contact_tol
     from gripdb.body import GripperBody
     from gripdb.collision import PartSolid
