@@ -15,9 +15,12 @@ import gripdb
 BEFORE = {
     "object_1.stl": (10282, "7a326e27321bb040"),
     "object_2.stl": (2034, "801efb2244982442"),
-    "object_3.stl": (3678, "42acbfe06b699d2f"),
+    # issue 20: 4 more at the storage floor, pair 6 (the tilted one) at 49.998195 %: half
+    # the jaw on the face to float32 rounding, within the 1 µm contact tolerance of 50 %
+    "object_3.stl": (3682, "ce1f7ec15c6d93b6"),
     "build123d_cyl_w_rect_hole.stl": (142, "3f0d8316062bfd35"),
-    "trimesh_1002_tray_bottom.STL": (26646, "6ca0e2f1e3d2e9e8"),
+    # issue 20: 2 more at the floor (49.99806 %, within the 1 µm contact tolerance)
+    "trimesh_1002_tray_bottom.STL": (26648, "468e4c648f6569dd"),
     "trimesh_counter.unitsmm.STL": (14790, "94d9944e230d1150"),
 }
 
