@@ -262,3 +262,31 @@ def test_accepted_at_100_is_loss_within_tol_times_perimeter(tmp_path_factory, st
     oracle = (loss_a <= budget) & (loss_b <= budget)
     assert clear.mean() > 0.9
     np.testing.assert_array_equal(accepted[clear], oracle[clear])
+
+
+# --- the command line -------------------------------------------------------------------
+
+
+def test_ingest_reports_the_tolerance_and_refuses_a_bad_one(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from gripdb.cli import cli
+
+    mesh = notched_block([40.0] * 3, [20.0] * 3, 1e5 + FRAC)
+    path = write_stl(mesh, tmp_path / "far.stl")
+    db = str(tmp_path / "c.sqlite")
+    for bad in ("0", "-1", "nan", "inf"):
+        res = CliRunner().invoke(cli, ["--db", db, "ingest", path, "-g", "jaw-20x30", "--contact-tol", bad])
+        assert res.exit_code == 2, (bad, res.output)
+        assert res.output.count("\n") == 1 and "--contact-tol" in res.output and "Traceback" not in res.output
+    res = CliRunner().invoke(cli, ["--db", db, "ingest", path, "-g", "jaw-20x30", "-j", "1", "--format", "json"],
+                             catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)["parts"][0]["contact_tol"]
+    assert got == pytest.approx((1e5 + 40.2) * 2.0**-23, rel=1e-3)
+    res = CliRunner().invoke(cli, ["--db", db, "ingest", path, "-g", "jaw-20x30", "-j", "1"], catch_exceptions=False)
+    assert "already stored" in res.stdout and f"{got:.3g} mm" in res.stdout
+    res = CliRunner().invoke(cli, ["--db", db, "parts"], catch_exceptions=False)
+    assert f"{got:.3g} mm" in res.stdout
