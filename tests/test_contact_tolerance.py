@@ -288,5 +288,5 @@ def test_ingest_reports_the_tolerance_and_refuses_a_bad_one(tmp_path):
     assert got == pytest.approx((1e5 + 40.2) * 2.0**-23, rel=1e-3)
     res = CliRunner().invoke(cli, ["--db", db, "ingest", path, "-g", "jaw-20x30", "-j", "1"], catch_exceptions=False)
     assert "already stored" in res.stdout and f"{got:.3g} mm" in res.stdout
-    res = CliRunner().invoke(cli, ["--db", db, "parts"], catch_exceptions=False)
+    res = CliRunner().invoke(cli, ["--db", db, "runs"], catch_exceptions=False)
     assert f"{got:.3g} mm" in res.stdout

@@ -1,7 +1,7 @@
 """the contact tolerance of a run
 
 Revision ID: 0006
-Revises: 0004
+Revises: 0005
 Create Date: 2027-01-08 10:00:00.000000
 
 ``runs.contact_tol`` keeps the tolerance (mm) a run's overlaps were judged with: an
@@ -15,7 +15,7 @@ from alembic import op
 import sqlalchemy as sa
 
 revision: str = '0006'
-down_revision: Union[str, None] = '0004'
+down_revision: Union[str, None] = '0005'
 branch_labels: Union[str, Sequence[str], None] = None
 depends_on: Union[str, Sequence[str], None] = None
 
