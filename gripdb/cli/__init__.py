@@ -27,6 +27,7 @@ from .output import (
     note,
     print_grippers,
     run_options,
+    tol_text,
 )
 from .output import render_table as render_table
 
@@ -108,6 +109,9 @@ def make_cli() -> click.Group:
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
     @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
                   help="Keep candidates whose overlap on both faces is at least this percentage.")
+    @click.option("--contact-tol", type=float, default=None, metavar="MM",
+                  help="How far (mm) an edge may be from the jaw's and still count as full contact "
+                       "[default: float32 rounding of the part's coordinates for binary STL, at least 0.001].")
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
@@ -118,7 +122,7 @@ def make_cli() -> click.Group:
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
-    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force,
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, contact_tol, backend, units, force,
                name, replace, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper.
 
@@ -132,7 +136,7 @@ def make_cli() -> click.Group:
         plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
                           name=name, replace=replace,
                           run=RunSettings(distance=distance, rotations=rotations,
-                                          store_min_overlap=store_min_overlap))
+                                          store_min_overlap=store_min_overlap, contact_tol=contact_tol))
         reports, failed = {}, []
         bar = Progress(enabled=not obj.quiet and sys.stderr.isatty())
         # several parts with jobs > 1: whole parts over the processes, each then on one;
@@ -169,15 +173,17 @@ def make_cli() -> click.Group:
         rows = [
             {"part": r.name, "part_hash": r.part_hash, "run": r.run_id, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
-             "reachable": r.reachable, "seconds": round(r.seconds, 3), "status": r.status,
+             "reachable": r.reachable, "contact_tol": r.contact_tol,
+             "seconds": round(r.seconds, 3), "status": r.status,
              "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
             for r in reports
         ]
+        table = [{**row, "contact tol": tol_text(row["contact_tol"])} for row in rows]
         if rows or fmt == "json":  # a table with no rows says nothing: the errors said it
-            emit(fmt, {"parts": rows, "failed": failed}, rows,
+            emit(fmt, {"parts": rows, "failed": failed}, table,
                  ["part", "run", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
                   *(["reachable"] if any(r.reachable is not None for r in reports) else []),
-                  "seconds", "status", "reused"])
+                  "contact tol", "seconds", "status", "reused"])
         if fmt != "json":
             if failed and len(parts) > 1:
                 note(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed))

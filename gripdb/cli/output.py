@@ -14,7 +14,7 @@ from ..records import grasps_csv
 from ..tables import printable, render_table
 
 __all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers", "answered_by",
-           "run_options", "Progress", "err", "note", "flag_for"]
+           "run_options", "Progress", "err", "note", "flag_for", "tol_text"]
 
 
 def format_option(*choices: str):
@@ -61,6 +61,12 @@ def err(msg: str) -> None:
 def note(msg: str) -> None:
     """A note or warning line on stderr, escaped like :func:`err`'s."""
     click.echo(printable(msg), err=True)
+
+
+def tol_text(contact_tol: float | None) -> str:
+    """A run's contact tolerance for a table: ``0.001 mm``, or ``1e-06 pp`` for a run
+    stored before the tolerance was kept (judged with a fixed allowance)."""
+    return "1e-06 pp" if contact_tol is None else f"{contact_tol:.3g} mm"
 
 
 def flag_for(field: str | None) -> str | None:

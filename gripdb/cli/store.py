@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .output import answered_by, emit, format_option, note, run_options
+from .output import answered_by, emit, format_option, note, run_options, tol_text
 
 
 def add_commands(cli: click.Group) -> None:
@@ -112,10 +112,11 @@ def add_commands(cli: click.Group) -> None:
         table = [{**r, "part_hash": r["part_hash"][:12],
                   "distance": r["settings"].get("distance"), "rotations": r["settings"].get("rotations"),
                   "floor": r["settings"].get("store_min_overlap"),
+                  "contact tol": tol_text(r["contact_tol"]),
                   "answers": "yes" if r["answers"] else "-"} for r in rows]
         emit(fmt, {"runs": rows}, table,
              ["run", "part", "part_hash", "part_units", "gripper", "distance", "rotations", "floor",
-              "backend", "potential", "suitable", "stored", "created_at", "answers"])
+              "contact tol", "backend", "potential", "suitable", "stored", "created_at", "answers"])
 
     @cli.command()
     @format_option("table", "json", "csv")

@@ -36,7 +36,7 @@ def _now() -> dt.datetime:
 #: the alembic revision these models are (``tests/test_store.py`` holds it to the newest
 #: migration): a read compares the database's ``alembic_version`` with it in one select,
 #: without loading alembic
-SCHEMA_REVISION = "0005"
+SCHEMA_REVISION = "0006"
 
 
 class Base(DeclarativeBase):
@@ -186,6 +186,10 @@ class RunRow(Base):
     suitable: Mapped[int] = mapped_column(Integer)
     candidate_count: Mapped[int] = mapped_column(Integer)
     seconds: Mapped[float] = mapped_column(Float)
+    #: the contact tolerance (mm) its overlaps were judged with: an overlap within
+    #: 100 × tol × the jaw's perimeter / its area of a threshold reaches it.  NULL: a run
+    #: stored before migration 0006, judged with the fixed Tolerances.overlap_eps
+    contact_tol: Mapped[float | None] = mapped_column(Float, nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
 
 
