@@ -63,6 +63,8 @@ class IngestReport:
     #: seconds the body's collision check took
     body_seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    #: a STEP part's chord tolerance (mm); None for a mesh file
+    chord_tol: float | None = None
 
 
 @dataclass
@@ -99,7 +101,7 @@ def prepare(store: Store, plan: IngestPlan, registry: Registry | None = None) ->
 
 def ingest(store: Store, path: str, gripper: str | None = None, *, plan: IngestPlan | None = None,
            registry: Registry | None = None, progress: Progress | None = None,
-           **options) -> IngestReport:
+           body: int | None = None, **options) -> IngestReport:
     """Compute and store the grasp set of one part for one gripper.
 
     Give the gripper's name (and any :class:`~gripdb.settings.IngestPlan` field as a
@@ -107,10 +109,19 @@ def ingest(store: Store, path: str, gripper: str | None = None, *, plan: IngestP
     ``force=True``, ``jobs=2``) or a whole ``plan``.  Stored faces, contours and pairs of the
     part are reused; the computation holds no database lock, and the result is written in
     one short transaction (all or nothing).  ``jobs`` > 1 spreads the part's face pairs over
-    processes; ``progress(done, total)`` counts face pairs."""
+    processes; ``progress(done, total)`` counts face pairs.
+
+    A STEP file of several solids is several parts: ``body`` K (0-based) ingests solid K
+    (``FILE/solid-K+1`` or its product name), ``merge=True`` the whole file as one part;
+    :func:`ingest_many` ingests every solid."""
     t0 = time.perf_counter()
     prep = prepare(store, _plan(gripper, plan, options), registry)
-    got = _compute(store, prep, path, progress, prep.plan.jobs, t0)
+    if body is None and not prep.plan.merge:
+        bodies = _bodies(prep, path)
+        if len(bodies) > 1:
+            raise SettingsError(f"{path}: the file holds {len(bodies)} solids", field="body",
+                                hint="ingest one (body=K), all of them (ingest_many), or merge=True")
+    got = _compute(store, prep, path, progress, prep.plan.jobs, t0, body)
     return got if isinstance(got, IngestReport) else _write(store, prep, got)
 
 
@@ -130,24 +141,28 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
     spread over ``jobs`` processes (as ``ingest``), with ``pair_progress(k, path)`` giving
     that part's ``progress(done, total)`` in pairs.  ``progress(done, total)`` counts parts.
     Closing the generator early stops the workers.
+
+    A STEP file of several solids gives one part per solid (``k`` then counts parts, not
+    paths), unless the plan's ``merge``.
     """
     prep = prepare(store, _plan(gripper, plan, options), registry)
     jobs = prep.plan.jobs
-    if jobs <= 1 or len(paths) < 2:
-        for k, path in enumerate(paths):
+    items = [(path, b) for path in paths for b in _bodies(prep, path)]
+    if jobs <= 1 or len(items) < 2:
+        for k, (path, body) in enumerate(items):
             try:
                 t0 = time.perf_counter()
                 pairs = pair_progress(k, path) if pair_progress is not None else None
-                got = _compute(store, prep, path, pairs, jobs, t0)
+                got = _compute(store, prep, path, pairs, jobs, t0, body)
                 yield k, path, (got if isinstance(got, IngestReport) else _write(store, prep, got))
             except GripdbError as exc:
                 yield k, path, exc
             if progress is not None:
-                progress(k + 1, len(paths))
+                progress(k + 1, len(items))
         return
-    for n_done, (k, got) in enumerate(fork_map(_compute_in_worker, range(len(paths)), jobs,
-                                               state=(store, prep, paths), setup=_drop_connections)):
-        path = paths[k]
+    for n_done, (k, got) in enumerate(fork_map(_compute_in_worker, range(len(items)), jobs,
+                                               state=(store, prep, items), setup=_drop_connections)):
+        path = items[k][0]
         if isinstance(got, _Computed):
             try:
                 got = _write(store, prep, got)
@@ -156,8 +171,25 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
         if isinstance(got, GripdbError) and got.path is None:
             got.path = path
         if progress is not None:
-            progress(n_done + 1, len(paths))
+            progress(n_done + 1, len(items))
         yield k, path, got
+
+
+def _bodies(prep: _Prepared, path: str) -> list[int | None]:
+    """The parts a file gives: ``[None]`` (the whole file), or one solid index per solid of
+    a STEP file that holds several (unless the plan merges them).  A file that cannot be
+    read is one part: its ingest then says why."""
+    try:
+        loader = _loader_for(prep.registry, path)
+    except GripdbError:
+        return [None]
+    if prep.plan.merge or not hasattr(loader, "bodies") or not os.path.isfile(path):
+        return [None]
+    try:
+        n = len(loader.bodies(path, chord_tol=prep.plan.chord_tol))
+    except GripdbError:
+        return [None]
+    return list(range(n)) if n > 1 else [None]
 
 
 def _drop_connections(state) -> None:
@@ -170,9 +202,9 @@ def _drop_connections(state) -> None:
 def _compute_in_worker(state, k: int):
     """One part in a worker: its computed result, a stored run's report, or the
     GripdbError it raised (returned, not raised, so it comes back whole)."""
-    store, prep, paths = state
+    store, prep, items = state
     try:
-        return _compute(store, prep, paths[k], None, 1, time.perf_counter())
+        return _compute(store, prep, items[k][0], None, 1, time.perf_counter(), items[k][1])
     except GripdbError as exc:
         return exc
 
@@ -192,20 +224,30 @@ class _Computed:
     t_done: float = 0.0
 
 
-def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: float):
+def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: float,
+             body: int | None = None):
     """Everything of an ingest but the write: a stored run's report (a no-op), or a
-    :class:`_Computed`.  Reads the database, holds no lock.  The file is hashed once."""
+    :class:`_Computed`.  Reads the database, holds no lock.  The file is hashed once.
+    ``body``: one solid of a STEP file (0-based)."""
     plan = prep.plan
     loader = _loader_for(prep.registry, path)
     digest = _hash_file(path)
-    if not plan.force:
-        done = _stored_run(store, path, digest, prep)
+    # a STEP part's identity (solid, chord tolerance, declared units) is known once read
+    step = hasattr(loader, "bodies")
+    if not plan.force and not step:
+        done = _stored_run(store, path, digest, prep, plan.units or "mm", part_name(path))
         if done is not None:
             done.seconds = time.perf_counter() - t0
             return done
     part = load_part(path, loader=loader, units=plan.units, tol=plan.analysis.tolerances,
-                     content_hash=digest)
-    rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
+                     content_hash=digest, body=body, chord_tol=plan.chord_tol if step else None)
+    if not plan.force and step:
+        done = _stored_run(store, path, part.content_hash, prep, part.units, part.name)
+        if done is not None:
+            done.seconds = time.perf_counter() - t0
+            return done
+    rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings),
+                       chord_tol=part.chord_tol)
     # read what is stored already; no lock is held while computing
     geom, poses, new_poses, shared = None, None, None, None
     grip = prep.gripper
@@ -335,21 +377,22 @@ def resolve_gripper(store: Store | None, name: str, registry: Registry | None = 
     return stored_grippers.resolve(store, name, registry or get_registry())
 
 
-def _stored_run(store: Store, path: str, digest: str | None, prep: _Prepared) -> IngestReport | None:
+def _stored_run(store: Store, path: str, digest: str | None, prep: _Prepared, units: str,
+                name: str) -> IngestReport | None:
     """The report of a run stored before for this very file and settings, read without
     loading the mesh (a re-ingest is a no-op), or None."""
     if digest is None:
         return None
     plan = prep.plan
     with store.read() as s:
-        prow = repo.find_part(s, digest, plan.units)
+        prow = repo.find_part(s, digest, units)
         arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
         grow = arow and repo.find_gripper_by_hash(s, prep.gripper.definition_hash)
         existing = grow and repo.find_run(s, arow.id, grow.id, plan.run, prep.backend.name)
         if not existing:
             return None
         return IngestReport(
-            path=path, name=part_name(path), faces=arow.face_count,
+            path=path, name=name, faces=arow.face_count,
             surfaces=repo.surface_count(s, arow.id), pairs=existing.pair_count,
             potential=existing.potential, suitable=existing.suitable,
             stored=existing.candidate_count, status="already stored", reused_analysis=True,
@@ -501,7 +544,9 @@ def _layout(s, runs: list[reads.Answering], g: dict[str, np.ndarray], resting_po
                     ok &= approach_angle_deg(table[:, :3, 2], np.array([0.0, 0.0, -1.0])) <= cone + 1e-9
                 keep[sub] &= ok
             base = {"part": a.part.name, "gripper": a.gripper.name, "pair": int(key[0]),
-                    "face_a": int(fa), "face_b": int(fb)}
+                    "face_a": int(fa), "face_b": int(fb),
+                    "brep_faces_a": geo.surfaces[fa].brep_faces,
+                    "brep_faces_b": geo.surfaces[fb].brep_faces}
             groups.append(_Group(sub, base, fr, ca, cb, table))
     return g, groups, keep
 

@@ -8,8 +8,10 @@ from . import hookimpl
 @hookimpl
 def register_loaders(register):
     from .mesh import TrimeshLoader
+    from .step import StepLoader
 
     register(TrimeshLoader())
+    register(StepLoader())
 
 
 @hookimpl

@@ -42,6 +42,9 @@ class Surface:
     normal: np.ndarray
     offset: float
     area: float
+    #: the B-rep face numbers (a STEP part's, 1-based) the surface is made of; None for a
+    #: part read from a mesh file
+    brep_faces: list[int] | None = None
 
 
 def triangle_normals(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

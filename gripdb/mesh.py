@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -48,6 +48,13 @@ class Part:
     faces: np.ndarray
     warnings: list[str] = field(default_factory=list)
     dropped_triangles: int = 0
+    #: the B-rep's planar faces (a STEP part: :class:`gripdb.step.BrepFace`, in mm, their
+    #: ``triangles`` indices into ``faces``), or None for a mesh file
+    brep: list | None = None
+    #: the chord tolerance (mm) a STEP part was meshed with, or None for a mesh file
+    chord_tol: float | None = None
+    #: the loader's index of each triangle of ``faces`` (cleaning drops some, in order)
+    kept: np.ndarray | None = None
 
     @property
     def triangles(self) -> np.ndarray:
@@ -283,6 +290,8 @@ def load_part(
     tol: Tolerances = DEFAULT,
     limits: Limits | None = None,
     content_hash: str | None = None,
+    body: int | None = None,
+    chord_tol: float | None = None,
 ) -> Part:
     """Load ``path`` as a :class:`Part` in millimetres.
 
@@ -292,9 +301,15 @@ def load_part(
     worked around (dropped triangles, an open mesh, a part that looks like metres) is a
     line in ``Part.warnings``.  File size and triangle count are checked against
     :mod:`gripdb.limits` before the heavy work.
+
+    ``units`` None: the units the file declares (a STEP file; a loader with ``units``),
+    else mm; given and unlike the file's, ``units`` wins with a warning.  ``body`` (0-based)
+    picks one solid of a file that holds several, ``chord_tol`` (mm) is the chord
+    tolerance of curved edges (both for a loader whose ``load`` takes them: STEP).
     """
     limits = limits or current_limits()
-    settings.unit_scale(units)
+    if units is not None:
+        settings.unit_scale(units)
     if not os.path.exists(path):
         raise InputError("no such file", path=path)
     if os.path.isdir(path):
@@ -314,10 +329,12 @@ def load_part(
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            if _takes_limits(loader):
-                vertices, faces = loader.load(path, limits=limits)
+            extra = {k: v for k, v in (("body", body), ("chord_tol", chord_tol))
+                     if v is not None and _takes(loader, k)}
+            if _takes(loader, "limits"):
+                vertices, faces = loader.load(path, limits=limits, **extra)
             else:  # a plugin's loader: load(path), the limits are checked on its output
-                vertices, faces = loader.load(path)
+                vertices, faces = loader.load(path, **extra)
     except GripdbError as exc:
         if exc.path is None:
             exc.path = path
@@ -330,11 +347,27 @@ def load_part(
     except Exception as exc:  # a loader plugin's own failure is about this file
         raise InputError(f"cannot read mesh: {_exc_text(exc)}", path=path) from exc
     warns = list(getattr(loader, "warnings", None) or [])
+    declared = getattr(loader, "units", None)
+    if units is None:
+        units = declared or "mm"
+    elif declared and settings.UNITS[declared] != settings.UNITS[units]:
+        warns.append(f"the file declares {declared}, read as {units} (--units)")
+    brep = getattr(loader, "brep", None)
+    key = getattr(loader, "key", None)
+    if key and content_hash:  # one file, several parts (solids, chord tolerances)
+        content_hash = hashlib.sha256(f"{content_hash}:{key}".encode()).hexdigest()
     vertices, faces = _check_arrays(vertices, faces, path, limits)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            return _clean(path, vertices, faces, units, tol, warns, content_hash)
+            part = _clean(path, vertices, faces, units, tol, warns, content_hash)
+            if brep is not None:
+                part.brep = _brep_in_part(brep, part, settings.UNITS[units])
+                part.chord_tol = chord_tol
+            name = getattr(loader, "part_name", None)
+            if name:
+                part.name = name
+            return part
     except GripdbError:
         raise
     except MemoryError as exc:
@@ -345,13 +378,29 @@ def load_part(
                          path=path, hint="please report it with --debug output") from exc
 
 
-def _takes_limits(loader) -> bool:
+def _takes(loader, keyword: str) -> bool:
     import inspect
 
     try:
-        return "limits" in inspect.signature(loader.load).parameters
+        return keyword in inspect.signature(loader.load).parameters
     except (TypeError, ValueError):
         return False
+
+
+def _brep_in_part(brep: list, part: Part, scale: float) -> list:
+    """The loader's B-rep faces in mm, their triangles renumbered as ``part.faces`` (the
+    cleaning dropped degenerate and duplicate triangles, in order: ``part.kept``)."""
+    new_id = np.full(int(part.kept.max()) + 1 if len(part.kept) else 0, -1, dtype=np.int64)
+    new_id[part.kept] = np.arange(len(part.kept))
+    out = []
+    for f in brep:
+        t = np.asarray(f.triangles, dtype=np.int64)
+        t = new_id[t[t < len(new_id)]]
+        t = t[t >= 0]
+        if len(t):
+            out.append(replace(f, offset=f.offset * scale, rings=[r * scale for r in f.rings],
+                               triangles=t))
+    return out
 
 
 def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
@@ -401,12 +450,16 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     watertight = bool(mesh.is_watertight)
     trimesh.repair.fix_normals(mesh, multibody=True)
     n_before = len(mesh.faces)
+    kept = np.arange(n_before)
     f = mesh.faces
     keep = mesh.area_faces > tol.degenerate_area_rel * diag * diag
     keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     n_degenerate = int((~keep).sum())
     mesh.update_faces(keep)
-    mesh.update_faces(mesh.unique_faces())
+    kept = kept[keep]
+    unique = mesh.unique_faces()
+    mesh.update_faces(unique)
+    kept = kept[unique]
     mesh.remove_unreferenced_vertices()
     dropped = n_before - len(mesh.faces)
     if len(mesh.faces) == 0:
@@ -430,4 +483,5 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         faces=np.asarray(mesh.faces, dtype=np.int64),
         warnings=warns,
         dropped_triangles=dropped,
+        kept=kept,
     )

@@ -13,9 +13,9 @@ import numpy as np
 from .clipping.base import ClippingBackend
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
-from .contours import Frame, region_for
+from .contours import Frame, region_for, simplify_ring
 from .errors import InputError
-from .faces import group_surfaces
+from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
 from .geometry import Region, signed_area
 from .grippers import Gripper
@@ -39,10 +39,14 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     :meth:`gripdb.settings.IngestPlan.validate`)."""
     t0 = time.perf_counter()
     tol = settings.tolerances
-    clusterer = registry.get("clusterer", settings.clusterer)
     extractor = registry.get("contours", settings.contours)
-    faces = clusterer.cluster(part, tol)
-    surfaces = group_surfaces(part, faces, tol)
+    if part.brep is not None:  # a STEP part: the B-rep's planar faces, no clustering
+        faces = brep_faces(part)
+        surfaces = group_surfaces(part, faces, tol)
+        exact_surface_planes(part, faces, surfaces)
+    else:
+        faces = registry.get("clusterer", settings.clusterer).cluster(part, tol)
+        surfaces = group_surfaces(part, faces, tol)
     eps = tol.plane_tol(part.diagonal)
     frames = Frame.many(np.array([s.normal for s in surfaces]).reshape(-1, 3),
                         np.array([s.offset for s in surfaces]))
@@ -69,7 +73,11 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     for i in sorted({p.a for p in pairs} | {p.b for p in pairs}):
         s = surfaces[i]
         tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
-        region = region_for(part.vertices, part.faces[tri_ids], frames[i], eps, extractor)
+        if part.brep is not None:  # the faces' wires, not the triangles' outline
+            region = Region(rings=brep_rings(part, faces, s, frames[i], eps),
+                            triangles=frames[i].to_2d(part.vertices[part.faces[tri_ids]]))
+        else:
+            region = region_for(part.vertices, part.faces[tri_ids], frames[i], eps, extractor)
         if len(s.faces) > 1:
             region.rings = union_rings(region.rings)
         regions[i] = region
@@ -80,6 +88,43 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
             p.index = len(kept)
             kept.append(p)
     return PartGeometry(faces, surfaces, frames, regions, kept, time.perf_counter() - t0)
+
+
+def brep_faces(part: Part) -> list[PlanarFace]:
+    """A STEP part's planar faces straight from its B-rep (``part.brep``): each one's exact
+    plane and its triangles; ``index`` numbers them from 0, in B-rep order."""
+    out = []
+    for f in part.brep:
+        tris = part.triangles[f.triangles]
+        area = 0.5 * float(np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]),
+                                          axis=1).sum())
+        out.append(PlanarFace(len(out), np.asarray(f.triangles, dtype=np.int64),
+                              np.asarray(f.normal, dtype=np.float64), float(f.offset), area))
+    return out
+
+
+def exact_surface_planes(part: Part, faces: list[PlanarFace], surfaces: list[Surface]) -> None:
+    """A STEP part's surfaces take the exact plane of their largest B-rep face (not the
+    mean of the triangles') and keep the B-rep face numbers they are made of."""
+    for s in surfaces:
+        big = max(s.faces, key=lambda k: faces[k].area)
+        s.normal, s.offset = faces[big].normal, faces[big].offset
+        s.brep_faces = sorted(part.brep[k].index for k in s.faces)
+
+
+def brep_rings(part: Part, faces: list[PlanarFace], surface: Surface, frame: Frame,
+               eps: float) -> list[np.ndarray]:
+    """The wires of a STEP surface's B-rep faces in the surface's frame, under the
+    non-zero rule: each face's outer wire counter-clockwise, its inner wires clockwise."""
+    rings = []
+    for k in surface.faces:
+        for j, ring in enumerate(part.brep[k].rings):
+            r = simplify_ring(frame.to_2d(ring), eps)
+            a = signed_area(r) if len(r) >= 3 else 0.0
+            if abs(a) <= eps * eps:
+                continue
+            rings.append(r if (a > 0) == (j == 0) else r[::-1])
+    return rings
 
 
 def topdown_placements(frame_a: Frame, grid_placements: np.ndarray, settings: RunSettings,

@@ -90,15 +90,21 @@ class IngestPlan:
 
     ``gripper`` and ``backend`` are names (resolved by :func:`gripdb.api.ingest`);
     ``jobs`` > 1 spreads several parts, or one part's face pairs, over processes.
+    ``chord_tol`` and ``merge`` are about STEP files (:mod:`gripdb.step`).
     """
 
     gripper: str
     backend: str = "fast"
     run: RunSettings = field(default_factory=RunSettings)
     analysis: AnalysisSettings = field(default_factory=AnalysisSettings)
-    units: str = "mm"
+    #: None: the units the file declares (STEP), mm for a mesh file
+    units: str | None = None
     force: bool = False
     jobs: int = 1
+    #: STEP: the chord tolerance (mm) of curved edges and of the mesh
+    chord_tol: float = 0.01
+    #: STEP: one part for the whole file, not one per solid
+    merge: bool = False
 
     def validate(self) -> None:
         """Raise :class:`~gripdb.errors.SettingsError` (naming its field) for anything off."""
@@ -106,6 +112,11 @@ class IngestPlan:
             raise SettingsError("a gripper name is needed", field="gripper")
         self.run.validate()
         self.analysis.validate()
-        unit_scale(self.units)
+        if self.units is not None:
+            unit_scale(self.units)
+        if not (isinstance(self.chord_tol, (int, float)) and 0 < self.chord_tol <= 10
+                and math.isfinite(self.chord_tol)):
+            raise SettingsError(f"the chord tolerance must be within (0, 10] mm, got {self.chord_tol}",
+                                field="chord_tol")
         if not (isinstance(self.jobs, int) and self.jobs >= 1):
             raise SettingsError(f"the number of processes must be >= 1, got {self.jobs}", field="jobs")

@@ -89,13 +89,18 @@ def make_cli() -> click.Group:
     @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
                   help="Keep candidates whose overlap on both faces is at least this percentage.")
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
-    @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
+    @click.option("--units", default=None,
+                  help="Units of the files: mm, cm, m, in [default: what a STEP file declares, mm for a mesh].")
+    @click.option("--chord-tol", type=float, default=0.01, show_default=True, metavar="MM",
+                  help="STEP: chord tolerance of curved edges and of the mesh.")
+    @click.option("--merge", is_flag=True, help="STEP: the whole file as one part, not one per solid.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
     @click.option("--jobs", "-j", type=int, default=None,
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
-    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units,
+               chord_tol, merge, force, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper."""
         from .. import api
         from ..settings import IngestPlan, RunSettings
@@ -103,6 +108,7 @@ def make_cli() -> click.Group:
         if jobs is None:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
+                          chord_tol=chord_tol, merge=merge,
                           run=RunSettings(distance=distance, rotations=rotations,
                                           store_min_overlap=store_min_overlap))
         reports, failed = {}, []
@@ -137,13 +143,15 @@ def make_cli() -> click.Group:
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
              "reachable": r.reachable, "seconds": round(r.seconds, 3), "status": r.status,
-             "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
+             "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-"),
+             **({"chord_tol": r.chord_tol} if r.chord_tol is not None else {})}
             for r in reports
         ]
         emit(fmt, {"parts": rows, "failed": failed}, rows,
              ["part", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
               *(["reachable"] if any(r.reachable is not None for r in reports) else []),
-              "seconds", "status", "reused"])
+              "seconds", "status", "reused",
+              *(["chord_tol"] if any(r.chord_tol is not None for r in reports) else [])])
         if fmt != "json":
             if failed and len(parts) > 1:
                 click.echo(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed), err=True)

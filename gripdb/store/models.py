@@ -98,6 +98,8 @@ class SurfaceRow(Base):
     area: Mapped[float] = mapped_column(Float)
     #: NULL for a surface in no pair: it cannot hold a grasp, so it is never contoured
     rings: Mapped[list | None] = mapped_column(JSON(none_as_null=True), nullable=True)
+    #: a STEP part's B-rep face numbers (1-based) the surface is made of; NULL for a mesh
+    brep_faces: Mapped[list | None] = mapped_column(JSON(none_as_null=True), nullable=True)
 
 
 class PairRow(Base):

@@ -110,12 +110,14 @@ def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: Par
         vecs = {k: np.array([getattr(fr, k) for fr in geom.frames]).tolist()
                 for k in ("origin", "e1", "e2", "normal")}
         _bulk_insert(s, SurfaceRow.__tablename__,
-                     ["analysis_id", "idx", "faces", "frame", "offset", "area", "rings"],
+                     ["analysis_id", "idx", "faces", "frame", "offset", "area", "rings",
+                      "brep_faces"],
                      [(aid, sf.index, dumps(list(sf.faces)),
                        dumps({k: vecs[k][sf.index] for k in ("origin", "e1", "e2", "normal")}),
                        float(sf.offset), float(sf.area),
                        None if geom.regions[sf.index] is None
-                       else dumps([r.tolist() for r in geom.regions[sf.index].rings]))
+                       else dumps([r.tolist() for r in geom.regions[sf.index].rings]),
+                       None if sf.brep_faces is None else dumps(list(sf.brep_faces)))
                       for sf in geom.surfaces])
     _bulk_insert(s, PairRow.__tablename__,
                  ["analysis_id", "idx", "surface_a", "surface_b", "separation", "angle_deg"],
@@ -136,11 +138,11 @@ def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartG
             .where(f_t.analysis_id == analysis.id).order_by(f_t.idx))
     ]
     surfaces, frames, regions = [], [], []
-    for idx, face_ids, frame, off, area, rings in s.execute(
-            sa.select(s_t.idx, s_t.faces, s_t.frame, s_t.offset, s_t.area, s_t.rings)
+    for idx, face_ids, frame, off, area, rings, brep in s.execute(
+            sa.select(s_t.idx, s_t.faces, s_t.frame, s_t.offset, s_t.area, s_t.rings, s_t.brep_faces)
             .where(s_t.analysis_id == analysis.id).order_by(s_t.idx)):
         fr = Frame.from_dict(frame)
-        surfaces.append(Surface(idx, list(face_ids), fr.normal, off, area))
+        surfaces.append(Surface(idx, list(face_ids), fr.normal, off, area, brep))
         frames.append(fr)
         if rings is None:  # in no pair: never contoured
             regions.append(None)
