@@ -26,7 +26,7 @@ def test_ingest_then_query_json(tmp_path, db_url):
     doc = json.loads(run(["--db", db_url, "query", "--part", "object_1", "--gripper", "jaw-20x30",
                           "--min-overlap", "90", "--format", "json"]).output)
     assert doc["count"] == len(doc["grasps"]) > 0
-    keys = {"part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg", "overlap_a",
+    keys = {"part", "gripper", "pair", "face_a", "face_b", "brep_faces_a", "brep_faces_b", "x", "y", "angle_deg", "overlap_a",
             "overlap_b", "width", "pose", "position", "orientation", "contact_a", "contact_b",
             "collision_free"}
     for g in doc["grasps"]:
