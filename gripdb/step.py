@@ -34,7 +34,7 @@ DEFAULT_CHORD_TOL = 0.01
 ANGULAR_DEFLECTION = 0.5
 
 #: the hint of the error when OpenCascade is not installed
-EXTRA_HINT = "install the step extra: pip install 'gripdb[step]'"
+EXTRA_HINT = "install the step extra: pip install 'gripdb[step]', Python >= 3.11"
 
 #: OpenCascade's names of STEP length units → gripdb's unit names
 _UNIT_NAMES = {"MM": "mm", "MILLIMETRE": "mm", "MILLIMETER": "mm", "CM": "cm", "CENTIMETRE": "cm",
@@ -160,46 +160,121 @@ def read_step(path: str, chord_tol: float = DEFAULT_CHORD_TOL, merge: bool = Fal
 def _read(path: str, chord_tol: float, merge: bool, limits: Limits) -> StepFile:
     from OCP.BRep import BRep_Builder
     from OCP.IFSelect import IFSelect_RetDone
-    from OCP.STEPControl import STEPControl_Reader
-    from OCP.TopAbs import TopAbs_SOLID
-    from OCP.TopExp import TopExp_Explorer
+    from OCP.STEPCAFControl import STEPCAFControl_Reader
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
     from OCP.TopoDS import TopoDS_Compound
 
-    reader = STEPControl_Reader()
-    status = reader.ReadFile(path)
+    # through XCAF (not STEPControl_Reader alone): the assembly tree with product names
+    caf = STEPCAFControl_Reader()
+    caf.SetNameMode(True)
+    status = caf.ReadFile(path)
     if status != IFSelect_RetDone:
         raise InputError(f"cannot read STEP ({str(status).rsplit('_', 1)[-1]}): truncated or damaged",
                          path=path, hint="export the part again")
-    declared = _file_units(reader)
+    declared = _file_units(caf.Reader())
     units = _UNIT_NAMES.get(declared[0].upper()) if declared else "mm"
     if units is None:
         raise InputError(f"STEP length unit {declared[0]!r} is not one gripdb knows",
                          path=path, hint="pass --units")
     mm_per_unit = UNITS[units]
-    if reader.TransferRoots() == 0 or reader.NbShapes() == 0:
+    doc = TDocStd_Document(TCollection_ExtendedString("gripdb"))
+    if not caf.Transfer(doc):
         raise InputError("STEP file holds no shape (truncated or empty)", path=path,
                          hint="export the part again")
-    shape = reader.OneShape()
-    solids = []
-    exp = TopExp_Explorer(shape, TopAbs_SOLID)
-    while exp.More():
-        solids.append(_cast("Solid", exp.Current()))
-        exp.Next()
-    if not solids:
+    named = _named_solids(doc)
+    if not named:
+        if caf.Reader().NbShapes() == 0:
+            raise InputError("STEP file holds no shape (truncated or empty)", path=path,
+                             hint="export the part again")
         raise InputError("STEP file holds no solid (a surface or wireframe model?)", path=path,
                          hint="gripdb needs closed solids: export them as solids")
-    names = _product_names(reader, solids)
-    if merge and len(solids) > 1:
+    names = _unique([n for n, _ in named])
+    if merge and len(named) > 1:
         comp = TopoDS_Compound()
         builder = BRep_Builder()
         builder.MakeCompound(comp)
-        for s in solids:
-            builder.Add(comp, s)
+        for _, solid in named:
+            builder.Add(comp, solid)
         groups = [(os.path.splitext(os.path.basename(path))[0], comp)]
     else:
-        groups = list(zip(names, solids, strict=True))
+        groups = [(n, solid) for n, (_, solid) in zip(names, named, strict=True)]
     out = [_mesh_solid(name, s, chord_tol, limits, path) for name, s in groups]
     return StepFile(units, mm_per_unit, out)
+
+
+def _named_solids(doc) -> list[tuple[str, object]]:
+    """Every solid of the document, placed, with the name of the product (the part in the
+    assembly tree) it belongs to, in the file's order; ``solid-K`` (1-based over the file)
+    where the file names none or the product holds several solids."""
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool, XCAFDoc_ShapeTool
+
+    try:
+        from OCP.collections import Sequence_TDF_Label as Labels  # OCP 8
+    except ImportError:
+        from OCP.TDF import TDF_LabelSequence as Labels  # OCP 7
+
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+
+    def name_of(label) -> str:
+        attr = TDataStd_Name()
+        if label.FindAttribute(TDataStd_Name.GetID_s(), attr):
+            text = attr.Get().ToExtString() if hasattr(attr.Get(), "ToExtString") else str(attr.Get())
+            return " ".join(str(text).split()).replace("/", "_")
+        return ""
+
+    leaves: list[tuple[str, object]] = []
+
+    def walk(label, located) -> None:
+        ref = label
+        if XCAFDoc_ShapeTool.IsReference_s(label):
+            from OCP.TDF import TDF_Label
+
+            ref = TDF_Label()
+            XCAFDoc_ShapeTool.GetReferredShape_s(label, ref)
+        if XCAFDoc_ShapeTool.IsAssembly_s(ref):
+            comps = Labels()
+            XCAFDoc_ShapeTool.GetComponents_s(ref, comps, False)
+            for i in range(1, comps.Length() + 1):
+                walk(comps.Value(i), XCAFDoc_ShapeTool.GetShape_s(comps.Value(i)))
+            return
+        leaves.append((name_of(ref), located))
+
+    free = Labels()
+    tool.GetFreeShapes(free)
+    for i in range(1, free.Length() + 1):
+        walk(free.Value(i), XCAFDoc_ShapeTool.GetShape_s(free.Value(i)))
+    out = []
+    for name, shape in leaves:
+        solids = []
+        exp = TopExp_Explorer(shape, TopAbs_SOLID)
+        while exp.More():
+            solids.append(_cast("Solid", exp.Current()))
+            exp.Next()
+        for s in solids:
+            out.append((name if len(solids) == 1 else "", s))
+    return [(n if n and not _generic(n) else f"solid-{k}", s) for k, (n, s) in enumerate(out, 1)]
+
+
+def _generic(name: str) -> bool:
+    """A name OpenCascade or an exporter makes up, not a designer's: ``=>[0:1:1:2]``,
+    ``SOLID``, ``Open CASCADE STEP translator 7.5 1``."""
+    low = name.lower()
+    return (name.startswith("=>") or low in ("solid", "none", "body", "part")
+            or low.startswith("open cascade step translator"))
+
+
+def _unique(names: list[str]) -> list[str]:
+    """Names made unique with ``-2``, ``-3`` ... in order."""
+    seen: dict[str, int] = {}
+    out = []
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if seen[n] == 1 else f"{n}-{seen[n]}")
+    return out
 
 
 def _file_units(reader) -> list[str]:
@@ -211,29 +286,6 @@ def _file_units(reader) -> list[str]:
     lengths, angles, solid_angles = Seq(), Seq(), Seq()
     reader.FileUnits(lengths, angles, solid_angles)
     return [lengths.Value(i).ToCString() for i in range(1, lengths.Length() + 1)]
-
-
-def _product_names(reader, solids) -> list[str]:
-    """Each solid's product or item name from the file, else ``solid-K`` (1-based); names
-    are made unique with ``-2``, ``-3`` ..."""
-    base = []
-    tr = reader.WS().TransferReader()
-    for k, s in enumerate(solids, 1):
-        name = ""
-        try:
-            ent = tr.EntityFromShapeResult(s, 1)
-            if ent is not None and hasattr(ent, "Name") and ent.Name() is not None:
-                name = ent.Name().ToCString().strip()
-        except Exception:  # a binding without the call: the generated name is fine
-            name = ""
-        name = name.replace("/", "_")
-        base.append(name if name and name.lower() not in ("", "none", "solid") else f"solid-{k}")
-    seen: dict[str, int] = {}
-    out = []
-    for n in base:
-        seen[n] = seen.get(n, 0) + 1
-        out.append(n if seen[n] == 1 else f"{n}-{seen[n]}")
-    return out
 
 
 def _mesh_solid(name: str, shape, chord_tol: float, limits: Limits, path: str) -> StepSolid:

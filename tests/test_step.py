@@ -312,6 +312,44 @@ def test_an_assembly_is_one_part_per_solid_or_one_merged(tmp_path):
     assert all(p["reused"] != "-" for p in json.loads(other.stdout)["parts"])
 
 
+def write_named_assembly(path: Path, parts) -> str:
+    """An assembly written through XCAF, each part a product with a name: ``parts`` of
+    ``(name, shape)``."""
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+    doc = TDocStd_Document(TCollection_ExtendedString("test"))
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    top = tool.NewShape()
+    TDataStd_Name.Set_s(top, TCollection_ExtendedString("rig"))
+    for name, shape in parts:
+        label = tool.AddShape(shape, False)
+        TDataStd_Name.Set_s(label, TCollection_ExtendedString(name))
+        tool.AddComponent(top, label, TopLoc_Location())
+    tool.UpdateAssemblies()
+    w = STEPCAFControl_Writer()
+    w.SetNameMode(True)
+    assert w.Transfer(doc, STEPControl_AsIs)
+    assert int(w.Write(str(path))) == 1
+    return str(path)
+
+
+@needs_ocp
+def test_an_assembly_names_its_parts_by_their_products(tmp_path):
+    path = write_named_assembly(tmp_path / "rig.step", [("base plate", block_with_holes()),
+                                                         ("clamp", _box(100, 0, 0, 20, 30, 25))])
+    assert StepLoader().bodies(path) == ["base plate", "clamp"]
+    parts = json.loads(_ingest(str(tmp_path / "db.sqlite"), path).stdout)["parts"]
+    assert [p["part"] for p in parts] == ["rig/base plate", "rig/clamp"]
+    clamp = load_part(path, loader=StepLoader(), body=1)
+    np.testing.assert_allclose(clamp.bounds, [[100, 0, 0], [120, 30, 25]], atol=1e-9)  # placed
+
+
 def test_stl_records_have_null_brep_faces(tmp_path):
     import trimesh
 
