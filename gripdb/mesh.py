@@ -139,7 +139,7 @@ _MAGIC = (
     (b"%PDF", "a PDF document"),
     (b"\x1f\x8b", "a gzip archive"),
     (b"SQLite format 3\x00", "a SQLite database"),
-    (b"ISO-10303-21", "a STEP file (export it as STL first)"),
+    (b"ISO-10303-21", "a STEP file (name it .step to read it as one)"),
     (b"\x7fELF", "an executable"),
 )
 
@@ -354,8 +354,8 @@ def load_part(
         warns.append(f"the file declares {declared}, read as {units} (--units)")
     brep = getattr(loader, "brep", None)
     key = getattr(loader, "key", None)
-    if key and content_hash:  # one file, several parts (solids, chord tolerances)
-        content_hash = hashlib.sha256(f"{content_hash}:{key}".encode()).hexdigest()
+    if key:  # one file, several parts (solids, chord tolerances)
+        content_hash = hashlib.sha256(f"{content_hash or file_hash(path)}:{key}".encode()).hexdigest()
     vertices, faces = _check_arrays(vertices, faces, path, limits)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -363,7 +363,7 @@ def load_part(
             part = _clean(path, vertices, faces, units, tol, warns, content_hash)
             if brep is not None:
                 part.brep = _brep_in_part(brep, part, settings.UNITS[units])
-                part.chord_tol = chord_tol
+                part.chord_tol = chord_tol if chord_tol is not None else getattr(loader, "chord_tol", None)
             name = getattr(loader, "part_name", None)
             if name:
                 part.name = name

@@ -402,6 +402,7 @@ class StepLoader:
         self.units: str | None = None
         self.part_name: str | None = None
         self.key: str | None = None
+        self.chord_tol: float | None = None
 
     def unavailable_reason(self) -> str | None:
         return unavailable_reason()
@@ -416,6 +417,7 @@ class StepLoader:
         the whole file merged into one part when ``body`` is None; the B-rep's planar faces
         in ``brep`` (same units)."""
         self.warnings = []
+        self.chord_tol = chord_tol
         got = read_step(path, chord_tol, limits=limits)
         if body is None and len(got.solids) > 1:
             got = read_step(path, chord_tol, merge=True, limits=limits)

@@ -33,7 +33,7 @@ def _r6(o):
 
 
 #: record fields added since the fingerprints were taken (none of them changes a grasp)
-ADDED = ("collision_free",)
+ADDED = ("collision_free", "brep_faces_a", "brep_faces_b")
 
 
 def fingerprint(grasps: list[dict]) -> str:
