@@ -8,7 +8,6 @@ Skipped without the extra, but for the one test that the missing extra is one li
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import sqlite3
@@ -31,9 +30,9 @@ from gripdb.grippers import Gripper
 from gripdb.mesh import load_part
 from gripdb.pipeline import analyse_part, compute_grasps
 from gripdb.settings import RunSettings
-from gripdb.step import StepLoader
+from gripdb.step import StepLoader, _quiet, unavailable_reason
 
-HAS_OCP = importlib.util.find_spec("OCP") is not None
+HAS_OCP = unavailable_reason() is None
 needs_ocp = pytest.mark.skipif(not HAS_OCP, reason="the step extra (cadquery-ocp) is not installed")
 
 GRIP = ["-g", "jaw-20x30"]
@@ -109,9 +108,10 @@ def write_step(shape, path: Path, unit: str = "MM") -> str:
 
     Interface_Static.SetCVal_s("write.step.unit", unit)
     try:
-        w = STEPControl_Writer()
-        w.Transfer(shape, STEPControl_AsIs)
-        assert int(w.Write(str(path))) == 1  # IFSelect_RetDone
+        with _quiet():  # the writer's statistics, on the process's stdout
+            w = STEPControl_Writer()
+            w.Transfer(shape, STEPControl_AsIs)
+            assert int(w.Write(str(path))) == 1  # IFSelect_RetDone
     finally:
         Interface_Static.SetCVal_s("write.step.unit", "MM")
     return str(path)
@@ -334,8 +334,9 @@ def write_named_assembly(path: Path, parts) -> str:
     tool.UpdateAssemblies()
     w = STEPCAFControl_Writer()
     w.SetNameMode(True)
-    assert w.Transfer(doc, STEPControl_AsIs)
-    assert int(w.Write(str(path))) == 1
+    with _quiet():
+        assert w.Transfer(doc, STEPControl_AsIs)
+        assert int(w.Write(str(path))) == 1
     return str(path)
 
 
