@@ -429,3 +429,23 @@ def test_without_the_extra_a_step_file_is_one_line_naming_it(tmp_path, monkeypat
     assert "pip install 'gripdb[step]'" in lines[0] and "Traceback" not in res.output
     with pytest.raises(InputError, match="step extra"):
         load_part(str(path), loader=StepLoader())
+
+
+@needs_ocp
+def test_the_api_asks_which_solid_of_an_assembly(tmp_path, store):
+    import gripdb
+    from gripdb.errors import SettingsError
+
+    path = write_step(compound(block_with_holes(), _box(100, 0, 0, 20, 30, 25)), tmp_path / "asm.step")
+    with pytest.raises(SettingsError, match="the file holds 2 solids"):
+        gripdb.ingest(store, path, "jaw-20x30")
+    rep = gripdb.ingest(store, path, "jaw-20x30", body=1)
+    assert rep.name == "asm/solid-2" and rep.chord_tol == 0.01
+    assert gripdb.ingest(store, path, "jaw-20x30", merge=True).name == "asm"
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "11"])
+def test_a_chord_tolerance_out_of_range_is_a_usage_error(tmp_path, value):
+    res = CliRunner().invoke(cli, ["--db", str(tmp_path / "db.sqlite"), "ingest", str(tmp_path / "x.step"),
+                                   *GRIP, "--chord-tol", value], catch_exceptions=False)
+    assert res.exit_code == 2 and res.stderr.strip().startswith("error: --chord-tol: the chord tolerance")
