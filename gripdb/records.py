@@ -35,7 +35,8 @@ class Grasp(Mapping):
     in the part's frame (y = finger A's closing direction, z = approach, origin midway
     between the faces); ``position`` and ``orientation`` (x, y, z, w) the same pose;
     ``contact_a``/``contact_b`` the jaw polygons on the faces (3-D, part frame).
-    ``collision_free`` is None for a gripper without a body; ``pose_table`` (the pose in
+    ``brep_faces_a``/``brep_faces_b`` are the STEP B-rep face numbers of the two surfaces
+    (None for a part read from a mesh).  ``collision_free`` is None for a gripper without a body; ``pose_table`` (the pose in
     the table's frame) is set only when a query asked for a resting pose.
 
     A record also reads like the JSON dict (``g["x"]``, ``dict(g)``); :meth:`to_dict` is
@@ -50,6 +51,8 @@ class Grasp(Mapping):
     pair: int
     face_a: int
     face_b: int
+    brep_faces_a: list | None
+    brep_faces_b: list | None
     x: float
     y: float
     angle_deg: float

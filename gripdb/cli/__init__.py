@@ -113,7 +113,11 @@ def make_cli() -> click.Group:
                   help="How far (mm) an edge may be from the jaw's and still count as full contact "
                        "[default: float32 rounding of the part's coordinates for binary STL, at least 0.001].")
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
-    @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
+    @click.option("--units", default=None,
+                  help="Units of the files: mm, cm, m, in [default: what a STEP file declares, mm for a mesh].")
+    @click.option("--chord-tol", type=float, default=0.01, show_default=True, metavar="MM",
+                  help="STEP: chord tolerance of curved edges and of the mesh.")
+    @click.option("--merge", is_flag=True, help="STEP: the whole file as one part, not one per solid.")
     @click.option("--force", is_flag=True, help="Recompute and replace a stored run.")
     @click.option("--name", default=None, help="The part's name (one file only) [default: the file name without extension].")
     @click.option("--replace", is_flag=True,
@@ -122,8 +126,8 @@ def make_cli() -> click.Group:
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @format_option("table", "json")
     @click.pass_obj
-    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, contact_tol, backend, units, force,
-               name, replace, jobs, fmt):
+    def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, contact_tol, backend, units,
+               chord_tol, merge, force, name, replace, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper.
 
         A part's name points at one version of it (its content and units): a different file
@@ -135,6 +139,7 @@ def make_cli() -> click.Group:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
                           name=name, replace=replace,
+                          chord_tol=chord_tol, merge=merge,
                           run=RunSettings(distance=distance, rotations=rotations,
                                           store_min_overlap=store_min_overlap, contact_tol=contact_tol))
         reports, failed = {}, []
@@ -175,7 +180,8 @@ def make_cli() -> click.Group:
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
              "reachable": r.reachable, "contact_tol": r.contact_tol,
              "seconds": round(r.seconds, 3), "status": r.status,
-             "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-")}
+             "reused": (f"faces, pairs (saved {r.saved_seconds:.2f} s)" if r.reused_analysis else "-"),
+             **({"chord_tol": r.chord_tol} if r.chord_tol is not None else {})}
             for r in reports
         ]
         table = [{**row, "contact tol": tol_text(row["contact_tol"])} for row in rows]
@@ -183,7 +189,8 @@ def make_cli() -> click.Group:
             emit(fmt, {"parts": rows, "failed": failed}, table,
                  ["part", "run", "faces", "surfaces", "pairs", "potential", "suitable", "stored",
                   *(["reachable"] if any(r.reachable is not None for r in reports) else []),
-                  "contact tol", "seconds", "status", "reused"])
+                  "contact tol", "seconds", "status", "reused",
+                  *(["chord_tol"] if any(r.chord_tol is not None for r in reports) else [])])
         if fmt != "json":
             if failed and len(parts) > 1:
                 note(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed))

@@ -36,7 +36,7 @@ def _now() -> dt.datetime:
 #: the alembic revision these models are (``tests/test_store.py`` holds it to the newest
 #: migration): a read compares the database's ``alembic_version`` with it in one select,
 #: without loading alembic
-SCHEMA_REVISION = "0006"
+SCHEMA_REVISION = "0007"
 
 
 class Base(DeclarativeBase):
@@ -116,6 +116,8 @@ class SurfaceRow(Base):
     area: Mapped[float] = mapped_column(Float)
     #: NULL for a surface in no pair: it cannot hold a grasp, so it is never contoured
     rings: Mapped[list | None] = mapped_column(JSON(none_as_null=True), nullable=True)
+    #: a STEP part's B-rep face numbers (1-based) the surface is made of; NULL for a mesh
+    brep_faces: Mapped[list | None] = mapped_column(JSON(none_as_null=True), nullable=True)
 
 
 class PairRow(Base):
