@@ -25,6 +25,13 @@ def _no_thirdparty_plugins(monkeypatch):
     plugins.reset_registry()
 
 
+@pytest.fixture(autouse=True)
+def _no_database_in_the_working_folder(monkeypatch, tmp_path):
+    """A command run without --db uses a database of the test's own, never ./gripdb.sqlite
+    of wherever pytest runs (tests of the default use ``in_tmp``, which unsets this)."""
+    monkeypatch.setenv("GRIPDB_DATABASE", str(tmp_path / "default.sqlite"))
+
+
 @pytest.fixture
 def registry():
     from gripdb.plugins import get_registry
