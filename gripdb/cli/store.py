@@ -21,7 +21,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--units", type=click.Choice(["mm", "m"]), default="mm", show_default=True,
                   help="Units of positions, contacts and widths (json, csv; moveit is always m).")
     @click.option("--format", "fmt", type=click.Choice(["json", "csv", "moveit"]), default=None,
-                  help="Output format [default: from the file's extension: .json, .csv, .yaml (moveit)].")
+                  help="Output format [default: from the file's extension: .json, .csv, .yaml (moveit); json for -].")
     @click.option("--output", "-o", required=True, metavar="FILE",
                   help="FILE.json, FILE.csv, FILE.yaml, or - for stdout (files are written only as "
                        "regular files, never through a link).")
@@ -46,6 +46,8 @@ def add_commands(cli: click.Group) -> None:
         from ..errors import SettingsError
         from ..files import write_atomic
 
+        if fmt is None and output == "-":
+            fmt = "json"  # stdout: the query's JSON unless --format says otherwise
         if fmt is None:
             ext = output.rsplit(".", 1)[-1].lower() if "." in output else ""
             fmt = {"json": "json", "csv": "csv", "yaml": "moveit", "yml": "moveit"}.get(ext)
