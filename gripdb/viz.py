@@ -115,6 +115,9 @@ class PlotData:
     total: int
     #: collision-free grasps of all panels at the threshold (None: the gripper has no body)
     reachable: int | None = None
+    #: the run that answered and its part version
+    run_id: int | None = None
+    part_hash: str = ""
 
     @property
     def bodied(self) -> bool:
@@ -154,7 +157,8 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
     panels.sort(key=lambda x: (-x.reachable, -x.count, x.pair, x.reversed))
     bodied = a.gripper.body is not None
     reachable = int((np.asarray(cols["collision"]) == 0).sum()) if bodied else None
-    return PlotData(a.name, a.gripper.name, float(min_overlap), panels, len(keys), reachable)
+    return PlotData(a.name, a.gripper.name, float(min_overlap), panels, len(keys), reachable,
+                    a.run.id, a.part.content_hash)
 
 
 def spread_out(points: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
@@ -379,8 +383,9 @@ def plot_grasps(
                 line += f" · the part: {data.reachable} of {data.total}"
         else:
             line = f"{what}: {shown} of the part's {data.total} grasps at this threshold"
+        run = f" · run {data.run_id} ({data.part_hash[:12]})" if data.run_id is not None else ""
         fig.suptitle(
-            f"{data.part} · gripper {data.gripper} · ≥ {min_overlap:g} % overlap on both faces\n"
+            f"{data.part} · gripper {data.gripper} · ≥ {min_overlap:g} % overlap on both faces{run}\n"
             f"{line}", fontsize=11)
         if data.bodied:
             handles, labels = _legend_entries(axes.ravel()[:n])

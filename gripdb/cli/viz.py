@@ -51,7 +51,8 @@ def add_commands(cli: click.Group) -> None:
             n = sum(p.count for p in data.panels)
             what = (f"{sum(p.reachable for p in data.panels)} reachable of {n} grasps" if data.bodied
                     else f"{n} grasps")
-            note(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what}")
+            note(f"wrote {output}: pair{'s' if len(data.panels) > 1 else ''} {pairs}, {what} "
+                 f"(run {data.run_id}, part {data.part_hash[:12]})")
 
     @cli.command("export-scene")
     @click.argument("part")
