@@ -18,7 +18,9 @@ from .collision import PartSolid
 from .errors import GripdbError, InputError, NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .grippers import Gripper
-from .mesh import Part, file_hash, load_part, part_name
+from .limits import Limits
+from .limits import current as current_limits
+from .mesh import Part, check_path, file_hash, load_part, part_name, shown_path
 from .pipeline import analyse_part, body_collisions, compute_grasps
 from .plugins import Registry, get_registry
 from .pool import fork_map
@@ -73,6 +75,8 @@ class _Prepared:
     gripper: Gripper
     backend: object
     registry: Registry
+    #: the resource limits in force (read and checked once, before any part)
+    limits: Limits
 
 
 def _plan(gripper: str | None, plan: IngestPlan | None, options: dict) -> IngestPlan:
@@ -89,12 +93,13 @@ def _plan(gripper: str | None, plan: IngestPlan | None, options: dict) -> Ingest
 def prepare(store: Store, plan: IngestPlan, registry: Registry | None = None) -> _Prepared:
     """Resolve a validated plan's gripper and backend, before any part is read."""
     reg = registry or get_registry()
+    limits = current_limits()  # a bad GRIPDB_MAX_* value is refused even for a no-op ingest
     grip = resolve_gripper(store, plan.gripper, reg)
     be = reg.get("backend", plan.backend)
     reason = be.unavailable_reason()
     if reason:
         raise SettingsError(f"backend {plan.backend!r} is unavailable: {reason}", field="backend")
-    return _Prepared(plan, grip, be, reg)
+    return _Prepared(plan, grip, be, reg, limits)
 
 
 def ingest(store: Store, path: str, gripper: str | None = None, *, plan: IngestPlan | None = None,
@@ -141,6 +146,8 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
                 got = _compute(store, prep, path, pairs, jobs, t0)
                 yield k, path, (got if isinstance(got, IngestReport) else _write(store, prep, got))
             except GripdbError as exc:
+                if exc.path is None:
+                    exc.path = shown_path(path)
                 yield k, path, exc
             if progress is not None:
                 progress(k + 1, len(paths))
@@ -154,7 +161,7 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
             except GripdbError as exc:
                 got = exc
         if isinstance(got, GripdbError) and got.path is None:
-            got.path = path
+            got.path = shown_path(path)
         if progress is not None:
             progress(n_done + 1, len(paths))
         yield k, path, got
@@ -196,6 +203,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     """Everything of an ingest but the write: a stored run's report (a no-op), or a
     :class:`_Computed`.  Reads the database, holds no lock.  The file is hashed once."""
     plan = prep.plan
+    check_path(path, prep.limits)  # the path, its size and STL triangle count, before hashing
     loader = _loader_for(prep.registry, path)
     digest = _hash_file(path)
     if not plan.force:
@@ -204,7 +212,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             done.seconds = time.perf_counter() - t0
             return done
     part = load_part(path, loader=loader, units=plan.units, tol=plan.analysis.tolerances,
-                     content_hash=digest)
+                     limits=prep.limits, content_hash=digest)
     rep = IngestReport(path=path, name=part.name, warnings=list(part.warnings))
     # read what is stored already; no lock is held while computing
     geom, poses, new_poses, shared = None, None, None, None
@@ -233,7 +241,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
         downs = (np.array([down_in_part(p) for p in poses]).reshape(-1, 3)
                  if grip.body is not None else None)
         result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
-                                progress=progress, jobs=jobs, downs=downs)
+                                progress=progress, jobs=jobs, downs=downs, limits=prep.limits)
     if grip.body is not None:
         t = time.perf_counter()
         mask = body_collisions(PartSolid.from_part(part), geom, grip, result.candidates)

@@ -55,3 +55,11 @@ class StoreError(GripdbError):
     """The database cannot be opened, read or written."""
 
     exit_code = EXIT_STORE
+
+
+class WorkerLost(GripdbError):
+    """A worker process died (killed, out of memory) while computing one item, and again
+    when it was retried: that item (a part of a batch) failed, the others go on.  The exit
+    code is the one of a batch where some parts failed."""
+
+    exit_code = EXIT_INPUT

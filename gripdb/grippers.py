@@ -23,6 +23,13 @@ from .geometry import orient, signed_area
 #: ``source`` of the grippers a user added to the database (``gripdb gripper add``)
 USER_SOURCE = "user"
 
+#: jaw coordinates (|u|, |v|) and the opening are at most this, in mm (10 m): beyond it a
+#: size is a typing error, and areas and grids would overflow
+MAX_GRIPPER_MM = 10_000.0
+#: most vertices of one jaw polygon: clipping time grows with it, and a jaw is a pad, not
+#: a scanned outline (a 20,000-vertex jaw took 31 s to list and 71 s to ingest)
+MAX_JAW_VERTICES = 1000
+
 
 @dataclass
 class Gripper:
@@ -68,6 +75,9 @@ class Gripper:
                 f"gripper {self.name!r}: opening must satisfy 0 <= min <= max, "
                 f"got {self.opening_min}..{self.opening_max}"
             )
+        if self.opening_max > MAX_GRIPPER_MM:
+            raise SettingsError(f"gripper {self.name!r}: the opening is at most {MAX_GRIPPER_MM:g} mm, "
+                                f"got {self.opening_max:g}")
         if self.finger_mesh is not None:
             self.finger_mesh = str(self.finger_mesh)
         if self.body is not None and not isinstance(self.body, GripperBody):
@@ -127,6 +137,12 @@ def _check_jaw(name: str, jaw) -> np.ndarray:
         arr = arr[:-1]  # a closed ring written out with its first vertex repeated
     if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3 or not np.isfinite(arr).all():
         raise SettingsError(f"gripper {name!r}: a jaw polygon needs at least 3 finite (u, v) points")
+    if len(arr) > MAX_JAW_VERTICES:  # before the quadratic self-crossing test
+        raise SettingsError(f"gripper {name!r}: a jaw polygon has at most {MAX_JAW_VERTICES} vertices, "
+                            f"got {len(arr):,}", hint="simplify the pad's outline")
+    if float(np.abs(arr).max()) > MAX_GRIPPER_MM:
+        raise SettingsError(f"gripper {name!r}: jaw coordinates are at most {MAX_GRIPPER_MM:g} mm "
+                            f"from the origin, got {float(np.abs(arr).max()):.4g}")
     if abs(signed_area(arr)) <= 1e-12:
         raise SettingsError(f"gripper {name!r}: jaw polygon has no area")
     if _self_crossing(arr):

@@ -15,7 +15,9 @@ variable                  limit                         default
 
 from __future__ import annotations
 
+import math
 import os
+import re
 from dataclasses import dataclass, fields
 
 from .errors import SettingsError
@@ -25,6 +27,10 @@ ENV = {
     "max_triangles": "GRIPDB_MAX_TRIANGLES",
     "max_placements": "GRIPDB_MAX_PLACEMENTS",
 }
+
+
+_INT = re.compile(r"-?[0-9](_?[0-9])*")
+_FLOAT = re.compile(r"-?(?=\.?[0-9])([0-9](_?[0-9])*)?(\.[0-9]+)?([eE][+-]?[0-9]+)?")
 
 
 @dataclass(frozen=True)
@@ -51,13 +57,15 @@ class Limits:
             if not raw:
                 continue
             kind = float if f.type in ("float", float) else int
-            try:
-                value = kind(raw.replace("_", ""))
-            except ValueError:
-                raise SettingsError(f"{var}={raw!r} is not a number",
-                                    hint=f"unset it for the default {getattr(cls, f.name):g}") from None
-            if not value > 0 or value != value:
-                raise SettingsError(f"{var} must be > 0, got {raw}")
+            # strictly a plain decimal number (no inf, nan, hex or spaces inside), then > 0
+            pattern = _FLOAT if kind is float else _INT
+            default = f"unset it for the default {getattr(cls, f.name):_}"
+            if not pattern.fullmatch(raw):
+                raise SettingsError(f"{var}={raw!r} is not a {'number' if kind is float else 'whole number'}",
+                                    hint=default)
+            value = kind(raw.replace("_", ""))
+            if not (math.isfinite(value) and value > 0):
+                raise SettingsError(f"{var} must be > 0 and finite, got {raw!r}", hint=default)
             values[f.name] = value
         return cls(**values)
 

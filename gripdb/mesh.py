@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -80,8 +81,10 @@ class TrimeshLoader:
     """
 
     name = "trimesh"
-    description = "STL, OBJ, PLY, OFF, GLB, 3MF … through trimesh"
-    extensions = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf")
+    description = "STL, OBJ, PLY, OFF, GLB/glTF through trimesh"
+    # not .3mf: trimesh reads it only with networkx and lxml, which gripdb does not depend
+    # on (export 3MF parts as STL)
+    extensions = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
 
     def __init__(self):
         self.warnings: list[str] = []
@@ -94,7 +97,7 @@ class TrimeshLoader:
         kind = _sniff_not_a_mesh(head)
         if kind:
             raise InputError(f"not a mesh: this is {kind}", path=path,
-                             hint="gripdb reads STL, OBJ, PLY, OFF, GLB and 3MF")
+                             hint="gripdb reads STL, OBJ, PLY, OFF and GLB/glTF")
         if path.lower().endswith(".stl"):
             return read_stl(path, limits, self.warnings)
         return self._load_trimesh(path, limits)
@@ -141,7 +144,6 @@ def _sniff_not_a_mesh(head: bytes) -> str | None:
     for magic, what in _MAGIC:
         if head.startswith(magic):
             return what
-    # zip: fine for 3MF (a zip), not for anything else we read
     return None
 
 
@@ -263,6 +265,76 @@ def _ascii_error(path: str, lineno: int, raw: bytes, what: str) -> InputError:
                       hint="the file is damaged; export the mesh again")
 
 
+def shown_path(path) -> str:
+    """``path`` safe to print on one line: bytes that are not UTF-8 as ``\\xNN``, control
+    characters (newlines, terminal escapes) as escapes."""
+    raw = os.fsencode(path) if isinstance(path, str) else bytes(path)
+    text = raw.decode("utf-8", "backslashreplace")
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def check_path(path, limits: Limits | None = None) -> int:
+    """Everything about ``path`` that is known without reading it: a name that is text
+    (UTF-8), a regular file (not a folder, FIFO or device; a symlink to one is followed),
+    not empty, within the size limit, and for a binary STL a triangle count (from its
+    header) within the limit.  Returns the file's size; :class:`InputError` naming the
+    file (escaped, :func:`shown_path`) and the right reason otherwise.  Runs before the
+    file is hashed or parsed, so a bad file costs nothing."""
+    import errno
+
+    limits = limits or current_limits()
+    shown = shown_path(path)
+    if isinstance(path, bytes) or not _is_utf8(path):
+        raise InputError("the file name is not valid UTF-8", path=shown,
+                         hint="rename the file: part names are text")
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError("too many levels of symbolic links (a symlink loop)", path=shown) from None
+        if exc.errno == errno.ENOENT:
+            what = "a dangling symlink (its target does not exist)" if os.path.islink(path) else "no such file"
+            raise InputError(what, path=shown) from None
+        raise InputError(f"cannot read file: {exc.strerror or exc}", path=shown) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError("is a folder, not a mesh file", path=shown,
+                         hint="name the mesh files (e.g. FOLDER/*.stl)")
+    if not stat.S_ISREG(st.st_mode):
+        kind = next((what for test, what in _KINDS if test(st.st_mode)), "not a regular file")
+        raise InputError(f"not a regular file: {kind}", path=shown, hint="gripdb reads mesh files")
+    size = st.st_size
+    if size == 0:
+        raise InputError("file is empty", path=shown)
+    if size > limits.max_file_bytes:
+        raise InputError(
+            f"file is {size / 2**20:,.4g} MB, above the limit of {limits.max_file_mb:,.4g} MB",
+            path=shown, hint="raise GRIPDB_MAX_FILE_MB if the machine has the memory",
+        )
+    if path.lower().endswith(".stl") and size >= 84:
+        try:
+            with open(path, "rb") as fh:
+                fh.seek(80)
+                head = fh.read(4)
+        except OSError as exc:
+            raise InputError(f"cannot read file: {exc.strerror or exc}", path=shown) from None
+        count = int.from_bytes(head, "little") if len(head) == 4 else -1
+        if 84 + 50 * count == size:  # a binary STL: its header says how many triangles
+            _check_triangle_count(count, limits, shown)
+    return size
+
+
+def _is_utf8(path: str) -> bool:
+    try:
+        path.encode("utf-8")
+    except UnicodeEncodeError:  # surrogate escapes of undecodable bytes
+        return False
+    return True
+
+
 def file_hash(path: str) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -295,21 +367,7 @@ def load_part(
     """
     limits = limits or current_limits()
     settings.unit_scale(units)
-    if not os.path.exists(path):
-        raise InputError("no such file", path=path)
-    if os.path.isdir(path):
-        raise InputError("is a folder, not a mesh file", path=path)
-    try:
-        size = os.path.getsize(path)
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc.strerror or exc}", path=path) from exc
-    if size == 0:
-        raise InputError("file is empty", path=path)
-    if size > limits.max_file_bytes:
-        raise InputError(
-            f"file is {size / 2**20:,.4g} MB, above the limit of {limits.max_file_mb:,.4g} MB",
-            path=path, hint="raise GRIPDB_MAX_FILE_MB if the machine has the memory",
-        )
+    check_path(path, limits)
     loader = loader or TrimeshLoader()
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):

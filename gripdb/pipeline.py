@@ -14,7 +14,7 @@ from .clipping.base import ClippingBackend
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
 from .contours import Frame, region_for
-from .errors import InputError
+from .errors import InputError, WorkerLost
 from .faces import group_surfaces
 from .frames import grasp_frames
 from .geometry import Region, signed_area
@@ -198,6 +198,8 @@ def compute_grasps(
         order = sorted(range(len(todo)), key=lambda k: -sizes[k])
         got: dict[int, PairOutcome] = {}
         for k, outcome in fork_map(_evaluate_in_worker, order, jobs, state=work):
+            if isinstance(outcome, WorkerLost):  # a pair's worker died twice: the part fails
+                raise outcome
             got[k] = outcome
             if progress is not None:
                 progress(len(got), len(todo))

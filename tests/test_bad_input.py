@@ -136,9 +136,9 @@ def test_a_missing_file_and_a_folder(seeded_db, tmp_path):
     before = snapshot(seeded_db)
     for path, words in ((tmp_path / "nope.stl", "no such file"), (tmp_path, "is a folder")):
         res = CliRunner().invoke(cli, ["--db", str(seeded_db), "ingest", str(path), *GRIP])
-        # click refuses a folder itself (usage, exit 2); a missing file is ours (exit 3)
-        assert res.exit_code in (2, 3) and ("nope" in res.output or "directory" in res.output), res.output
-        assert words in res.output or "is a directory" in res.output
+        # both are ours (one line naming the file, exit 3), not click's usage text
+        assert res.exit_code == 3, res.output
+        assert f"error: {path}: {words}" in res.stderr, res.stderr
     assert snapshot(seeded_db) == before
     with pytest.raises(InputError, match="is a folder"):
         load_part(str(tmp_path))
@@ -342,7 +342,7 @@ def test_limits_defaults_and_environment():
     env = {"GRIPDB_MAX_FILE_MB": "0.5", "GRIPDB_MAX_TRIANGLES": "1_000", "GRIPDB_MAX_PLACEMENTS": ""}
     lim = Limits.from_env(env)
     assert (lim.max_file_bytes, lim.max_triangles, lim.max_placements) == (2**19, 1000, 200_000_000)
-    with pytest.raises(SettingsError, match="GRIPDB_MAX_TRIANGLES='many' is not a number"):
+    with pytest.raises(SettingsError, match="GRIPDB_MAX_TRIANGLES='many' is not a whole number"):
         Limits.from_env({"GRIPDB_MAX_TRIANGLES": "many"})
     with pytest.raises(SettingsError, match="GRIPDB_MAX_FILE_MB must be > 0"):
         Limits.from_env({"GRIPDB_MAX_FILE_MB": "-1"})

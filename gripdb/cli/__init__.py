@@ -82,7 +82,9 @@ def make_cli() -> click.Group:
         ctx.call_on_close(ctx.obj.close)
 
     @cli.command()
-    @click.argument("parts", nargs=-1, required=True, type=click.Path(dir_okay=False))
+    # plain strings, checked per file by the ingest (a folder, FIFO or undecodable name
+    # is that file's one-line failure, not click's usage error for the whole batch)
+    @click.argument("parts", nargs=-1, required=True)
     @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
     @click.option("--distance", type=float, default=5.0, show_default=True, help="Grid step in mm.")
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
@@ -98,6 +100,7 @@ def make_cli() -> click.Group:
     def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force, jobs, fmt):
         """Compute and store the grasp sets of PARTS for one gripper."""
         from .. import api
+        from ..mesh import shown_path
         from ..settings import IngestPlan, RunSettings
 
         if jobs is None:
@@ -118,7 +121,7 @@ def make_cli() -> click.Group:
             if isinstance(got, GripdbError):
                 bar.done()
                 if got.path is None:
-                    got.path = path
+                    got.path = shown_path(path)
                 if obj.debug or got.exit_code != EXIT_INPUT:
                     outcomes.close()
                     raise got  # a database or settings problem stops the batch (the group prints it)
@@ -128,11 +131,11 @@ def make_cli() -> click.Group:
             if got.warnings and not obj.quiet:
                 bar.done()
                 for w in got.warnings:
-                    click.echo(f"warning: {path}: {w}", err=True)
+                    click.echo(f"warning: {shown_path(path)}: {w}", err=True)
             reports[k] = got
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
-        failed = [p for _, p in sorted(failed)]  # in the order given, whatever ended first
+        failed = [shown_path(p) for _, p in sorted(failed)]  # in the order given, whatever ended first
         rows = [
             {"part": r.name, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,

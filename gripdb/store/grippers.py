@@ -42,7 +42,11 @@ def resolve(store, name: str, registry=None) -> Gripper:
         with store.read() as s:
             row = repo.find_user_gripper(s, name)
             if row is not None:
-                return gripper_from_row(row)
+                try:
+                    return gripper_from_row(row)
+                except SettingsError as exc:  # a row stored before its values were checked
+                    raise SettingsError(f"stored gripper {name!r} is unusable: {exc.message}",
+                                        hint=f"remove it: 'gripdb gripper remove {name}'") from None
             rows = repo.user_gripper_rows(s)
     known = sorted(set(reg.names("gripper")) | {r.name for r in rows})
     raise NotFoundError(f"unknown gripper {name!r}", hint="known: " + (", ".join(known) or "none"))
@@ -116,8 +120,23 @@ def list_all_grippers(store, registry=None) -> list[dict]:
         with store.read() as s:
             for row in repo.user_gripper_rows(s):
                 if row.name not in reg.entries["gripper"]:
-                    out.append(describe(gripper_from_row(row), "database"))
+                    out.append(_describe_row(row))
     return sorted(out, key=lambda r: r["name"])
+
+
+def _describe_row(row) -> dict:
+    """:func:`describe` of a stored user gripper; a row stored before its values were
+    checked (an infinite jaw, too many vertices) is listed as unusable, not fatal to the
+    listing of every other gripper."""
+    try:
+        return describe(gripper_from_row(row), "database")
+    except (SettingsError, ValueError, TypeError, OverflowError) as exc:
+        why = exc.message if isinstance(exc, SettingsError) else f"{type(exc).__name__}: {exc}"
+        return {"name": row.name, "opening_min": None, "opening_max": None, "jaw_a": None,
+                "jaw_b": None, "jaw_a_area": None, "jaw_b_area": None, "symmetric": None,
+                "plugin": "database", "source": USER_SOURCE, "finger_mesh": None, "body": None,
+                "description": f"unusable: {why} (remove it: 'gripdb gripper remove {row.name}')",
+                "definition_hash": row.definition_hash, "pads_hash": None}
 
 
 def show(store, name: str, registry=None) -> dict:
