@@ -140,7 +140,7 @@ def fork_map(fn: Callable[[Any, Any], Any], items: Iterable, jobs: int, *, state
                         start()
                         feed(list(workers)[-1])
     finally:
-        for conn, (proc, _i) in workers.items():
+        for conn in workers:
             try:
                 conn.send(None)
             except OSError:
