@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import InputError
-from .geometry import Region, signed_area
+from .geometry import Region, signed_area, unique_ids
 
 if TYPE_CHECKING:
     from . import stages
@@ -158,10 +158,14 @@ def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:
         drop = (dev <= eps) & (t > 0) & (t < 1)
         if not drop.any():
             break
-        # never drop two neighbours in one pass: each decision assumed its neighbours stay
+        # never drop two neighbours in one pass: each decision assumed its neighbours stay;
+        # in a run of neighbouring candidates every other one goes (a subdivided straight
+        # edge then halves per pass, instead of losing one vertex per pass)
         idx = np.flatnonzero(drop)
-        keep_drop = np.ones(len(idx), dtype=bool)
-        keep_drop[1:] = np.diff(idx) > 1
+        starts = np.ones(len(idx), dtype=bool)
+        starts[1:] = np.diff(idx) > 1
+        run_start = idx[starts][np.cumsum(starts) - 1]
+        keep_drop = (idx - run_start) % 2 == 0
         if len(idx) > 1 and idx[0] == 0 and idx[-1] == len(r) - 1:
             keep_drop[-1] = False
         mask = np.ones(len(r), dtype=bool)
@@ -183,7 +187,7 @@ class BoundaryContours:
         """Rings ``[(k, 2), ...]`` of the triangle set ``faces`` in ``frame``: outer rings
         counter-clockwise, holes clockwise; collinear vertices removed."""
         edges = boundary_edges(faces)
-        ids = np.unique(edges)
+        ids = unique_ids(edges)
         pts2d = dict(zip(ids.tolist(), frame.to_2d(vertices[ids]), strict=True))
         out = []
         for ring in string_rings(edges, pts2d):

@@ -109,3 +109,17 @@ class Region:
             near = (np.abs(cross) <= tol * np.sqrt(seg2)) & (t >= 0) & (t <= 1)
             on_edge |= near.any(axis=1)
         return (wn != 0) | on_edge
+
+
+def unique_ids(ids) -> np.ndarray:
+    """The sorted distinct values of an integer array (vertex or triangle ids), as
+    ``np.unique(ids)`` gives them, by one sort: numpy 2.3+ finds plain ``np.unique``'s
+    values with a hash table that is 20-50 times slower than sorting on millions of ids
+    (7 s against 0.3 s for 6 M ids), and a 2 M-triangle part calls it on every face."""
+    a = np.sort(np.asarray(ids).ravel())
+    if len(a) < 2:
+        return a
+    keep = np.empty(len(a), dtype=bool)
+    keep[0] = True
+    np.not_equal(a[1:], a[:-1], out=keep[1:])
+    return a[keep]

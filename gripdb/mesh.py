@@ -13,6 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
+from .geometry import unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -444,14 +445,14 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     import trimesh
 
     vertices = vertices * UNITS[units]
-    used = vertices[np.unique(faces)]
+    used = vertices[unique_ids(faces)]
     biggest = float(np.abs(used).max())
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
     mesh.merge_vertices()
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices[np.unique(mesh.faces)], axis=0)))
+    diag = float(np.linalg.norm(np.ptp(mesh.vertices[unique_ids(mesh.faces)], axis=0)))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what

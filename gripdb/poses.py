@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, SettingsError
+from .geometry import unique_ids
 
 #: neighbouring hull triangles whose normals differ by less than this (radians) are one
 #: facet: Qhull leaves the triangles of a plane slightly apart when the input coordinates
@@ -161,7 +162,7 @@ def stable_poses(
     if not (0 <= threshold < 1):
         raise SettingsError(f"threshold must be in [0, 1), got {threshold!r}")
 
-    hull = _Hull(pts[np.unique(tris)])
+    hull = _Hull(pts[unique_ids(tris)])
     if center_mass is not None:
         com = np.asarray(center_mass, dtype=np.float64).reshape(-1)
         if com.shape != (3,) or not np.all(np.isfinite(com)):
@@ -222,7 +223,7 @@ def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     tris = tris.astype(np.int64)
     if tris.min() < 0 or tris.max() >= len(pts):
         raise InputError(f"faces index vertices outside 0 … {len(pts) - 1}")
-    used = pts[np.unique(tris)]
+    used = pts[unique_ids(tris)]
     if not np.all(np.isfinite(used)):
         raise InputError("the mesh has non-finite vertex coordinates")
     return pts, tris
