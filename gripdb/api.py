@@ -21,7 +21,7 @@ from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
 from .mesh import Part, check_path, file_hash, load_part, part_name, shown_path
-from .pipeline import analyse_part, body_collisions, compute_grasps
+from .pipeline import analyse_part, body_collisions, compute_grasps, placement_check
 from .plugins import Registry, get_registry
 from .pool import fork_map
 from .poses import (
@@ -228,8 +228,9 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             if grip.body is not None:
                 shared = repo.shared_overlaps(s, arow.id, grip, plan.run, prep.backend.name)
                 shared = shared and repo.run_candidates(s, shared)
-    if geom is None:
-        geom = analyse_part(part, prep.registry, plan.analysis)
+    if geom is None:  # the placement limit is checked before the contours are made
+        geom = analyse_part(part, prep.registry, plan.analysis,
+                            before_contours=placement_check(grip, plan.run, prep.limits))
     if poses is None:  # a new analysis, or one stored before gripdb kept resting poses
         poses = new_poses = _resting_poses(part, rep)
     rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)

@@ -7,6 +7,7 @@ for every gripper); ``compute_grasps`` does one gripper × settings × backend r
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -17,13 +18,13 @@ from .contours import Frame, region_for
 from .errors import InputError, WorkerLost
 from .faces import group_surfaces
 from .frames import grasp_frames
-from .geometry import Region, signed_area
+from .geometry import Region, signed_area, unique_ids
 from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
 from .mesh import Part
 from .pairs import FacePair, find_pairs
-from .placement import count_placements, orientations, pair_job, project_region
+from .placement import count_placements, estimate_placements, orientations, pair_job, project_region
 from .pool import fork_map
 from .poses import topdown_angles
 from .results import PairOutcome, PartGeometry, RunResult
@@ -34,9 +35,16 @@ from .tolerances import DEFAULT, Tolerances
 COLLISION_TOL = 1e-3
 
 
-def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSettings()) -> PartGeometry:
+def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSettings(),
+                 before_contours: Callable[[list[FacePair], dict[int, tuple], list[Frame]], None] | None = None,
+                 ) -> PartGeometry:
     """Faces, surfaces, contours and pairs of ``part`` (settings already validated: see
-    :meth:`gripdb.settings.IngestPlan.validate`)."""
+    :meth:`gripdb.settings.IngestPlan.validate`).
+
+    ``before_contours(pairs, bounds, frames)``, if given, is called once the face pairs are known
+    and before any contour is extracted (the costly part), with each paired surface's 2-D
+    bounding box in its own frame (``bounds[i] = (xmin, ymin, xmax, ymax)``): a run's
+    placements can be estimated, and refused, from them."""
     t0 = time.perf_counter()
     tol = settings.tolerances
     clusterer = registry.get("clusterer", settings.clusterer)
@@ -63,12 +71,20 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
         angle_deg=settings.pair_angle_deg,
         min_area=settings.min_surface_area,
     )
+    paired = sorted({p.a for p in pairs} | {p.b for p in pairs})
+    tris_of = {i: np.concatenate([faces[f].triangles for f in surfaces[i].faces]) for i in paired}
+    if before_contours is not None:
+        bounds = {}
+        for i in paired:
+            uv = frames[i].to_2d(part.vertices[unique_ids(part.faces[tris_of[i]])])
+            bounds[i] = (*uv.min(axis=0).tolist(), *uv.max(axis=0).tolist())
+        before_contours(pairs, bounds, frames)
     # contours only where a grasp can be: a surface in no pair never holds one (a curved
     # part's thousands of facets are mostly unpaired; they keep ``None``)
     regions: list[Region | None] = [None] * n_s
-    for i in sorted({p.a for p in pairs} | {p.b for p in pairs}):
+    for i in paired:
         s = surfaces[i]
-        tri_ids = np.concatenate([faces[f].triangles for f in s.faces])
+        tri_ids = tris_of[i]
         region = region_for(part.vertices, part.faces[tri_ids], frames[i], eps, extractor)
         if len(s.faces) > 1:
             region.rings = union_rings(region.rings)
@@ -80,6 +96,23 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
             p.index = len(kept)
             kept.append(p)
     return PartGeometry(faces, surfaces, frames, regions, kept, time.perf_counter() - t0)
+
+
+def placement_check(gripper: Gripper, settings: RunSettings, limits: Limits
+                    ) -> Callable[[list[FacePair], dict[int, tuple], list[Frame]], None]:
+    """A ``before_contours`` for :func:`analyse_part`: refuses a run whose placements,
+    estimated from the paired surfaces' bounding boxes, exceed ``GRIPDB_MAX_PLACEMENTS``
+    before the contours are extracted (:func:`compute_grasps` checks the exact count)."""
+
+    def check(pairs: list[FacePair], bounds: dict[int, tuple], frames: list[Frame]) -> None:
+        n = estimate_placements(pairs, bounds, frames, gripper, settings)
+        if n > limits.max_placements:
+            raise InputError(
+                f"about {n:,} jaw placements (grid x rotations, estimated from the faces' "
+                f"bounding boxes) exceed the limit of {limits.max_placements:,}",
+                hint="use a larger grid step or fewer rotations, or raise GRIPDB_MAX_PLACEMENTS")
+
+    return check
 
 
 def topdown_placements(frame_a: Frame, grid_placements: np.ndarray, settings: RunSettings,

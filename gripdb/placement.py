@@ -106,6 +106,34 @@ def count_placements(geom: PartGeometry, gripper, settings: RunSettings) -> int:
     return total
 
 
+def estimate_placements(pairs: list[FacePair], bounds: dict[int, tuple], frames: list[Frame],
+                        gripper, settings: RunSettings) -> int:
+    """:func:`count_placements` before the contours exist: the same grid sizes from each
+    paired surface's bounding box (``bounds[i]``, from its triangles: the outer ring's box),
+    over the pairs within the gripper's opening whose boxes overlap when face B's is seen
+    in face A's frame.  An upper bound of the exact count (a pair whose boxes overlap but
+    whose faces do not is still counted)."""
+    total = 0
+    for p in pairs:
+        if not (gripper.opening_min <= p.separation <= gripper.opening_max):
+            continue
+        for ia, ib in (((p.a, p.b),) if gripper.symmetric else ((p.a, p.b), (p.b, p.a))):
+            if not _boxes_meet(bounds[ia], bounds[ib], frames[ib], frames[ia]):
+                continue
+            nx, ny = grid_shape(bounds[ia], settings.distance)
+            total += nx * ny * settings.rotations
+    return total
+
+
+def _boxes_meet(box_a, box_b, frame_b: Frame, frame_a: Frame) -> bool:
+    """Whether face B's box (in its frame), projected into face A's frame, meets face A's
+    box: when not, the faces cannot overlap (the pair is dropped by the analysis)."""
+    xb0, yb0, xb1, yb1 = box_b
+    corners = frame_a.to_2d(frame_b.to_3d(np.array([[xb0, yb0], [xb1, yb0], [xb1, yb1], [xb0, yb1]])))
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    return bool(lo[0] < box_a[2] and hi[0] > box_a[0] and lo[1] < box_a[3] and hi[1] > box_a[1])
+
+
 def potential_jobs(geom: PartGeometry, gripper, settings: RunSettings
                    ) -> list[tuple[Frame, np.ndarray, float, np.ndarray]]:
     """Every (pair, way round) ``gripper`` reaches that has potential placements, as
