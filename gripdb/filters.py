@@ -30,6 +30,34 @@ class Filter(ABC):
         return None
 
 
+def _count(value, field: str) -> int:
+    """A filter's count: a whole number >= 1 (what reaches the library unchecked)."""
+    from .errors import SettingsError
+
+    try:
+        n = int(value)
+    except (TypeError, ValueError, OverflowError):
+        raise SettingsError(f"must be a whole number >= 1, got {value!r}", field=field) from None
+    if n != value or n < 1:
+        raise SettingsError(f"must be a whole number >= 1, got {value!r}", field=field)
+    return n
+
+
+def _length(value, field: str) -> float:
+    """A filter's distance in mm: finite and > 0."""
+    import math
+
+    from .errors import SettingsError
+
+    try:
+        d = float(value)
+    except (TypeError, ValueError):
+        raise SettingsError(f"must be a finite number > 0, got {value!r}", field=field) from None
+    if not (math.isfinite(d) and d > 0):
+        raise SettingsError(f"must be a finite number > 0, got {value!r}", field=field)
+    return d
+
+
 class MinOverlap(Filter):
     name = "min-overlap"
     description = "overlap on both faces at least P percent of the jaw"
@@ -58,6 +86,7 @@ class RotationsPerPoint(Filter):
     description = "at most N grasps (the best) at one grasp centre"
 
     def apply(self, grasps, value):
+        value = _count(value, "rotations_per_point")
         keep = np.zeros(len(grasps["id"]), dtype=bool)
         key = _point_keys(grasps)
         for idx in _per_group(key):
@@ -70,6 +99,7 @@ class MaxPointsPerPair(Filter):
     description = "at most N grasps (the best) per face pair"
 
     def apply(self, grasps, value):
+        value = _count(value, "max_points")
         keep = np.zeros(len(grasps["id"]), dtype=bool)
         pair_key = _pair_keys(grasps)
         for idx in _per_group(pair_key):
@@ -84,7 +114,7 @@ class Spacing(Filter):
     def apply(self, grasps, value):
         from scipy.spatial import cKDTree
 
-        d = float(value)
+        d = _length(value, "spacing")
         keep = np.zeros(len(grasps["id"]), dtype=bool)
         pair_key = _pair_keys(grasps)
         xy = np.column_stack([grasps["x"], grasps["y"]])

@@ -1,0 +1,34 @@
+"""Numbers from the command line checked where they come in (issue 19): click callbacks
+that refuse NaN, infinities and values out of range with gripdb's own one-line error (a
+:class:`~gripdb.errors.SettingsError` naming the flag), not click's usage text."""
+
+from __future__ import annotations
+
+import math
+
+from ..errors import SettingsError
+
+
+def _field(param) -> str:
+    return param.name
+
+
+def positive_count(ctx, param, value):
+    """An optional count (``--limit``, ``--max-points`` ...): a whole number >= 1."""
+    if value is not None and value < 1:
+        raise SettingsError(f"must be a whole number >= 1, got {value}", field=_field(param))
+    return value
+
+
+def positive_length(ctx, param, value):
+    """An optional length in mm (``--spacing``): finite and > 0."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise SettingsError(f"must be a finite number > 0, got {value}", field=_field(param))
+    return value
+
+
+def finite(ctx, param, value):
+    """An optional number that must not be NaN or infinite (the range is checked later)."""
+    if value is not None and not math.isfinite(value):
+        raise SettingsError(f"must be a finite number, got {value}", field=_field(param))
+    return value
