@@ -442,42 +442,57 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
 
 
 def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
-    import trimesh
-
+    # numpy-shaped (issue 19, a 2 M-triangle part): trimesh's merge_vertices, fix_normals
+    # and is_watertight took 20-40 s and most of 2 GB there; the same steps below give the
+    # same vertices, faces and winding in a few seconds (trimesh's fix_winding still runs
+    # for a mesh whose winding is not consistent, the rare case)
     vertices = vertices * UNITS[units]
     used = vertices[unique_ids(faces)]
     biggest = float(np.abs(used).max())
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    mesh.merge_vertices()
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices[unique_ids(mesh.faces)], axis=0)))
+    vertices, faces = _merge_vertices(vertices, faces, tol_merge_digits())
+    diag = float(np.linalg.norm(np.ptp(vertices[unique_ids(faces)], axis=0)))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what
     # keeps many CAD exports connected, and winding is fixed along that connectivity
-    watertight = bool(mesh.is_watertight)
-    trimesh.repair.fix_normals(mesh, multibody=True)
-    n_before = len(mesh.faces)
-    f = mesh.faces
-    keep = mesh.area_faces > tol.degenerate_area_rel * diag * diag
+    edges = _Edges(faces, len(vertices))
+    watertight = edges.watertight
+    if not edges.wound:
+        import trimesh
+
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+        trimesh.repair.fix_winding(mesh)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        edges = _Edges(faces, len(vertices))
+    faces = _wind_bodies_outwards(vertices, faces, edges)
+    n_before = len(faces)
+    cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    area = np.sqrt(np.einsum("ij,ij->i", cross, cross)) / 2
+    f = faces
+    keep = area > tol.degenerate_area_rel * diag * diag
     keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     n_degenerate = int((~keep).sum())
-    mesh.update_faces(keep)
-    mesh.update_faces(mesh.unique_faces())
-    mesh.remove_unreferenced_vertices()
-    dropped = n_before - len(mesh.faces)
-    if len(mesh.faces) == 0:
+    faces = faces[keep]
+    faces = faces[_first_of_each_row(np.sort(faces, axis=1))]
+    # drop unreferenced vertices, keeping the order of the others
+    referenced = np.zeros(len(vertices), dtype=bool)
+    referenced[faces] = True
+    new_index = np.cumsum(referenced) - 1
+    vertices, faces = vertices[referenced], new_index[faces]
+    dropped = n_before - len(faces)
+    if len(faces) == 0:
         raise InputError("mesh has only degenerate triangles (no area)", path=path)
     if dropped:
         n_dup = dropped - n_degenerate
         what = " and ".join(x for x in (n_degenerate and f"{n_degenerate:,} degenerate",
                                         n_dup and f"{n_dup:,} duplicate") if x)
         warns.append(f"dropped {what} triangles")
-    if not (watertight or mesh.is_watertight):
+    if not (watertight or _Edges(faces, len(vertices)).watertight):
         warns.append("mesh is not watertight; outward normals are a best guess")
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     if units == "mm" and diag < METRES_SUSPECT_DIAGONAL_MM:
         warns.append(f"part is only {diag:.3g} mm across: looks like metres; pass --units m")
     return Part(
@@ -485,8 +500,116 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         path=path,
         content_hash=content_hash or file_hash(path),
         units=units,
-        vertices=np.asarray(mesh.vertices, dtype=np.float64),
-        faces=np.asarray(mesh.faces, dtype=np.int64),
+        vertices=np.asarray(vertices, dtype=np.float64),
+        faces=np.asarray(faces, dtype=np.int64),
         warnings=warns,
         dropped_triangles=dropped,
     )
+
+
+def tol_merge_digits() -> int:
+    """The decimal digits trimesh merges vertices at (``trimesh.tol.merge``: 1e-8 → 8)."""
+    from trimesh import tol, util
+
+    return int(util.decimal_to_digits(tol.merge))
+
+
+def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of an integer ``(n, k)``
+    array, in the order of those occurrences (trimesh's ``unique_rows(keep_order=True)``),
+    and ``inverse`` is not needed: one stable lexsort."""
+    if len(rows) == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.lexsort(rows.T[::-1])
+    srt = rows[order]
+    start = np.ones(len(rows), dtype=bool)
+    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    return np.sort(order[start])
+
+
+def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tuple[np.ndarray, np.ndarray]:
+    """trimesh's ``merge_vertices`` (positions rounded to ``digits`` decimals, the first
+    occurrence kept, in order of first occurrence), on arrays: ``(vertices, faces)``."""
+    referenced = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(vertices)))
+    keys = np.round(vertices[referenced] * 10.0**digits).astype(np.int64)
+    # sort by one int64 hash of the row (a 3-column lexsort is 5x slower); equal rows
+    # then sit together, and a stable sort keeps each one's first occurrence first
+    with np.errstate(over="ignore"):
+        h = keys[:, 0] * np.int64(-7046029254386353131) + keys[:, 1] * np.int64(1000000007) + keys[:, 2]
+    order = np.argsort(h, kind="stable")
+    srt = keys[order]
+    start = np.ones(len(keys), dtype=bool)
+    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    hs = h[order]
+    if (start[1:] & (hs[1:] == hs[:-1])).any():  # two different rows with one hash: exact
+        order = np.lexsort(keys.T[::-1])
+        srt = keys[order]
+        start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    group = np.cumsum(start) - 1  # group of each sorted row
+    first = order[start]  # stable: the first occurrence of each group
+    # number the groups by their first occurrence
+    rank = np.empty(len(first), dtype=np.int64)
+    by_first = np.argsort(first, kind="stable")
+    rank[by_first] = np.arange(len(first))
+    of_key = np.empty(len(keys), dtype=np.int64)
+    of_key[order] = rank[group]
+    new_index = np.full(len(vertices), -1, dtype=np.int64)
+    new_index[referenced] = of_key
+    return vertices[referenced[first[by_first]]], new_index[faces]
+
+
+class _Edges:
+    """The edges of a triangle mesh, counted once: whether every edge has exactly two
+    triangles (``watertight``), whether no directed edge repeats (``wound``: neighbours
+    agree on the winding), and the pairs of triangles across each two-triangle edge."""
+
+    def __init__(self, faces: np.ndarray, n_vertices: int):
+        directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        tri = np.repeat(np.arange(len(faces)), 3)
+        lo, hi = directed.min(axis=1), directed.max(axis=1)
+        key = lo * np.int64(n_vertices) + hi
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        start = np.ones(len(k), dtype=bool)
+        start[1:] = k[1:] != k[:-1]
+        starts = np.flatnonzero(start)
+        counts = np.diff(np.append(starts, len(k)))
+        self.watertight = bool(len(k) and (counts == 2).all())
+        dkey = np.sort(directed[:, 0] * np.int64(n_vertices) + directed[:, 1])
+        self.wound = not bool((dkey[1:] == dkey[:-1]).any())
+        two = starts[counts == 2]
+        self.pairs = np.column_stack([tri[order[two]], tri[order[two + 1]]])
+        # triangles on an edge that does not have exactly two: their body is not closed
+        bad = np.repeat(counts != 2, counts)
+        self.open_triangles = np.unique(tri[order[bad]]) if bad.any() else np.zeros(0, np.int64)
+
+
+def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges) -> np.ndarray:
+    """trimesh's ``fix_inversion(multibody=True)`` on arrays: every body (triangles
+    connected across two-triangle edges) that is closed and consistently wound and has a
+    negative volume is turned inside out."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(faces)
+    p = edges.pairs
+    graph = coo_matrix((np.ones(len(p), dtype=np.int8), (p[:, 0], p[:, 1])), shape=(n, n))
+    n_bodies, body = connected_components(graph, directed=False)
+    closed = np.bincount(body, minlength=n_bodies) >= 4
+    if len(edges.open_triangles):
+        closed[body[edges.open_triangles]] = False
+    if not edges.wound:  # (after fix_winding) a body whose directed edges repeat
+        directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        dkey = directed[:, 0] * np.int64(len(vertices)) + directed[:, 1]
+        o = np.argsort(dkey, kind="stable")
+        dup = np.flatnonzero(dkey[o][1:] == dkey[o][:-1])
+        rep = np.repeat(np.arange(n), 3)[o]
+        closed[body[rep[dup]]] = False
+        closed[body[rep[dup + 1]]] = False
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=n_bodies)
+    flip = (closed & (volume < 0))[body]
+    if flip.any():
+        faces = faces.copy()
+        faces[flip] = faces[flip][:, ::-1]
+    return faces
