@@ -7,7 +7,8 @@
 Makes a plate with holes (manifold3d), subdivides it (trimesh) until it has at least
 ``--triangles`` triangles, writes it as a binary STL in a temporary folder, then ingests
 it with ``jaw-20x30`` into a fresh SQLite database in a *child* process and prints that
-child's wall time and peak resident memory (``ru_maxrss``).  The mesh is never written
+child's wall time, CPU time (user + system: the steadier figure on a shared machine) and
+peak resident memory (``ru_maxrss``).  The mesh is never written
 into the repository.  Machine-dependent: run on an idle machine.
 """
 
@@ -60,7 +61,8 @@ def _child(path: str, db: str, profile: bool) -> None:
     else:
         rep = gripdb.ingest(store, path, "jaw-20x30", jobs=1)
     seconds = time.perf_counter() - t0
-    print(json.dumps({"seconds": seconds, "faces": rep.faces, "pairs": rep.pairs,
+    use = resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({"seconds": seconds, "cpu_seconds": use.ru_utime + use.ru_stime, "faces": rep.faces, "pairs": rep.pairs,
                       "potential": rep.potential, "stored": rep.stored,
                       "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
@@ -89,7 +91,8 @@ def main(argv=None) -> None:
         if args.profile:
             sys.stderr.write(out.stderr)
         got = json.loads(out.stdout.strip().splitlines()[-1])
-        print(f"triangles {n:,}: ingest {got['seconds']:.1f} s (process {wall:.1f} s incl. start), "
+        print(f"triangles {n:,}: ingest {got['seconds']:.1f} s (process {wall:.1f} s incl. start, "
+              f"{got['cpu_seconds']:.1f} s of CPU), "
               f"peak RSS {got['peak_mb']:.0f} MB; faces {got['faces']}, pairs {got['pairs']}, "
               f"potential {got['potential']:,}, stored {got['stored']:,}")
 

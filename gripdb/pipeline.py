@@ -92,7 +92,9 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     # a pair whose faces do not overlap when projected can hold no grasp
     kept = []
     for p in pairs:
-        if region_intersection_area(regions[p.a], project_region(regions[p.b], frames[p.b], frames[p.a])) > 0:
+        # the rings only: projecting a big face's triangles for each pair was the cost
+        outline_b = Region(rings=regions[p.b].rings)
+        if region_intersection_area(regions[p.a], project_region(outline_b, frames[p.b], frames[p.a])) > 0:
             p.index = len(kept)
             kept.append(p)
     return PartGeometry(faces, surfaces, frames, regions, kept, time.perf_counter() - t0)
@@ -108,9 +110,10 @@ def placement_check(gripper: Gripper, settings: RunSettings, limits: Limits
         n = estimate_placements(pairs, bounds, frames, gripper, settings)
         if n > limits.max_placements:
             raise InputError(
-                f"about {n:,} jaw placements (grid x rotations, estimated from the faces' "
-                f"bounding boxes) exceed the limit of {limits.max_placements:,}",
-                hint="use a larger grid step or fewer rotations, or raise GRIPDB_MAX_PLACEMENTS")
+                f"about {n:,} jaw placements (grid x rotations) exceed the limit of "
+                f"{limits.max_placements:,}",
+                hint="estimated from the faces' bounding boxes before the contours; use a larger "
+                     "grid step or fewer rotations, or raise GRIPDB_MAX_PLACEMENTS")
 
     return check
 

@@ -386,8 +386,7 @@ def _mesh_com(pts: np.ndarray, tris: np.ndarray, hull: _Hull) -> tuple[np.ndarra
 def _closed(pts: np.ndarray, tris: np.ndarray) -> bool:
     """Every edge is used by exactly two triangles, once in each direction (vertices that
     coincide exactly count as one)."""
-    _, inv = np.unique(pts, axis=0, return_inverse=True)
-    f = inv.reshape(-1)[tris]
+    f = _same_points(pts)[tris]
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
     if len(f) == 0:
         return False
@@ -400,6 +399,26 @@ def _closed(pts: np.ndarray, tris: np.ndarray) -> bool:
     rev = b * n + a
     pos = np.searchsorted(key, rev)
     return bool(np.all((pos < len(key)) & (key[np.minimum(pos, len(key) - 1)] == rev)))
+
+
+def _same_points(pts: np.ndarray) -> np.ndarray:
+    """One id per distinct point of ``(n, 3)`` ``pts`` (exactly equal points share it):
+    ``np.unique(pts, axis=0, return_inverse=True)[1]`` up to the numbering, by a sort of
+    one 64-bit key per point (a row unique of a million points took seconds)."""
+    pts = np.ascontiguousarray(pts, dtype=np.float64) + 0.0  # -0.0 and 0.0 are one point
+    bits = pts.view(np.int64)
+    with np.errstate(over="ignore"):
+        h = bits[:, 0] * np.int64(-7046029254386353131) + bits[:, 1] * np.int64(1000000007) + bits[:, 2]
+    order = np.argsort(h, kind="stable")
+    srt = pts[order]
+    new = np.ones(len(pts), dtype=bool)
+    new[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    hs = h[order]
+    if (new[1:] & (hs[1:] == hs[:-1])).any():  # two different points with one key
+        return np.unique(pts, axis=0, return_inverse=True)[1].reshape(-1)
+    ids = np.empty(len(pts), dtype=np.int64)
+    ids[order] = np.cumsum(new) - 1
+    return ids
 
 
 def _solid_centroid(corners: np.ndarray, diagonal: float) -> np.ndarray | None:

@@ -71,10 +71,10 @@ def seeded_db(_seeded, tmp_path) -> Path:
 
 BAD_NUMBERS = [
     (["ingest", OBJECT_1, *GRIP, "--distance", "-3"], "--distance: the grid step must be > 0"),
-    (["ingest", OBJECT_1, *GRIP, "--distance", "nan"], "--distance: must be a finite number, got nan"),
-    (["ingest", OBJECT_1, *GRIP, "--distance", "inf"], "--distance: must be a finite number, got inf"),
+    (["ingest", OBJECT_1, *GRIP, "--distance", "nan"], "--distance: the grid step must be > 0, got nan"),
+    (["ingest", OBJECT_1, *GRIP, "--distance", "inf"], "--distance: the grid step must be > 0, got inf"),
     (["ingest", OBJECT_1, *GRIP, "--rotations", "0"], "--rotations: the rotations per grid point must be >= 1"),
-    (["ingest", OBJECT_1, *GRIP, "--store-min-overlap", "nan"], "--store-min-overlap: must be a finite number"),
+    (["ingest", OBJECT_1, *GRIP, "--store-min-overlap", "nan"], "--store-min-overlap: the storage floor must be within 0..100 %, got nan"),
     (["ingest", OBJECT_1, *GRIP, "-j", "0"], "--jobs: the number of processes must be >= 1"),
     (["query", *GRIP, "--limit", "-1"], "--limit: must be a whole number >= 1, got -1"),
     (["query", *GRIP, "--limit", "0"], "--limit: must be a whole number >= 1, got 0"),
@@ -83,8 +83,8 @@ BAD_NUMBERS = [
     (["query", *GRIP, "--spacing", "inf"], "--spacing: must be a finite number > 0, got inf"),
     (["query", *GRIP, "--rotations-per-point", "0"], "--rotations-per-point: must be a whole number >= 1"),
     (["query", *GRIP, "--max-points", "-2"], "--max-points: must be a whole number >= 1"),
-    (["query", *GRIP, "--min-overlap", "nan"], "--min-overlap: must be a finite number, got nan"),
-    (["query", *GRIP, "--resting-pose", "0", "--approach-cone", "nan"], "--approach-cone: must be a finite number"),
+    (["query", *GRIP, "--min-overlap", "nan"], "--min-overlap: the overlap threshold must be within 0..100 %, got nan"),
+    (["query", *GRIP, "--resting-pose", "0", "--approach-cone", "nan"], "--approach-cone: the approach cone must be within 0..180 degrees, got nan"),
     (["gripper", "add", "huge", "--rect", "1e290x1e290"], "jaw coordinates are at most 10000 mm"),
     (["gripper", "add", "nan", "--rect", "nanx30"], "--rect: 'nan' is not a finite number"),
     (["gripper", "add", "wide", "--rect", "20x30", "--opening", "0..1e12"], "the opening is at most 10000 mm"),
@@ -214,7 +214,8 @@ def test_placements_are_refused_before_the_contours(tmp_path, monkeypatch):
                  env={"GRIPDB_MAX_PLACEMENTS": "1000"})
     assert res.exit_code == EXIT_INPUT, res.output
     line = one_error(res)
-    assert "estimated from the faces' bounding boxes) exceed the limit of 1,000" in line, line
+    assert "jaw placements (grid x rotations) exceed the limit of 1,000" in line, line
+    assert "estimated from the faces' bounding boxes before the contours" in line, line
 
 
 @pytest.mark.parametrize("name", ["object_1", "object_2", "object_3"])

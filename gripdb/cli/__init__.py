@@ -15,7 +15,7 @@ import click
 
 from .. import __version__
 from ..errors import EXIT_INPUT, EXIT_INTERNAL, GripdbError
-from .checks import finite, positive_count, positive_length
+from .checks import positive_count, positive_length
 from .output import (
     Progress,
     echo_json,
@@ -87,9 +87,9 @@ def make_cli() -> click.Group:
     # is that file's one-line failure, not click's usage error for the whole batch)
     @click.argument("parts", nargs=-1, required=True)
     @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
-    @click.option("--distance", type=float, default=5.0, show_default=True, callback=finite, help="Grid step in mm.")
+    @click.option("--distance", type=float, default=5.0, show_default=True, help="Grid step in mm.")
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
-    @click.option("--store-min-overlap", type=float, default=50.0, show_default=True, callback=finite,
+    @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
                   help="Keep candidates whose overlap on both faces is at least this percentage.")
     @click.option("--backend", default="fast", show_default=True, help="Clipping backend (see 'gripdb plugins').")
     @click.option("--units", default="mm", show_default=True, help="Units of the mesh files: mm, cm, m, in.")
@@ -157,7 +157,7 @@ def make_cli() -> click.Group:
     @cli.command()
     @click.option("--part", "-p", default=None, help="Part name (file name without extension).")
     @click.option("--gripper", "-g", default=None, help="Gripper name.")
-    @click.option("--min-overlap", type=float, default=100.0, show_default=True, callback=finite,
+    @click.option("--min-overlap", type=float, default=100.0, show_default=True,
                   help="Overlap on both faces, percent of the jaw.")
     @click.option("--spacing", type=float, default=None, callback=positive_length, help="Minimum distance between grasp centres of one pair (mm).")
     @click.option("--rotations-per-point", type=int, default=None, callback=positive_count, help="At most N grasps at one centre.")
@@ -169,7 +169,7 @@ def make_cli() -> click.Group:
                   help="For a gripper with a body: also the grasps where the body meets the part.")
     @click.option("--resting-pose", type=int, default=None, metavar="K",
                   help="Only grasps whose gripper stays above the table with the part in resting pose K (see 'gripdb poses').")
-    @click.option("--approach-cone", type=float, default=None, metavar="DEG", callback=finite,
+    @click.option("--approach-cone", type=float, default=None, metavar="DEG",
                   help="With --resting-pose: only grasps approaching within DEG of straight down.")
     @format_option("table", "json", "csv")
     @click.pass_obj

@@ -1,6 +1,8 @@
 """Numbers from the command line checked where they come in (issue 19): click callbacks
 that refuse NaN, infinities and values out of range with gripdb's own one-line error (a
-:class:`~gripdb.errors.SettingsError` naming the flag), not click's usage text."""
+:class:`~gripdb.errors.SettingsError` naming the flag), not click's usage text.  Settings
+an ingest plan or a query checks itself (``--distance``, ``--min-overlap`` ...) are left
+to those checks."""
 
 from __future__ import annotations
 
@@ -26,9 +28,3 @@ def positive_length(ctx, param, value):
         raise SettingsError(f"must be a finite number > 0, got {value}", field=_field(param))
     return value
 
-
-def finite(ctx, param, value):
-    """An optional number that must not be NaN or infinite (the range is checked later)."""
-    if value is not None and not math.isfinite(value):
-        raise SettingsError(f"must be a finite number, got {value}", field=_field(param))
-    return value
