@@ -116,7 +116,7 @@ def fork_map(fn: Callable[[Any, Any], Any], items: Iterable, jobs: int, *, state
                 if conn in ready or proc.sentinel in ready:
                     try:
                         got = conn.recv() if conn.poll() else None
-                    except (EOFError, OSError):
+                    except Exception:  # closed, or a message cut off by the worker's death
                         got = None
                     if got is not None:
                         j, ok, value = got
