@@ -431,7 +431,7 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
     _check_triangle_count(len(faces), limits, path)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("mesh refers to vertices that do not exist", path=path)
-    bad = ~np.isfinite(vertices[faces]).all(axis=(1, 2))
+    bad = ~np.isfinite(vertices).all(axis=1)[faces].all(axis=1)
     if bad.any():
         raise InputError(
             f"mesh has NaN or infinite coordinates ({int(bad.sum()):,} of {len(faces):,} "
@@ -446,9 +446,12 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     # and is_watertight took 20-40 s and most of 2 GB there; the same steps below give the
     # same vertices, faces and winding in a few seconds (trimesh's fix_winding still runs
     # for a mesh whose winding is not consistent, the rare case)
-    vertices = vertices * UNITS[units]
-    used = vertices[unique_ids(faces)]
-    biggest = float(np.abs(used).max())
+    if UNITS[units] != 1.0:  # (no copy of a large part's vertices for mm)
+        vertices = vertices * UNITS[units]
+    used = np.bincount(faces.ravel(), minlength=len(vertices)) > 0
+    used_v = vertices if used.all() else vertices[used]
+    biggest = float(max(used_v.max(), -used_v.min()))
+    del used, used_v
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
@@ -531,27 +534,36 @@ def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tup
     """trimesh's ``merge_vertices`` (positions rounded to ``digits`` decimals, the first
     occurrence kept, in order of first occurrence), on arrays: ``(vertices, faces)``."""
     referenced = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(vertices)))
-    keys = np.round(vertices[referenced] * 10.0**digits).astype(np.int64)
+    scaled = vertices[referenced] * 10.0**digits
+    np.round(scaled, out=scaled)  # in place: a 2 M-triangle part's copies are 150 MB each
+    keys = scaled.astype(np.int64)
+    del scaled
     # sort by one int64 hash of the row (a 3-column lexsort is 5x slower); equal rows
     # then sit together, and a stable sort keeps each one's first occurrence first
     with np.errstate(over="ignore"):
         h = keys[:, 0] * np.int64(-7046029254386353131) + keys[:, 1] * np.int64(1000000007) + keys[:, 2]
     order = np.argsort(h, kind="stable")
+    hs = h[order]
+    del h  # (temporaries freed as soon as they are used: the peak memory is here)
     srt = keys[order]
     start = np.ones(len(keys), dtype=bool)
     start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
-    hs = h[order]
-    if (start[1:] & (hs[1:] == hs[:-1])).any():  # two different rows with one hash: exact
+    del srt
+    collide = bool((start[1:] & (hs[1:] == hs[:-1])).any())
+    del hs
+    if collide:  # two different rows with one hash: sort the rows themselves
         order = np.lexsort(keys.T[::-1])
         srt = keys[order]
         start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+        del srt
+    del keys
     group = np.cumsum(start) - 1  # group of each sorted row
     first = order[start]  # stable: the first occurrence of each group
     # number the groups by their first occurrence
     rank = np.empty(len(first), dtype=np.int64)
     by_first = np.argsort(first, kind="stable")
     rank[by_first] = np.arange(len(first))
-    of_key = np.empty(len(keys), dtype=np.int64)
+    of_key = np.empty(len(order), dtype=np.int64)
     of_key[order] = rank[group]
     new_index = np.full(len(vertices), -1, dtype=np.int64)
     new_index[referenced] = of_key
