@@ -18,8 +18,10 @@ from .collision import PartSolid
 from .errors import GripdbError, InputError, NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .grippers import Gripper
-from .mesh import Part, file_hash, load_part, part_name, stores_float32
-from .pipeline import analyse_part, body_collisions, compute_grasps
+from .limits import Limits
+from .limits import current as current_limits
+from .mesh import Part, check_path, file_hash, load_part, part_name, shown_path, stores_float32
+from .pipeline import analyse_part, body_collisions, compute_grasps, placement_check
 from .plugins import Registry, get_registry
 from .pool import fork_map
 from .poses import (
@@ -85,6 +87,8 @@ class _Prepared:
     gripper: Gripper
     backend: object
     registry: Registry
+    #: the resource limits in force (read and checked once, before any part)
+    limits: Limits
 
 
 def _plan(gripper: str | None, plan: IngestPlan | None, options: dict) -> IngestPlan:
@@ -101,12 +105,13 @@ def _plan(gripper: str | None, plan: IngestPlan | None, options: dict) -> Ingest
 def prepare(store: Store, plan: IngestPlan, registry: Registry | None = None) -> _Prepared:
     """Resolve a validated plan's gripper and backend, before any part is read."""
     reg = registry or get_registry()
+    limits = current_limits()  # a bad GRIPDB_MAX_* value is refused even for a no-op ingest
     grip = resolve_gripper(store, plan.gripper, reg)
     be = reg.get("backend", plan.backend)
     reason = be.unavailable_reason()
     if reason:
         raise SettingsError(f"backend {plan.backend!r} is unavailable: {reason}", field="backend")
-    return _Prepared(plan, grip, be, reg)
+    return _Prepared(plan, grip, be, reg, limits)
 
 
 def ingest(store: Store, path: str, gripper: str | None = None, *, plan: IngestPlan | None = None,
@@ -168,6 +173,8 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
                 got = _compute(store, prep, path, pairs, jobs, t0, body)
                 yield k, path, (got if isinstance(got, IngestReport) else _write(store, prep, got))
             except GripdbError as exc:
+                if exc.path is None:
+                    exc.path = shown_path(path)
                 yield k, path, exc
             if progress is not None:
                 progress(k + 1, len(items))
@@ -175,13 +182,13 @@ def ingest_many(store: Store, paths: list[str], gripper: str | None = None, *,
     for n_done, (k, got) in enumerate(fork_map(_compute_in_worker, range(len(items)), jobs,
                                                state=(store, prep, items), setup=_drop_connections)):
         path = items[k][0]
-        if isinstance(got, _Computed):
+        if isinstance(got, (_Computed, _Repoint)):
             try:
                 got = _write(store, prep, got)
             except GripdbError as exc:
                 got = exc
         if isinstance(got, GripdbError) and got.path is None:
-            got.path = path
+            got.path = shown_path(path)
         if progress is not None:
             progress(n_done + 1, len(items))
         yield k, path, got
@@ -242,6 +249,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     :class:`_Computed`.  Reads the database, holds no lock.  The file is hashed once.
     ``body``: one solid of a STEP file (0-based)."""
     plan = prep.plan
+    check_path(path, prep.limits)  # the path, its size and STL triangle count, before hashing
     loader = _loader_for(prep.registry, path)
     digest = _hash_file(path)
     # a STEP part's identity (solid, chord tolerance, declared units) is known once read
@@ -252,7 +260,8 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
         if done is not None:
             return done
     part = load_part(path, loader=loader, units=plan.units, tol=plan.analysis.tolerances,
-                     content_hash=digest, body=body, chord_tol=plan.chord_tol if step else None)
+                     limits=prep.limits, content_hash=digest, body=body,
+                     chord_tol=plan.chord_tol if step else None)
     if step:
         # a solid of an assembly is FILE/solid-K (or its product name): --name renames FILE
         name = (plan.name + part.name[len(part_name(path)):] if plan.name and body is not None
@@ -277,8 +286,9 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             if grip.body is not None:
                 shared = repo.shared_overlaps(s, arow.id, grip, plan.run, prep.backend.name)
                 shared = shared and repo.run_candidates(s, shared)
-    if geom is None:
-        geom = analyse_part(part, prep.registry, plan.analysis)
+    if geom is None:  # the placement limit is checked before the contours are made
+        geom = analyse_part(part, prep.registry, plan.analysis,
+                            before_contours=placement_check(grip, plan.run, prep.limits))
     if poses is None:  # a new analysis, or one stored before gripdb kept resting poses
         poses = new_poses = _resting_poses(part, rep)
     rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
@@ -290,7 +300,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
         downs = (np.array([down_in_part(p) for p in poses]).reshape(-1, 3)
                  if grip.body is not None else None)
         result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
-                                progress=progress, jobs=jobs, downs=downs,
+                                progress=progress, jobs=jobs, downs=downs, limits=prep.limits,
                                 contact_tol=part_contact_tol(part))
     if grip.body is not None:
         t = time.perf_counter()

@@ -64,3 +64,9 @@ class ConflictError(GripdbError):
     """A request that would change what a name means: a different part under a stored name."""
 
     exit_code = EXIT_CONFLICT
+class WorkerLost(GripdbError):
+    """A worker process died (killed, out of memory) while computing one item, and again
+    when it was retried: that item (a part of a batch) failed, the others go on.  The exit
+    code is the one of a batch where some parts failed."""
+
+    exit_code = EXIT_INPUT

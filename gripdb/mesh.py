@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import warnings
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
@@ -12,6 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
+from .geometry import unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -87,8 +89,10 @@ class TrimeshLoader:
     """
 
     name = "trimesh"
-    description = "STL, OBJ, PLY, OFF, GLB, 3MF … through trimesh"
-    extensions = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf")
+    description = "STL, OBJ, PLY, OFF, GLB/glTF through trimesh"
+    # not .3mf: trimesh reads it only with networkx and lxml, which gripdb does not depend
+    # on (export 3MF parts as STL)
+    extensions = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
 
     def __init__(self):
         self.warnings: list[str] = []
@@ -101,7 +105,7 @@ class TrimeshLoader:
         kind = _sniff_not_a_mesh(head)
         if kind:
             raise InputError(f"not a mesh: this is {kind}", path=path,
-                             hint="gripdb reads STL, OBJ, PLY, OFF, GLB and 3MF")
+                             hint="gripdb reads STL, OBJ, PLY, OFF and GLB/glTF")
         if path.lower().endswith(".stl"):
             return read_stl(path, limits, self.warnings)
         return self._load_trimesh(path, limits)
@@ -148,7 +152,6 @@ def _sniff_not_a_mesh(head: bytes) -> str | None:
     for magic, what in _MAGIC:
         if head.startswith(magic):
             return what
-    # zip: fine for 3MF (a zip), not for anything else we read
     return None
 
 
@@ -287,6 +290,76 @@ def _ascii_error(path: str, lineno: int, raw: bytes, what: str) -> InputError:
                       hint="the file is damaged; export the mesh again")
 
 
+def shown_path(path) -> str:
+    """``path`` safe to print on one line: bytes that are not UTF-8 as ``\\xNN``, control
+    characters (newlines, terminal escapes) as escapes."""
+    raw = os.fsencode(path) if isinstance(path, str) else bytes(path)
+    text = raw.decode("utf-8", "backslashreplace")
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def check_path(path, limits: Limits | None = None) -> int:
+    """Everything about ``path`` that is known without reading it: a name that is text
+    (UTF-8), a regular file (not a folder, FIFO or device; a symlink to one is followed),
+    not empty, within the size limit, and for a binary STL a triangle count (from its
+    header) within the limit.  Returns the file's size; :class:`InputError` naming the
+    file (escaped, :func:`shown_path`) and the right reason otherwise.  Runs before the
+    file is hashed or parsed, so a bad file costs nothing."""
+    import errno
+
+    limits = limits or current_limits()
+    shown = shown_path(path)
+    if isinstance(path, bytes) or not _is_utf8(path):
+        raise InputError("the file name is not valid UTF-8", path=shown,
+                         hint="rename the file: part names are text")
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError("too many levels of symbolic links (a symlink loop)", path=shown) from None
+        if exc.errno == errno.ENOENT:
+            what = "a dangling symlink (its target does not exist)" if os.path.islink(path) else "no such file"
+            raise InputError(what, path=shown) from None
+        raise InputError(f"cannot read file: {exc.strerror or exc}", path=shown) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError("is a folder, not a mesh file", path=shown,
+                         hint="name the mesh files (e.g. FOLDER/*.stl)")
+    if not stat.S_ISREG(st.st_mode):
+        kind = next((what for test, what in _KINDS if test(st.st_mode)), "not a regular file")
+        raise InputError(f"not a regular file: {kind}", path=shown, hint="gripdb reads mesh files")
+    size = st.st_size
+    if size == 0:
+        raise InputError("file is empty", path=shown)
+    if size > limits.max_file_bytes:
+        raise InputError(
+            f"file is {size / 2**20:,.4g} MB, above the limit of {limits.max_file_mb:,.4g} MB",
+            path=shown, hint="raise GRIPDB_MAX_FILE_MB if the machine has the memory",
+        )
+    if path.lower().endswith(".stl") and size >= 84:
+        try:
+            with open(path, "rb") as fh:
+                fh.seek(80)
+                head = fh.read(4)
+        except OSError as exc:
+            raise InputError(f"cannot read file: {exc.strerror or exc}", path=shown) from None
+        count = int.from_bytes(head, "little") if len(head) == 4 else -1
+        if 84 + 50 * count == size:  # a binary STL: its header says how many triangles
+            _check_triangle_count(count, limits, shown)
+    return size
+
+
+def _is_utf8(path: str) -> bool:
+    try:
+        path.encode("utf-8")
+    except UnicodeEncodeError:  # surrogate escapes of undecodable bytes
+        return False
+    return True
+
+
 def file_hash(path: str) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -327,21 +400,7 @@ def load_part(
     limits = limits or current_limits()
     if units is not None:
         settings.unit_scale(units)
-    if not os.path.exists(path):
-        raise InputError("no such file", path=path)
-    if os.path.isdir(path):
-        raise InputError("is a folder, not a mesh file", path=path)
-    try:
-        size = os.path.getsize(path)
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc.strerror or exc}", path=path) from exc
-    if size == 0:
-        raise InputError("file is empty", path=path)
-    if size > limits.max_file_bytes:
-        raise InputError(
-            f"file is {size / 2**20:,.4g} MB, above the limit of {limits.max_file_mb:,.4g} MB",
-            path=path, hint="raise GRIPDB_MAX_FILE_MB if the machine has the memory",
-        )
+    check_path(path, limits)
     loader = loader or TrimeshLoader()
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -438,7 +497,7 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
     _check_triangle_count(len(faces), limits, path)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("mesh refers to vertices that do not exist", path=path)
-    bad = ~np.isfinite(vertices[faces]).all(axis=(1, 2))
+    bad = ~np.isfinite(vertices).all(axis=1)[faces].all(axis=1)
     if bad.any():
         raise InputError(
             f"mesh has NaN or infinite coordinates ({int(bad.sum()):,} of {len(faces):,} "
@@ -449,46 +508,62 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
 
 
 def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
-    import trimesh
-
-    vertices = vertices * UNITS[units]
-    used = vertices[np.unique(faces)]
-    biggest = float(np.abs(used).max())
+    # numpy-shaped (issue 19, a 2 M-triangle part): trimesh's merge_vertices, fix_normals
+    # and is_watertight took 20-40 s and most of 2 GB there; the same steps below give the
+    # same vertices, faces and winding in a few seconds (trimesh's fix_winding still runs
+    # for a mesh whose winding is not consistent, the rare case)
+    if UNITS[units] != 1.0:  # (no copy of a large part's vertices for mm)
+        vertices = vertices * UNITS[units]
+    used = np.bincount(faces.ravel(), minlength=len(vertices)) > 0
+    used_v = vertices if used.all() else vertices[used]
+    biggest = float(max(used_v.max(), -used_v.min()))
+    del used, used_v
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    mesh.merge_vertices()
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices[np.unique(mesh.faces)], axis=0)))
+    vertices, faces = _merge_vertices(vertices, faces, tol_merge_digits())
+    diag = float(np.linalg.norm(np.ptp(vertices[unique_ids(faces)], axis=0)))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what
     # keeps many CAD exports connected, and winding is fixed along that connectivity
-    watertight = bool(mesh.is_watertight)
-    trimesh.repair.fix_normals(mesh, multibody=True)
-    n_before = len(mesh.faces)
-    kept = np.arange(n_before)
-    f = mesh.faces
-    keep = mesh.area_faces > tol.degenerate_area_rel * diag * diag
+    edges = _Edges(faces, len(vertices))
+    watertight = edges.watertight
+    if not edges.wound:
+        import trimesh
+
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+        trimesh.repair.fix_winding(mesh)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        edges = _Edges(faces, len(vertices))
+    faces = _wind_bodies_outwards(vertices, faces, edges)
+    n_before = len(faces)
+    kept = np.arange(n_before)  # which input triangles survive (a STEP part's B-rep ids follow them)
+    cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    area = np.sqrt(np.einsum("ij,ij->i", cross, cross)) / 2
+    f = faces
+    keep = area > tol.degenerate_area_rel * diag * diag
     keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     n_degenerate = int((~keep).sum())
-    mesh.update_faces(keep)
-    kept = kept[keep]
-    unique = mesh.unique_faces()
-    mesh.update_faces(unique)
-    kept = kept[unique]
-    mesh.remove_unreferenced_vertices()
-    dropped = n_before - len(mesh.faces)
-    if len(mesh.faces) == 0:
+    faces, kept = faces[keep], kept[keep]
+    first = _first_of_each_row(np.sort(faces, axis=1))
+    faces, kept = faces[first], kept[first]
+    # drop unreferenced vertices, keeping the order of the others
+    referenced = np.zeros(len(vertices), dtype=bool)
+    referenced[faces] = True
+    new_index = np.cumsum(referenced) - 1
+    vertices, faces = vertices[referenced], new_index[faces]
+    dropped = n_before - len(faces)
+    if len(faces) == 0:
         raise InputError("mesh has only degenerate triangles (no area)", path=path)
     if dropped:
         n_dup = dropped - n_degenerate
         what = " and ".join(x for x in (n_degenerate and f"{n_degenerate:,} degenerate",
                                         n_dup and f"{n_dup:,} duplicate") if x)
         warns.append(f"dropped {what} triangles")
-    if not (watertight or mesh.is_watertight):
+    if not (watertight or _Edges(faces, len(vertices)).watertight):
         warns.append("mesh is not watertight; outward normals are a best guess")
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     if units == "mm" and diag < METRES_SUSPECT_DIAGONAL_MM:
         warns.append(f"part is only {diag:.3g} mm across: looks like metres; pass --units m")
     return Part(
@@ -496,9 +571,126 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         path=path,
         content_hash=content_hash or file_hash(path),
         units=units,
-        vertices=np.asarray(mesh.vertices, dtype=np.float64),
-        faces=np.asarray(mesh.faces, dtype=np.int64),
+        vertices=np.asarray(vertices, dtype=np.float64),
+        faces=np.asarray(faces, dtype=np.int64),
         warnings=warns,
         dropped_triangles=dropped,
         kept=kept,
     )
+
+
+def tol_merge_digits() -> int:
+    """The decimal digits trimesh merges vertices at (``trimesh.tol.merge``: 1e-8 → 8)."""
+    from trimesh import tol, util
+
+    return int(util.decimal_to_digits(tol.merge))
+
+
+def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of an integer ``(n, k)``
+    array, in the order of those occurrences (trimesh's ``unique_rows(keep_order=True)``),
+    and ``inverse`` is not needed: one stable lexsort."""
+    if len(rows) == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.lexsort(rows.T[::-1])
+    srt = rows[order]
+    start = np.ones(len(rows), dtype=bool)
+    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    return np.sort(order[start])
+
+
+def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tuple[np.ndarray, np.ndarray]:
+    """trimesh's ``merge_vertices`` (positions rounded to ``digits`` decimals, the first
+    occurrence kept, in order of first occurrence), on arrays: ``(vertices, faces)``."""
+    referenced = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(vertices)))
+    scaled = vertices[referenced] * 10.0**digits
+    np.round(scaled, out=scaled)  # in place: a 2 M-triangle part's copies are 150 MB each
+    keys = scaled.astype(np.int64)
+    del scaled
+    # sort by one int64 hash of the row (a 3-column lexsort is 5x slower); equal rows
+    # then sit together, and a stable sort keeps each one's first occurrence first
+    with np.errstate(over="ignore"):
+        h = keys[:, 0] * np.int64(-7046029254386353131) + keys[:, 1] * np.int64(1000000007) + keys[:, 2]
+    order = np.argsort(h, kind="stable")
+    hs = h[order]
+    del h  # (temporaries freed as soon as they are used: the peak memory is here)
+    srt = keys[order]
+    start = np.ones(len(keys), dtype=bool)
+    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    del srt
+    collide = bool((start[1:] & (hs[1:] == hs[:-1])).any())
+    del hs
+    if collide:  # two different rows with one hash: sort the rows themselves
+        order = np.lexsort(keys.T[::-1])
+        srt = keys[order]
+        start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+        del srt
+    del keys
+    group = np.cumsum(start) - 1  # group of each sorted row
+    first = order[start]  # stable: the first occurrence of each group
+    # number the groups by their first occurrence
+    rank = np.empty(len(first), dtype=np.int64)
+    by_first = np.argsort(first, kind="stable")
+    rank[by_first] = np.arange(len(first))
+    of_key = np.empty(len(order), dtype=np.int64)
+    of_key[order] = rank[group]
+    new_index = np.full(len(vertices), -1, dtype=np.int64)
+    new_index[referenced] = of_key
+    return vertices[referenced[first[by_first]]], new_index[faces]
+
+
+class _Edges:
+    """The edges of a triangle mesh, counted once: whether every edge has exactly two
+    triangles (``watertight``), whether no directed edge repeats (``wound``: neighbours
+    agree on the winding), and the pairs of triangles across each two-triangle edge."""
+
+    def __init__(self, faces: np.ndarray, n_vertices: int):
+        directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        tri = np.repeat(np.arange(len(faces)), 3)
+        lo, hi = directed.min(axis=1), directed.max(axis=1)
+        key = lo * np.int64(n_vertices) + hi
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        start = np.ones(len(k), dtype=bool)
+        start[1:] = k[1:] != k[:-1]
+        starts = np.flatnonzero(start)
+        counts = np.diff(np.append(starts, len(k)))
+        self.watertight = bool(len(k) and (counts == 2).all())
+        dkey = np.sort(directed[:, 0] * np.int64(n_vertices) + directed[:, 1])
+        self.wound = not bool((dkey[1:] == dkey[:-1]).any())
+        two = starts[counts == 2]
+        self.pairs = np.column_stack([tri[order[two]], tri[order[two + 1]]])
+        # triangles on an edge that does not have exactly two: their body is not closed
+        bad = np.repeat(counts != 2, counts)
+        self.open_triangles = np.unique(tri[order[bad]]) if bad.any() else np.zeros(0, np.int64)
+
+
+def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges) -> np.ndarray:
+    """trimesh's ``fix_inversion(multibody=True)`` on arrays: every body (triangles
+    connected across two-triangle edges) that is closed and consistently wound and has a
+    negative volume is turned inside out."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(faces)
+    p = edges.pairs
+    graph = coo_matrix((np.ones(len(p), dtype=np.int8), (p[:, 0], p[:, 1])), shape=(n, n))
+    n_bodies, body = connected_components(graph, directed=False)
+    closed = np.bincount(body, minlength=n_bodies) >= 4
+    if len(edges.open_triangles):
+        closed[body[edges.open_triangles]] = False
+    if not edges.wound:  # (after fix_winding) a body whose directed edges repeat
+        directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        dkey = directed[:, 0] * np.int64(len(vertices)) + directed[:, 1]
+        o = np.argsort(dkey, kind="stable")
+        dup = np.flatnonzero(dkey[o][1:] == dkey[o][:-1])
+        rep = np.repeat(np.arange(n), 3)[o]
+        closed[body[rep[dup]]] = False
+        closed[body[rep[dup + 1]]] = False
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=n_bodies)
+    flip = (closed & (volume < 0))[body]
+    if flip.any():
+        faces = faces.copy()
+        faces[flip] = faces[flip][:, ::-1]
+    return faces

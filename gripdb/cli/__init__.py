@@ -15,6 +15,7 @@ import click
 
 from .. import __version__
 from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError
+from .checks import positive_count, positive_length
 from .output import (
     Progress,
     answered_by,
@@ -103,7 +104,9 @@ def make_cli() -> click.Group:
         ctx.call_on_close(ctx.obj.close)
 
     @cli.command()
-    @click.argument("parts", nargs=-1, required=True, type=click.Path(dir_okay=False))
+    # plain strings, checked per file by the ingest (a folder, FIFO or undecodable name
+    # is that file's one-line failure, not click's usage error for the whole batch)
+    @click.argument("parts", nargs=-1, required=True)
     @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
     @click.option("--distance", type=float, default=5.0, show_default=True, help="Grid step in mm.")
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
@@ -133,6 +136,7 @@ def make_cli() -> click.Group:
         A part's name points at one version of it (its content and units): a different file
         under a stored name is refused (exit 6) unless --replace or --name."""
         from .. import api
+        from ..mesh import shown_path
         from ..settings import IngestPlan, RunSettings
 
         if jobs is None:
@@ -155,7 +159,7 @@ def make_cli() -> click.Group:
             if isinstance(got, GripdbError):
                 bar.done()
                 if got.path is None:
-                    got.path = path
+                    got.path = shown_path(path)
                 if obj.debug or got.exit_code not in (EXIT_INPUT, EXIT_CONFLICT):
                     outcomes.close()
                     raise got  # a database or settings problem stops the batch (the group prints it)
@@ -165,7 +169,7 @@ def make_cli() -> click.Group:
             if got.warnings and not obj.quiet:
                 bar.done()
                 for w in got.warnings:
-                    note(f"warning: {path}: {w}")
+                    note(f"warning: {shown_path(path)}: {w}")
             if got.replaced_version and not obj.quiet:
                 bar.done()
                 note(f"note: part {got.name!r} is now {got.part_hash[:12]} "
@@ -174,7 +178,7 @@ def make_cli() -> click.Group:
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
         codes = {c for _, _, c in sorted(failed)}
-        failed = [p for _, p, _ in sorted(failed)]  # in the order given, whatever ended first
+        failed = [shown_path(p) for _, p, _ in sorted(failed)]  # in the order given, whatever ended first
         rows = [
             {"part": r.name, "part_hash": r.part_hash, "run": r.run_id, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
@@ -203,12 +207,12 @@ def make_cli() -> click.Group:
     @click.option("--gripper", "-g", default=None, help="Gripper name.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True,
                   help="Overlap on both faces, percent of the jaw.")
-    @click.option("--spacing", type=float, default=None, help="Minimum distance between grasp centres of one pair (mm).")
-    @click.option("--rotations-per-point", type=int, default=None, help="At most N grasps at one centre.")
-    @click.option("--max-points", type=int, default=None, help="At most N grasps per face pair.")
+    @click.option("--spacing", type=float, default=None, callback=positive_length, help="Minimum distance between grasp centres of one pair (mm).")
+    @click.option("--rotations-per-point", type=int, default=None, callback=positive_count, help="At most N grasps at one centre.")
+    @click.option("--max-points", type=int, default=None, callback=positive_count, help="At most N grasps per face pair.")
     @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
                   help="Sort the kept grasps: best overlap first, by face pair and position, or narrowest first.")
-    @click.option("--limit", type=click.IntRange(min=0), default=None, help="At most N grasps in all.")
+    @click.option("--limit", type=int, default=None, callback=positive_count, help="At most N grasps in all.")
     @run_options
     @click.option("--units", type=click.Choice(["mm", "m"]), default="mm", show_default=True,
                   help="Units of positions, contacts and widths in the output.")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from .checks import positive_count
 from .output import answered_by, emit, format_option, note, run_options, tol_text
 
 
@@ -14,7 +15,7 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--min-overlap", type=float, default=100.0, show_default=True)
     @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
                   help="Sort as query does.")
-    @click.option("--limit", type=click.IntRange(min=0), default=None, help="The first N grasps only.")
+    @click.option("--limit", type=int, default=None, callback=positive_count, help="The first N grasps only.")
     @click.option("--include-colliding", is_flag=True,
                   help="For a gripper with a body: also the grasps where the body meets the part.")
     @run_options
