@@ -449,3 +449,17 @@ def test_answering_runs_follows_the_rule(tmp_path_factory, ops):
                         except NotFoundError:
                             got = []
                     assert got == sorted(want.values()), (part, gripper, distance)
+
+
+def test_made_current_in_a_batch_side_by_side(db_url, versions, tmp_path):
+    """With -j 2 a stored version made current again comes back from its worker and only
+    the name moves, as with -j 1."""
+    v1, v2 = versions
+    box = write_mesh(box_mesh(), tmp_path / "box.stl")
+    run(["--db", db_url, "ingest", v1, "-g", GRIPPER])
+    run(["--db", db_url, "ingest", v2, "-g", GRIPPER, "--replace"])
+    doc = json.loads(run(["--db", db_url, "ingest", v1, box, "-g", GRIPPER, "--replace", "-j", "2",
+                          "--format", "json"]).stdout)
+    assert [p["status"] for p in doc["parts"]] == ["made current", "computed"]
+    with open_store(db_url) as store:
+        assert {g.part_hash for g in api.query(store, part="bracket")} == {_hash(v1)}
