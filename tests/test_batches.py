@@ -120,14 +120,14 @@ def _killing_compute(victims: dict[str, int], marks: Path):
     for that victim's first ``victims[name]`` attempts (counted in files under ``marks``)."""
     real = api._compute
 
-    def compute(store, prep, path, progress, jobs, t0):
+    def compute(store, prep, path, progress, jobs, t0, *rest):
         name = Path(path).stem
         if name in victims:
             tries = len(list(marks.glob(f"{name}.*")))
             if tries < victims[name]:
                 (marks / f"{name}.{tries}").touch()
                 os.kill(os.getpid(), signal.SIGKILL)
-        return real(store, prep, path, progress, jobs, t0)
+        return real(store, prep, path, progress, jobs, t0, *rest)
 
     return compute
 
