@@ -185,10 +185,11 @@ def test_a_locked_database_gives_a_clear_error(tmp_path, monkeypatch):
     assert count(url, RunRow) == 0
 
 
-def test_the_first_migration_with_data_upgrades_and_keeps_it(tmp_path):
+def _database_at(tmp_path, revision: str):
+    """A SQLite file migrated to ``revision`` only: (its path, its URL)."""
     from alembic import command
 
-    from gripdb.store.db import alembic_config, head_revision
+    from gripdb.store.db import alembic_config
 
     db = tmp_path / "old.sqlite"
     url = f"sqlite:///{db}"
@@ -196,11 +197,18 @@ def test_the_first_migration_with_data_upgrades_and_keeps_it(tmp_path):
     cfg = alembic_config()
     with e.begin() as conn:
         cfg.attributes["connection"] = conn
-        command.upgrade(cfg, "0001")
+        command.upgrade(cfg, revision)
+    e.dispose()
+    return db, url
+
+
+def test_the_first_migration_with_data_upgrades_and_keeps_it(tmp_path):
+    from gripdb.store.db import head_revision
+
+    db, url = _database_at(tmp_path, "0001")
     with sqlite3.connect(db) as c:
         c.execute("INSERT INTO grippers (name, definition_hash, jaw_a, jaw_b, opening_min, opening_max, source, created_at)"
                   " VALUES ('old', 'h1', '[[0,0],[1,0],[0,1]]', NULL, 0, 10, 'user', '2026-01-01')")
-    e.dispose()
     store = open_store(url)
     with store.engine.connect() as conn:
         rev = conn.exec_driver_sql("SELECT version_num FROM alembic_version").scalar()
@@ -222,22 +230,11 @@ def test_opening_a_non_database_file_loses_nothing(tmp_path):
 def test_migration_0005_points_each_name_at_its_newest_version(tmp_path):
     """A database of 0004 with two versions under one name: after the upgrade the name
     points at the newest (whose runs answered before), and both versions are kept."""
-    from alembic import command
-
-    from gripdb.store.db import alembic_config
-
-    db = tmp_path / "old.sqlite"
-    url = f"sqlite:///{db}"
-    e = sa.create_engine(url)
-    cfg = alembic_config()
-    with e.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.upgrade(cfg, "0004")
+    db, url = _database_at(tmp_path, "0004")
     with sqlite3.connect(db) as c:
         for pid, h, name in ((1, "a" * 64, "bracket"), (2, "b" * 64, "bracket"), (3, "c" * 64, "plate")):
             c.execute("INSERT INTO parts (id, content_hash, units, name, source_path, triangle_count, bounds,"
                       " mesh, created_at) VALUES (?, ?, 'mm', ?, '-', 0, '[]', x'', '2026-01-01')", (pid, h, name))
-    e.dispose()
     with open_store(url) as store, store.engine.connect() as conn:
         got = sorted(conn.exec_driver_sql("SELECT name, part_id FROM part_names").fetchall())
         n = conn.exec_driver_sql("SELECT COUNT(*) FROM parts").scalar()
