@@ -195,6 +195,8 @@ def get_registry() -> Registry:
         _REGISTRY = build_registry(strict=False)
         for plugin, reason in _REGISTRY.problems:  # one line each, once per process
             sys.stderr.write(printable(f"warning: plugin {plugin}: {reason}") + "\n")
+        if _REGISTRY.problems:
+            sys.stderr.flush()  # before the command's own output (and captured by click 8.2.0's runner)
     return _REGISTRY
 
 
