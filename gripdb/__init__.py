@@ -34,7 +34,9 @@ _API = {
     "Store": "gripdb.store.db",
     "ingest": "gripdb.api",
     "ingest_many": "gripdb.api",
-    "query": "gripdb.api",
+    "query": "gripdb.answers",
+    "iter_query": "gripdb.answers",
+    "GraspStream": "gripdb.answers",
     "IngestReport": "gripdb.api",
     "resolve_gripper": "gripdb.api",
     "list_parts": "gripdb.api",
@@ -55,6 +57,7 @@ _API = {
 }
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ imports lazily
+    from .answers import GraspStream, iter_query, query
     from .api import (
         IngestReport,
         MoveItOptions,
@@ -63,7 +66,6 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ impo
         ingest_many,
         list_parts,
         list_runs,
-        query,
         remove_part,
         resolve_gripper,
         stats,
@@ -89,7 +91,7 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
-    "hookimpl", "__version__", "open_store", "Store", "ingest", "ingest_many", "query",
+    "hookimpl", "__version__", "open_store", "Store", "ingest", "ingest_many", "query", "iter_query", "GraspStream",
     "IngestReport", "resolve_gripper", "list_parts", "list_runs", "remove_part", "export_grasps",
     "MoveItOptions", "Grasp", "Answer", "RunInfo", "stats", "Gripper", "rectangle",
     "IngestPlan", "RunSettings", "AnalysisSettings", "GripdbError",

@@ -13,25 +13,20 @@ import numpy as np
 import sqlalchemy as sa
 
 from . import __version__
+from .answers import ORDERS as ORDERS
+from .answers import GraspStream as GraspStream
+from .answers import _body_points as _body_points  # noqa: F401 (tests lay out body corners)
+from .answers import _rl, iter_query, pose_from_row, query
 from .body import GripperBody
 from .collision import PartSolid
 from .errors import GripdbError, InputError, NotFoundError, SettingsError
-from .frames import contacts, grasp_frames, quaternions
 from .grippers import Gripper
 from .mesh import Part, file_hash, load_part, part_name
 from .pipeline import analyse_part, body_collisions, compute_grasps
 from .plugins import Registry, get_registry
 from .pool import fork_map
-from .poses import (
-    PoseWarning,
-    RestingPose,
-    above_table,
-    approach_angle_deg,
-    down_in_part,
-    pose_in_table,
-    stable_poses,
-)
-from .records import Answer, Grasp, RunInfo, output_scale
+from .poses import PoseWarning, down_in_part, stable_poses
+from .records import Answer, Grasp, RunInfo
 from .results import PartGeometry, RunResult
 from .settings import AnalysisSettings, IngestPlan, RunSettings
 from .store import grippers as stored_grippers
@@ -292,14 +287,6 @@ def _resting_poses(part: Part, rep: IngestReport) -> list:
     return poses
 
 
-def pose_from_row(row) -> RestingPose:
-    t = np.asarray(row.transform, dtype=np.float64)
-    down = np.linalg.inv(t)[:3, :3] @ np.array([0.0, 0.0, -1.0])
-    # the stored pose keeps its transform; the centre of mass it was computed for is not kept
-    return RestingPose(index=row.idx, probability=row.probability, transform=t,
-                       normal=down, center_mass=np.full(3, np.nan), com_source=row.com_source)
-
-
 def _hash_file(path: str) -> str | None:
     """The file's content hash, or None when it cannot be read (load_part then says why)."""
     if not os.path.isfile(path):
@@ -409,227 +396,6 @@ def _loader_for(reg: Registry, path: str):
     known = sorted({e for x in reg.all("loader") for e in x.obj.extensions})
     raise InputError(f"no loader for {ext or 'files without extension'}", path=path,
                      hint="known: " + " ".join(known))
-
-
-ORDERS = ("best", "pair", "width")
-
-
-def query(
-    store: Store,
-    part: str | None = None,
-    gripper: str | None = None,
-    min_overlap: float = 100.0,
-    limit: int | None = None,
-    filters: dict | None = None,
-    registry: Registry | None = None,
-    order: str = "best",
-    include_colliding: bool = False,
-    resting_pose: int | None = None,
-    approach_cone: float | None = None,
-    *,
-    run: int | None = None,
-    distance: float | None = None,
-    rotations: int | None = None,
-    units: str = "mm",
-) -> Answer:
-    """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`: the
-    newest run of each part's current version × gripper, or the run ``run``, or the newest
-    with grid step ``distance`` / ``rotations``), as :class:`~gripdb.records.Grasp` records
-    (DESIGN.md's JSON record) in an :class:`~gripdb.records.Answer` that also says which
-    runs answered.  ``part`` is a name or a content-hash prefix; lengths are in ``units``
-    (``mm`` or ``m``).
-
-    Filters see the candidates best first (both overlaps, then the lower one); ``order``
-    then sorts what they kept: ``best``, ``pair`` (pair, centre, angle) or ``width``
-    (narrowest opening first), before ``limit``.  No geometry is recomputed beyond laying
-    out poses.
-
-    For a gripper with a body only collision-free grasps answer, unless
-    ``include_colliding``; every record says ``collision_free`` (``None`` for a gripper
-    without a body).  ``resting_pose`` K keeps the grasps whose body (fingers at pre-grasp,
-    their sweep, palm; the pads for a gripper without a body) stays above the table with
-    the part in its pose K, and adds ``pose_table`` (the grasp pose in the table's frame);
-    ``approach_cone`` then keeps those whose approach is within that many degrees of
-    straight down."""
-    reg = registry or get_registry()
-    if order not in ORDERS:
-        raise SettingsError(f"unknown order {order!r}", field="order",
-                            hint="use one of " + ", ".join(ORDERS))
-    reads.check_percent(min_overlap)  # before the runs are looked up: a usage error first
-    scale = output_scale(units)
-    if limit is not None and not (isinstance(limit, int) and limit >= 0):
-        raise SettingsError(f"the limit must be a number of grasps >= 0, got {limit}", field="limit")
-    if approach_cone is not None:
-        if resting_pose is None:
-            raise SettingsError("an approach cone needs a resting pose (straight down in which pose?)",
-                                field="approach_cone")
-        if not (0 <= approach_cone <= 180):
-            raise SettingsError(f"the approach cone must be within 0..180 degrees, got {approach_cone}",
-                                field="approach_cone")
-    if resting_pose is not None and resting_pose < 0:
-        raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
-    with store.read() as s:
-        runs = reads.answering_runs(s, part, gripper, run=run, distance=distance, rotations=rotations)
-        infos = [_run_info(a) for a in runs]
-        reads.check_floor(runs, min_overlap)
-        # the threshold is a filter too; filters that can say it in SQL (sql()) narrow the
-        # rows read, through the (run_id, min_overlap) index; the others run on the rows
-        active = [(reg.get("filter", name), value)
-                  for name, value in {"min-overlap": min_overlap, **(filters or {})}.items()
-                  if value is not None]
-        where = [] if include_colliding else [reads.collision_free_only()]
-        in_python = []
-        for f, value in active:
-            clause = f.sql(reads.GraspRow, value)
-            if clause is None:
-                in_python.append((f, value))
-            else:
-                where.append(clause)
-        cols = reads.grasp_columns(s, [a.run.id for a in runs], where)
-        if not len(cols["id"]):
-            return Answer([], infos, units)
-        keep = np.ones(len(cols["id"]), dtype=bool)
-        for f, value in in_python:
-            sub = {k: v[keep] for k, v in cols.items()}
-            mask = f.apply(sub, value)
-            idx = np.flatnonzero(keep)
-            keep[idx[~mask]] = False
-        sel = np.flatnonzero(keep)
-        if order == "pair":
-            sel = sel[np.lexsort((cols["angle_deg"][sel], cols["y"][sel], cols["x"][sel],
-                                  cols["reversed"][sel], cols["pair"][sel], cols["run"][sel]))]
-        elif order == "width":
-            sel = sel[np.argsort(cols["width"][sel], kind="stable")]
-        if limit is not None and resting_pose is None:
-            sel = sel[:limit]
-        layout = _layout(s, runs, {k: v[sel] for k, v in cols.items()}, resting_pose, approach_cone)
-    return Answer(_records(layout, limit, scale, units), infos, units)
-
-
-def _run_info(a: reads.Answering) -> RunInfo:
-    return RunInfo(run_id=a.run.id, part=a.name, part_hash=a.part.content_hash,
-                   part_units=a.part.units, gripper=a.gripper.name, settings=a.run.settings,
-                   backend=a.run.backend, created_at=a.run.created_at.isoformat())
-
-
-@dataclass
-class _Group:
-    """Records of one (run, pair, way round), laid out together."""
-
-    rows: np.ndarray
-    base: dict
-    frames: dict
-    contact_a: np.ndarray
-    contact_b: np.ndarray
-    table: np.ndarray | None
-
-
-def _layout(s, runs: list[reads.Answering], g: dict[str, np.ndarray], resting_pose: int | None,
-            cone: float | None) -> tuple[dict, list[_Group], np.ndarray]:
-    """Poses and contacts of the rows ``g``, by group; with a resting pose, which rows keep
-    the gripper above the table (and within the approach cone)."""
-    keep = np.ones(len(g["id"]), dtype=bool)
-    groups: list[_Group] = []
-    by_run: dict[int, list[int]] = {}
-    for i, rid in enumerate(g["run"].tolist()):
-        by_run.setdefault(rid, []).append(i)
-    answering = {a.run.id: a for a in runs}
-    for rid, idxs in by_run.items():
-        a = answering[rid]
-        geo = reads.run_geometry(s, a)
-        rest = body = None
-        if resting_pose is not None:
-            poses = reads.resting_poses(s, a.run.analysis_id)
-            if resting_pose >= len(poses):
-                raise NotFoundError(f"part {a.name!r} has {len(poses)} resting poses, "
-                                    f"no pose {resting_pose}", hint=f"'gripdb poses {a.name}' lists them")
-            rest = pose_from_row(poses[resting_pose])
-            body = None if a.gripper.body is None else GripperBody.from_definition(a.gripper.body)
-        idxs = np.asarray(idxs)
-        keys = np.column_stack([g["pair"][idxs], g["reversed"][idxs].astype(int)])
-        for key in np.unique(keys, axis=0):
-            sub = idxs[(keys == key).all(axis=1)]
-            fa, fb = geo.faces(int(key[0]), bool(key[1]))
-            fra, frb = geo.frame(fa), geo.frame(fb)
-            off_a, off_b = float(fra.normal @ fra.origin), float(frb.normal @ frb.origin)
-            placements = np.column_stack([g["x"][sub], g["y"][sub], np.radians(g["angle_deg"][sub])])
-            fr = grasp_frames(fra, frb.normal, off_b, placements)
-            ca = contacts(fr, geo.jaw_a, fra.normal, off_a)
-            cb = contacts(fr, geo.jaw_b, frb.normal, off_b)
-            table = None
-            if rest is not None:
-                pts = np.concatenate([ca, cb, _body_points(body, geo, fr, a.gripper.opening_max)], axis=1)
-                ok = above_table(pts, rest, tol=1e-6 * max(1.0, float(np.abs(pts).max())))
-                table = pose_in_table(fr["pose"], rest)
-                if cone is not None:
-                    ok &= approach_angle_deg(table[:, :3, 2], np.array([0.0, 0.0, -1.0])) <= cone + 1e-9
-                keep[sub] &= ok
-            base = {"run_id": rid, "part": a.name, "part_hash": a.part.content_hash,
-                    "gripper": a.gripper.name, "pair": int(key[0]), "face_a": int(fa), "face_b": int(fb)}
-            groups.append(_Group(sub, base, fr, ca, cb, table))
-    return g, groups, keep
-
-
-def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) -> np.ndarray:
-    """The corners of the body's volumes (fingers' sweeps from pre-grasp, palm) of each
-    grasp in the part's frame: ``(k, p, 3)`` (``p = 0`` without a body)."""
-    if body is None:
-        return np.zeros((len(fr["width"]), 0, 3))
-    return np.concatenate(body.placed_corners(geo.jaw_a, geo.jaw_b, fr["pose"], fr["width"],
-                                              opening_max), axis=1)
-
-
-def _records(layout, limit: int | None, scale: float = 1.0, units: str = "mm") -> list[Grasp]:
-    """The records of the kept rows, in their order; lengths times ``scale`` (mm to the
-    output ``units``)."""
-    g, groups, keep = layout
-    order = np.flatnonzero(keep)
-    if limit is not None:
-        order = order[:limit]
-    wanted = np.zeros(len(keep), dtype=bool)
-    wanted[order] = True
-    out_index: dict[int, Grasp] = {}
-    for grp in groups:
-        take = wanted[grp.rows]
-        if not take.any():
-            continue
-        sub = grp.rows[take]
-        fr = {k: v[take] for k, v in grp.frames.items()}
-        quat = quaternions(fr["pose"][:, :3, :3])
-        poses = _scaled_poses(fr["pose"], scale)
-        # round and convert whole arrays at once: building records is the hot part
-        pose, origin, width, qs = _rl(poses), _rl(fr["origin"] * scale), _rl(fr["width"] * scale), _rl(quat)
-        ca_l, cb_l = _rl(grp.contact_a[take] * scale), _rl(grp.contact_b[take] * scale)
-        xs, ys, angs = _rl(g["x"][sub] * scale), _rl(g["y"][sub] * scale), _rl(g["angle_deg"][sub])
-        oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
-        coll, ids = g["collision"][sub].tolist(), g["id"][sub].tolist()
-        table = None if grp.table is None else _rl(_scaled_poses(grp.table[take], scale))
-        for j, i in enumerate(sub.tolist()):
-            q = qs[j]
-            out_index[i] = Grasp(
-                grasp_id=ids[j], **grp.base, x=xs[j], y=ys[j], angle_deg=angs[j],
-                overlap_a=oas[j], overlap_b=obs[j], width=width[j],
-                pose=pose[j], position=origin[j],
-                orientation={"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
-                contact_a=ca_l[j], contact_b=cb_l[j],
-                collision_free=None if coll[j] < 0 else coll[j] == 0,
-                units=units, pose_table=None if table is None else table[j],
-            )
-    return [out_index[i] for i in order.tolist()]
-
-
-def _scaled_poses(poses: np.ndarray, scale: float) -> np.ndarray:
-    """4 × 4 poses with their translations times ``scale``."""
-    if scale == 1.0:
-        return poses
-    out = np.array(poses, dtype=np.float64, copy=True)
-    out[..., :3, 3] *= scale
-    return out
-
-
-def _rl(a: np.ndarray) -> list:
-    """An array rounded to 9 decimals (nanometres; drops float noise and -0.0), as lists."""
-    return (np.round(np.asarray(a, dtype=np.float64), 9) + 0.0).tolist()
 
 
 # --- listings, pictures and scenes -----------------------------------------------------
@@ -802,5 +568,5 @@ def export_scene(store: Store, part: str, gripper: str, out: str, top: int = 20,
 
 
 __all__ = ["IngestReport", "IngestPlan", "RunSettings", "AnalysisSettings", "ingest", "ingest_many",
-           "query", "resolve_gripper", "list_parts", "list_runs", "remove_part", "stats", "list_stages",
+           "query", "iter_query", "GraspStream", "resolve_gripper", "list_parts", "list_runs", "remove_part", "stats", "list_stages",
            "plot", "export_scene", "export_grasps", "Grasp", "Answer", "RunInfo"]

@@ -52,12 +52,36 @@ def contacts(
 
 def quaternions(rot: np.ndarray) -> np.ndarray:
     """Unit quaternions ``(k, 4)`` as ``(x, y, z, w)`` of rotation matrices ``(k, 3, 3)``,
-    with ``w >= 0``."""
-    from scipy.spatial.transform import Rotation
+    with ``w >= 0``.
 
+    Hand-written (Markley's method, as scipy's ``Rotation.from_matrix`` computes it) because
+    importing ``scipy.spatial`` (k-d trees, qhull, sparse matrices) costs a query more than
+    laying out its answer; tests/test_answers.py checks it against scipy."""
     r = np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
     if len(r) == 0:
         return np.zeros((0, 4))
-    q = Rotation.from_matrix(r).as_quat()
+    diag = np.einsum("kii->ki", r)
+    decision = np.concatenate([diag, diag.sum(axis=1, keepdims=True)], axis=1)
+    choice = decision.argmax(axis=1)
+    q = np.empty((len(r), 4))
+    rows = np.arange(len(r))
+    # the largest of the trace and the diagonal picks the best-conditioned formula
+    for i in range(3):
+        sel = rows[choice == i]
+        if not len(sel):
+            continue
+        j, k = (i + 1) % 3, (i + 2) % 3
+        m = r[sel]
+        q[sel, i] = 1 - decision[sel, 3] + 2 * m[:, i, i]
+        q[sel, j] = m[:, j, i] + m[:, i, j]
+        q[sel, k] = m[:, k, i] + m[:, i, k]
+        q[sel, 3] = m[:, k, j] - m[:, j, k]
+    sel = rows[choice == 3]
+    m = r[sel]
+    q[sel, 0] = m[:, 2, 1] - m[:, 1, 2]
+    q[sel, 1] = m[:, 0, 2] - m[:, 2, 0]
+    q[sel, 2] = m[:, 1, 0] - m[:, 0, 1]
+    q[sel, 3] = 1 + decision[sel, 3]
+    q /= np.linalg.norm(q, axis=1)[:, None]
     q[q[:, 3] < 0] *= -1
     return q

@@ -133,15 +133,28 @@ CSV_COLUMNS = ["grasp_id", "run_id", "part", "part_hash", "gripper", "pair", "fa
 
 def grasps_csv(grasps) -> str:
     """Grasp records as CSV (:data:`CSV_COLUMNS`: the pose as position and quaternion)."""
+    return "".join(text for text, _ in csv_chunks([grasps]))
+
+
+def csv_chunks(blocks) -> Iterator[tuple[str, int]]:
+    """CSV text of record blocks (an iterable of lists of grasps), one ``(text, rows)`` a
+    block, the header first: how a streamed answer is written."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
-    for g in grasps:
-        px, py, pz = g["position"]
-        o = g["orientation"]
-        w.writerow([g["grasp_id"], g["run_id"], g["part"], g["part_hash"], g["gripper"], g["pair"],
-                    g["face_a"], g["face_b"], g["x"], g["y"], g["angle_deg"], g["overlap_a"],
-                    g["overlap_b"], g["width"], px, py, pz, o["x"], o["y"], o["z"], o["w"],
-                    "" if g.get("collision_free") is None else str(g["collision_free"]).lower(),
-                    g["units"]])
-    return buf.getvalue()
+    for block in blocks:
+        n = 0
+        for g in block:
+            px, py, pz = g["position"]
+            o = g["orientation"]
+            w.writerow([g["grasp_id"], g["run_id"], g["part"], g["part_hash"], g["gripper"], g["pair"],
+                        g["face_a"], g["face_b"], g["x"], g["y"], g["angle_deg"], g["overlap_a"],
+                        g["overlap_b"], g["width"], px, py, pz, o["x"], o["y"], o["z"], o["w"],
+                        "" if g.get("collision_free") is None else str(g["collision_free"]).lower(),
+                        g["units"]])
+            n += 1
+        yield buf.getvalue(), n
+        buf.seek(0)
+        buf.truncate()
+    if buf.tell():
+        yield buf.getvalue(), 0

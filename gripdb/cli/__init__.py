@@ -18,14 +18,13 @@ from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError
 from .output import (
     Progress,
     answered_by,
-    echo_json,
     emit,
     err,
     flag_for,
     format_option,
-    grasps_csv,
     print_grippers,
     run_options,
+    write_grasps,
 )
 from .output import render_table as render_table
 
@@ -187,7 +186,7 @@ def make_cli() -> click.Group:
                   help="Only grasps whose gripper stays above the table with the part in resting pose K (see 'gripdb poses').")
     @click.option("--approach-cone", type=float, default=None, metavar="DEG",
                   help="With --resting-pose: only grasps approaching within DEG of straight down.")
-    @format_option("table", "json", "csv")
+    @format_option("table", "json", "jsonl", "csv")
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
               limit, run, distance, rotations, units, include_colliding, resting_pose, approach_cone, fmt):
@@ -196,25 +195,27 @@ def make_cli() -> click.Group:
         By default the newest run of each part's current version answers; --run or
         --distance/--rotations choose another ('gripdb runs' lists them).  PART may also be
         a content hash (prefix), which reaches a replaced version."""
-        from .. import api
+        from ..answers import iter_query, query
 
-        grasps = api.query(
-            obj.store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
+        options = dict(
+            part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
             filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
                      "max-points": max_points},
             order=order, include_colliding=include_colliding, resting_pose=resting_pose,
             approach_cone=approach_cone, run=run, distance=distance, rotations=rotations, units=units,
         )
-        if fmt == "json":
-            echo_json(grasps.to_dict())
-        elif fmt == "csv":
-            click.echo(grasps_csv(grasps), nl=False)
-        else:
+        if fmt == "table":
+            grasps = query(obj.store, **options)
             click.echo(render_table(grasps, ["grasp_id", "part", "gripper", "pair", "face_a", "face_b", "x",
                                              "y", "angle_deg", "overlap_a", "overlap_b", "width",
                                              "collision_free"]))
+            count = len(grasps)
+        else:
+            # json, jsonl and csv are written as the records come, a chunk at a time
+            with iter_query(obj.store, **options) as grasps:
+                count = write_grasps(fmt, grasps, click.get_text_stream("stdout").write)
         if not obj.quiet and fmt != "json":
-            click.echo(answered_by(grasps), err=True)
+            click.echo(answered_by(grasps, count), err=True)
 
     @cli.command()
     @click.argument("part")

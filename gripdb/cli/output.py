@@ -10,11 +10,11 @@ import sys
 
 import click
 
-from ..records import grasps_csv
+from ..records import csv_chunks, grasps_csv
 from ..tables import render_table
 
 __all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers", "answered_by",
-           "run_options",
+           "run_options", "write_grasps",
            "Progress", "err", "flag_for"]
 
 
@@ -64,12 +64,46 @@ def flag_for(field: str | None) -> str | None:
     return None if not field else "--" + field.replace("_", "-")
 
 
-def answered_by(answer) -> str:
-    """The stderr line saying which runs answered a query."""
+def answered_by(answer, count: int | None = None) -> str:
+    """The stderr line saying which runs answered a query (``count`` grasps, default
+    ``len(answer)``)."""
     runs = answer.runs
+    count = len(answer) if count is None else count
     if len(runs) == 1:
-        return f"{len(answer)} grasps from {runs[0].describe()}"
-    return f"{len(answer)} grasps from {len(runs)} runs ({', '.join(str(r.run_id) for r in runs)}; 'gripdb runs' lists them)"
+        return f"{count} grasps from {runs[0].describe()}"
+    return f"{count} grasps from {len(runs)} runs ({', '.join(str(r.run_id) for r in runs)}; 'gripdb runs' lists them)"
+
+
+def write_grasps(fmt: str, stream, write) -> int:
+    """A query's :class:`~gripdb.answers.GraspStream` as ``json`` (DESIGN's document:
+    ``count``, ``units``, ``runs`` first, then one grasp a line), ``jsonl`` (one record a
+    line) or ``csv``, given to ``write`` a chunk at a time (memory stays bounded).
+    Returns how many grasps were written."""
+    import orjson  # the records' JSON: several times faster than json's on long answers
+
+    n = 0
+    if fmt == "json":
+        head = json.dumps({"count": stream.count, "units": stream.units,
+                           "runs": [r.to_dict() for r in stream.runs]}, indent=2)
+        write(head[:-2] + ',\n  "grasps": [')
+        sep = "\n    "
+        for block in stream.dict_chunks(arrays=True):
+            write(sep + ",\n    ".join(orjson.dumps(d, option=orjson.OPT_SERIALIZE_NUMPY).decode()
+                                        for d in block))
+            sep, n = ",\n    ", n + len(block)
+        write(("\n  ]" if n else "]") + "\n}\n")
+    elif fmt == "jsonl":
+        opt = orjson.OPT_APPEND_NEWLINE | orjson.OPT_SERIALIZE_NUMPY
+        for block in stream.dict_chunks(arrays=True):
+            write(b"".join(orjson.dumps(d, option=opt) for d in block).decode())
+            n += len(block)
+    elif fmt == "csv":
+        for text, k in csv_chunks(stream.dict_chunks()):
+            write(text)
+            n += k
+    else:
+        raise ValueError(f"no streamed format {fmt!r}")
+    return n
 
 
 def print_grippers(obj, fmt: str) -> None:

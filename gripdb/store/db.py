@@ -128,12 +128,23 @@ def _describe(url: str) -> str:
     return u.database if u.get_backend_name() == "sqlite" else u.render_as_string(hide_password=True)
 
 
+#: the newest migration's revision: a database at it opens with one select, without loading
+#: alembic (tests/test_answers.py checks it is the migrations' head)
+SCHEMA_HEAD = "0006"
+
+
+def _at_head(engine: sa.Engine) -> bool:
+    """Whether the database's schema is :data:`SCHEMA_HEAD` (one select; any failure: no,
+    and the migration path below says what is wrong)."""
+    try:
+        with engine.connect() as conn:
+            return conn.exec_driver_sql("SELECT version_num FROM alembic_version").scalar() == SCHEMA_HEAD
+    except sa.exc.DBAPIError:
+        return False
+
+
 def open_store(url: str | None = None, migrate: bool = True) -> Store:
     """Open (and create, and bring to the newest schema) the database at ``url``."""
-    from alembic import command
-    from alembic.runtime.migration import MigrationContext
-    from alembic.script import ScriptDirectory
-
     url = resolve_url(url)
     try:
         backend = make_url(url).get_backend_name()
@@ -167,6 +178,12 @@ def open_store(url: str | None = None, migrate: bool = True) -> Store:
             raise StoreError(f"no driver for {backend}: {exc.name} is not installed", path=where,
                              hint="pip install 'gripdb[postgresql]'" if exc.name.startswith("psycopg")
                              else f"pip install {exc.name}") from None
+    if _at_head(engine):
+        return Store(url=url, engine=engine, write_engine=write_engine)
+    from alembic import command
+    from alembic.runtime.migration import MigrationContext
+    from alembic.script import ScriptDirectory
+
     try:
         with engine.connect() as conn:
             current = MigrationContext.configure(conn).get_current_revision()

@@ -187,7 +187,6 @@ class GraspRow(Base):
     """A stored candidate grasp: placement in finger A's face frame and both overlaps."""
 
     __tablename__ = "grasps"
-    __table_args__ = (Index("ix_grasps_run_min_overlap", "run_id", "min_overlap"),)
     id: Mapped[int] = mapped_column(primary_key=True)
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
     pair_idx: Mapped[int] = mapped_column(Integer)
@@ -203,3 +202,7 @@ class GraspRow(Base):
     #: for a gripper with a body: 0 when the body meets nothing, else which volumes meet
     #: the part (1 finger A, 2 finger B, 4 palm); NULL for a gripper without a body
     collision: Mapped[int | None] = mapped_column(Integer, nullable=True)
+
+
+#: a query's best-first order as it is (ORDER BY ... LIMIT reads only the rows it returns)
+Index("ix_grasps_run_best", GraspRow.run_id, GraspRow.min_overlap.desc(), GraspRow.pair_idx, GraspRow.id)

@@ -233,18 +233,53 @@ GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overla
                  "overlap_b", "min_overlap", "width", "collision")
 
 
+#: the dtype of each of :data:`GRASP_COLUMNS` (the others are float64)
+_INT_COLUMNS = {"id": np.int64, "run": np.int64, "pair": np.int64, "reversed": bool,
+                "collision": np.int64}
+
+
+def _grasp_select(run_ids: list[int], where=()):
+    g = GraspRow
+    return (sa.select(g.id, g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a,
+                      g.overlap_b, g.min_overlap, g.width, sa.func.coalesce(g.collision, -1))
+            .where(g.run_id.in_(run_ids), *where))
+
+
+def _best_first():
+    g = GraspRow
+    return (g.min_overlap.desc(), g.run_id, g.pair_idx, g.id)
+
+
+def _as_columns(rows) -> dict[str, np.ndarray]:
+    # tuples: numpy probing each Row for the array protocol is slow
+    a = np.array(list(map(tuple, rows)), dtype=np.float64).reshape(-1, len(GRASP_COLUMNS))
+    return {k: a[:, i].astype(_INT_COLUMNS.get(k, np.float64)) for i, k in enumerate(GRASP_COLUMNS)}
+
+
 def grasp_columns(s: Session, run_ids: list[int], where=()) -> dict[str, np.ndarray]:
     """The grasps of ``run_ids`` passing the SQL clauses ``where``, best first (the lower
     overlap, then run, pair and row order), as columns of :data:`GRASP_COLUMNS`."""
-    g = GraspRow
-    rows = s.execute(
-        sa.select(g.id, g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a,
-                  g.overlap_b, g.min_overlap, g.width, sa.func.coalesce(g.collision, -1))
-        .where(g.run_id.in_(run_ids), *where)
-        .order_by(g.min_overlap.desc(), g.run_id, g.pair_idx, g.id)
-    ).all()
     # ``collision`` is -1 for grippers without a body (NULL in the table)
-    return {k: np.array([r[i] for r in rows]) for i, k in enumerate(GRASP_COLUMNS)}
+    return _as_columns(s.execute(_grasp_select(run_ids, where).order_by(*_best_first())).all())
+
+
+def iter_grasp_columns(s: Session, run_ids: list[int], where=(), order_by=None,
+                       limit: int | None = None, chunk: int = 10_000):
+    """:func:`grasp_columns` in ``order_by`` (default best first) and at most ``limit``
+    rows, as column dicts of up to ``chunk`` rows each, read from the database as they are
+    used (a server-side cursor on PostgreSQL): memory stays bounded."""
+    q = _grasp_select(run_ids, where).order_by(*(order_by or _best_first()))
+    if limit is not None:
+        q = q.limit(limit)
+    result = s.execute(q.execution_options(stream_results=True, yield_per=chunk))
+    for rows in result.partitions(chunk):
+        yield _as_columns(rows)
+
+
+def count_grasps(s: Session, run_ids: list[int], where=()) -> int:
+    """How many grasps of ``run_ids`` pass ``where`` (one COUNT, on the run index)."""
+    return int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow)
+                        .where(GraspRow.run_id.in_(run_ids), *where)))
 
 
 def collision_free_only():

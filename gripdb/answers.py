@@ -1,0 +1,421 @@
+"""The read side of the API: a query's grasps as a list (:func:`query`) or as a stream
+(:func:`iter_query`).  A read imports only what it needs -- the store, numpy, the grasp
+frame -- never the mesh, face, clipping or drawing code (no trimesh, scipy or
+matplotlib), so ``gripdb query`` starts fast.  ``gripdb.api`` exports both functions.
+
+When the database can do the whole selection (the threshold and collision test in
+WHERE, ``order`` in ORDER BY, ``limit`` in LIMIT: no filter that needs every row and no
+resting pose), rows are read ``chunk`` at a time and only those rows get poses.  Otherwise
+the few columns the filters need are read for every candidate, the filters run, and poses
+are laid out for the kept rows only, ``chunk`` at a time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import ExitStack
+from dataclasses import dataclass
+
+import numpy as np
+
+from .body import GripperBody
+from .errors import NotFoundError, SettingsError
+from .frames import contacts, grasp_frames, quaternions
+from .poses import RestingPose, above_table, approach_angle_deg, pose_in_table
+from .records import Answer, Grasp, RunInfo, output_scale
+from .store import reads
+from .store.db import Store
+
+ORDERS = ("best", "pair", "width")
+
+#: rows laid out (and records made) at a time by a stream
+CHUNK = 10_000
+
+
+def query(store: Store, part: str | None = None, gripper: str | None = None,
+          min_overlap: float = 100.0, limit: int | None = None, filters: dict | None = None,
+          registry=None, order: str = "best", include_colliding: bool = False,
+          resting_pose: int | None = None, approach_cone: float | None = None, *,
+          run: int | None = None, distance: float | None = None, rotations: int | None = None,
+          units: str = "mm") -> Answer:
+    """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`: the
+    newest run of each part's current version × gripper, or the run ``run``, or the newest
+    with grid step ``distance`` / ``rotations``), as :class:`~gripdb.records.Grasp` records
+    (DESIGN.md's JSON record) in an :class:`~gripdb.records.Answer` that also says which
+    runs answered.  ``part`` is a name or a content-hash prefix; lengths are in ``units``
+    (``mm`` or ``m``).
+
+    Filters see the candidates best first (both overlaps, then the lower one); ``order``
+    then sorts what they kept: ``best``, ``pair`` (pair, centre, angle) or ``width``
+    (narrowest opening first), before ``limit``.  No geometry is recomputed beyond laying
+    out poses.
+
+    For a gripper with a body only collision-free grasps answer, unless
+    ``include_colliding``; every record says ``collision_free`` (``None`` for a gripper
+    without a body).  ``resting_pose`` K keeps the grasps whose body (fingers at pre-grasp,
+    their sweep, palm; the pads for a gripper without a body) stays above the table with
+    the part in its pose K, and adds ``pose_table`` (the grasp pose in the table's frame);
+    ``approach_cone`` then keeps those whose approach is within that many degrees of
+    straight down.  :func:`iter_query` gives the same records as a stream."""
+    with iter_query(store, part, gripper, min_overlap, limit, filters, registry, order,
+                    include_colliding, resting_pose, approach_cone, run=run, distance=distance,
+                    rotations=rotations, units=units) as stream:
+        return Answer(list(stream), stream.runs, stream.units)
+
+
+def iter_query(store: Store, part: str | None = None, gripper: str | None = None,
+               min_overlap: float = 100.0, limit: int | None = None, filters: dict | None = None,
+               registry=None, order: str = "best", include_colliding: bool = False,
+               resting_pose: int | None = None, approach_cone: float | None = None, *,
+               run: int | None = None, distance: float | None = None,
+               rotations: int | None = None, units: str = "mm",
+               chunk: int = CHUNK) -> GraspStream:
+    """The grasps :func:`query` answers, as a :class:`GraspStream`: records in the same
+    order, made ``chunk`` at a time, so memory stays bounded whatever the answer's size.
+    The runs that answer are looked up (and every setting checked) here, before the first
+    record; ``stream.runs`` and ``stream.units`` are known at once, ``stream.count`` costs
+    one ``COUNT`` when the database does the whole selection.  The stream reads one
+    snapshot of the database; use it as a context manager (or exhaust it) to end its read."""
+    if order not in ORDERS:
+        raise SettingsError(f"unknown order {order!r}", field="order",
+                            hint="use one of " + ", ".join(ORDERS))
+    reads.check_percent(min_overlap)  # before the runs are looked up: a usage error first
+    scale = output_scale(units)
+    if limit is not None and not (isinstance(limit, int) and limit >= 0):
+        raise SettingsError(f"the limit must be a number of grasps >= 0, got {limit}", field="limit")
+    if not (isinstance(chunk, int) and chunk > 0):
+        raise SettingsError(f"the chunk must be a number of grasps > 0, got {chunk}", field="chunk")
+    if approach_cone is not None:
+        if resting_pose is None:
+            raise SettingsError("an approach cone needs a resting pose (straight down in which pose?)",
+                                field="approach_cone")
+        if not (0 <= approach_cone <= 180):
+            raise SettingsError(f"the approach cone must be within 0..180 degrees, got {approach_cone}",
+                                field="approach_cone")
+    if resting_pose is not None and resting_pose < 0:
+        raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
+    stack = ExitStack()
+    s = stack.enter_context(store.read())
+    try:
+        runs = reads.answering_runs(s, part, gripper, run=run, distance=distance, rotations=rotations)
+        reads.check_floor(runs, min_overlap)
+        # the threshold is a filter too; filters that can say it in SQL (sql()) narrow the
+        # rows read, through the (run_id, min_overlap) index; the others run on the rows
+        where = [] if include_colliding else [reads.collision_free_only()]
+        in_python = []
+        for f, value in _active_filters(registry, min_overlap, filters):
+            clause = f.sql(reads.GraspRow, value)
+            if clause is None:
+                in_python.append((f, value))
+            else:
+                where.append(clause)
+        stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
+                             resting_pose, approach_cone)
+        if in_python or resting_pose is not None:
+            stream._select(in_python)
+        return stream
+    except BaseException:
+        stack.close()
+        raise
+
+
+def _active_filters(registry, min_overlap: float, filters: dict | None) -> list:
+    """The filters a query applies, the threshold first.  Without a registry given, the
+    threshold is gripdb's own ``min-overlap`` (no plugin may register that name again), so
+    the plugins (and the clipping and mesh code they bring) load only for other filters."""
+    given = {name: value for name, value in (filters or {}).items() if value is not None}
+    if registry is None and given:
+        from .plugins import get_registry
+
+        registry = get_registry()
+    if registry is None:
+        from .filters import MinOverlap
+
+        return [(MinOverlap(), min_overlap)]
+    return [(registry.get("filter", name), value)
+            for name, value in {"min-overlap": min_overlap, **given}.items()]
+
+
+#: ORDER BY of each ``order`` (ties: best first), as GraspRow attribute names
+def _order_by(order: str) -> list:
+    g = reads.GraspRow
+    best = [g.min_overlap.desc(), g.run_id, g.pair_idx, g.id]
+    if order == "width":
+        return [g.width, *best]
+    if order == "pair":
+        return [g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, *best]
+    return best
+
+
+class GraspStream:
+    """A query's records in order (iterate it: :class:`~gripdb.records.Grasp`), with
+    ``runs`` (the :class:`~gripdb.records.RunInfo` of the runs that answered) and ``units``
+    known before the first record, and ``count``: how many it yields."""
+
+    def __init__(self, stack: ExitStack, session, runs: list[reads.Answering], units: str,
+                 scale: float, where: list, order: str, limit: int | None, chunk: int,
+                 resting_pose: int | None, cone: float | None):
+        self._stack, self._s, self._answering = stack, session, runs
+        self.runs = [_run_info(a) for a in runs]
+        self.units, self._scale = units, scale
+        self._where, self._order, self._limit, self._chunk = where, order, limit, chunk
+        self._resting, self._cone = resting_pose, cone
+        self._run_cache: dict[int, _RunLayout] = {}
+        #: the selected rows' columns when numpy selected them (None: SQL does it all)
+        self._cols: dict[str, np.ndarray] | None = None
+        self._count: int | None = None
+        self._started = False
+
+    # -- selection ---------------------------------------------------------------------
+
+    def _select(self, in_python: list) -> None:
+        """Read the candidates' columns, run the filters SQL cannot, order, and (with a
+        resting pose) keep the rows above the table; then cut to ``limit``."""
+        cols = reads.grasp_columns(self._s, self._run_ids(), self._where)
+        keep = np.ones(len(cols["id"]), dtype=bool)
+        for f, value in in_python:
+            if not keep.any():
+                break
+            sub = {k: v[keep] for k, v in cols.items()}
+            mask = f.apply(sub, value)
+            idx = np.flatnonzero(keep)
+            keep[idx[~mask]] = False
+        sel = np.flatnonzero(keep)
+        if self._order == "pair":
+            sel = sel[np.lexsort((cols["angle_deg"][sel], cols["y"][sel], cols["x"][sel],
+                                  cols["reversed"][sel], cols["pair"][sel], cols["run"][sel]))]
+        elif self._order == "width":
+            sel = sel[np.argsort(cols["width"][sel], kind="stable")]
+        cols = {k: v[sel] for k, v in cols.items()}
+        if self._resting is not None:
+            # which rows keep the gripper above the table: laid out chunk by chunk, the
+            # poses dropped again (they are laid out once more for the rows returned)
+            ok = np.zeros(len(cols["id"]), dtype=bool)
+            for lo in range(0, len(ok), self._chunk):
+                part = {k: v[lo:lo + self._chunk] for k, v in cols.items()}
+                ok[lo:lo + self._chunk] = self._layout(part)[2]
+                if self._limit is not None and ok.sum() >= self._limit:
+                    break
+            cols = {k: v[ok] for k, v in cols.items()}
+        if self._limit is not None:
+            cols = {k: v[:self._limit] for k, v in cols.items()}
+        self._cols = cols
+        self._count = len(cols["id"])
+
+    def _run_ids(self) -> list[int]:
+        return [a.run.id for a in self._answering]
+
+    @property
+    def count(self) -> int:
+        """How many records the stream yields (one ``COUNT`` on the index when SQL does
+        the whole selection)."""
+        if self._count is None:
+            n = reads.count_grasps(self._s, self._run_ids(), self._where)
+            self._count = n if self._limit is None else min(n, self._limit)
+        return self._count
+
+    # -- records -----------------------------------------------------------------------
+
+    def chunks(self) -> Iterator[list[Grasp]]:
+        """The records, a list of up to ``chunk`` at a time."""
+        for block in self.dict_chunks():
+            yield [Grasp(**d) for d in block]
+
+    def dict_chunks(self, arrays: bool = False) -> Iterator[list[dict]]:
+        """The records as their JSON dicts (:meth:`Grasp.to_dict
+        <gripdb.records.Grasp.to_dict>`), a list of up to ``chunk`` at a time: what the
+        command line writes, without making the record objects.  ``arrays``: ``pose``,
+        ``position``, ``contact_a``, ``contact_b`` and ``pose_table`` as numpy rows (the same
+        rounded values) for a JSON writer that takes them, skipping the lists."""
+        if self._started:
+            raise RuntimeError("a grasp stream is read once")
+        self._started = True
+        try:
+            if self._cols is not None:
+                blocks = ({k: v[lo:lo + self._chunk] for k, v in self._cols.items()}
+                          for lo in range(0, len(self._cols["id"]), self._chunk))
+            else:
+                blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._where,
+                                                  _order_by(self._order), self._limit, self._chunk)
+            for cols in blocks:
+                if len(cols["id"]):
+                    yield _records(self._layout(cols), self._scale, self.units, arrays)
+        finally:
+            self.close()
+
+    def __iter__(self) -> Iterator[Grasp]:
+        for block in self.chunks():
+            yield from block
+
+    def close(self) -> None:
+        """End the stream's read of the database."""
+        self._stack.close()
+
+    def __enter__(self) -> GraspStream:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- layout ------------------------------------------------------------------------
+
+    def _run(self, rid: int) -> _RunLayout:
+        got = self._run_cache.get(rid)
+        if got is None:
+            a = next(a for a in self._answering if a.run.id == rid)
+            rest = body = None
+            if self._resting is not None:
+                poses = reads.resting_poses(self._s, a.run.analysis_id)
+                if self._resting >= len(poses):
+                    raise NotFoundError(f"part {a.name!r} has {len(poses)} resting poses, "
+                                        f"no pose {self._resting}",
+                                        hint=f"'gripdb poses {a.name}' lists them")
+                rest = pose_from_row(poses[self._resting])
+                body = None if a.gripper.body is None else GripperBody.from_definition(a.gripper.body)
+            got = self._run_cache[rid] = _RunLayout(a, reads.run_geometry(self._s, a), rest, body)
+        return got
+
+    def _layout(self, g: dict[str, np.ndarray]) -> tuple[dict, list[_Group], np.ndarray]:
+        """Poses and contacts of the rows ``g``, by group; with a resting pose, which rows
+        keep the gripper above the table (and within the approach cone)."""
+        keep = np.ones(len(g["id"]), dtype=bool)
+        groups: list[_Group] = []
+        runs = g["run"]
+        for rid in np.unique(runs).tolist():
+            r = self._run(rid)
+            a, geo, rest = r.answering, r.geometry, r.rest
+            idxs = np.flatnonzero(runs == rid)
+            keys = np.column_stack([g["pair"][idxs], g["reversed"][idxs].astype(int)])
+            uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+            inverse = inverse.ravel()
+            for n, key in enumerate(uniq):
+                sub = idxs[inverse == n]
+                fa, fb = geo.faces(int(key[0]), bool(key[1]))
+                fra, frb = r.frame(fa), r.frame(fb)
+                off_a, off_b = float(fra.normal @ fra.origin), float(frb.normal @ frb.origin)
+                placements = np.column_stack([g["x"][sub], g["y"][sub], np.radians(g["angle_deg"][sub])])
+                fr = grasp_frames(fra, frb.normal, off_b, placements)
+                ca = contacts(fr, geo.jaw_a, fra.normal, off_a)
+                cb = contacts(fr, geo.jaw_b, frb.normal, off_b)
+                table = None
+                if rest is not None:
+                    pts = np.concatenate([ca, cb, _body_points(r.body, geo, fr, a.gripper.opening_max)],
+                                         axis=1)
+                    ok = above_table(pts, rest, tol=1e-6 * max(1.0, float(np.abs(pts).max())))
+                    table = pose_in_table(fr["pose"], rest)
+                    if self._cone is not None:
+                        ok &= approach_angle_deg(table[:, :3, 2], np.array([0.0, 0.0, -1.0])) <= self._cone + 1e-9
+                    keep[sub] &= ok
+                base = {"run_id": rid, "part": a.name, "part_hash": a.part.content_hash,
+                        "gripper": a.gripper.name, "pair": int(key[0]), "face_a": int(fa), "face_b": int(fb)}
+                groups.append(_Group(sub, base, fr, ca, cb, table))
+        return g, groups, keep
+
+
+def _run_info(a: reads.Answering) -> RunInfo:
+    return RunInfo(run_id=a.run.id, part=a.name, part_hash=a.part.content_hash,
+                   part_units=a.part.units, gripper=a.gripper.name, settings=a.run.settings,
+                   backend=a.run.backend, created_at=a.run.created_at.isoformat())
+
+
+@dataclass
+class _RunLayout:
+    """What laying out one run's rows needs, read once per stream."""
+
+    answering: reads.Answering
+    geometry: reads.RunGeometry
+    rest: RestingPose | None
+    body: GripperBody | None
+
+    def __post_init__(self):
+        self._frames: dict = {}
+
+    def frame(self, surface: int):
+        got = self._frames.get(surface)
+        if got is None:
+            got = self._frames[surface] = self.geometry.frame(surface)
+        return got
+
+
+@dataclass
+class _Group:
+    """Records of one (run, pair, way round), laid out together."""
+
+    rows: np.ndarray
+    base: dict
+    frames: dict
+    contact_a: np.ndarray
+    contact_b: np.ndarray
+    table: np.ndarray | None
+
+
+def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) -> np.ndarray:
+    """The corners of the body's volumes (fingers' sweeps from pre-grasp, palm) of each
+    grasp in the part's frame: ``(k, p, 3)`` (``p = 0`` without a body)."""
+    if body is None:
+        return np.zeros((len(fr["width"]), 0, 3))
+    return np.concatenate(body.placed_corners(geo.jaw_a, geo.jaw_b, fr["pose"], fr["width"],
+                                              opening_max), axis=1)
+
+
+def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False) -> list[dict]:
+    """The records (JSON dicts) of the kept rows, in their order; lengths times ``scale``
+    (mm to the output ``units``); ``arrays``: the long fields as rows of rounded arrays."""
+    big = _ra if arrays else _rl
+    g, groups, keep = layout
+    order = np.flatnonzero(keep)
+    out_index: dict[int, dict] = {}
+    for grp in groups:
+        take = keep[grp.rows]
+        if not take.any():
+            continue
+        sub = grp.rows[take]
+        fr = {k: v[take] for k, v in grp.frames.items()}
+        quat = quaternions(fr["pose"][:, :3, :3])
+        poses = _scaled_poses(fr["pose"], scale)
+        # round and convert whole arrays at once: building records is the hot part
+        pose, origin, width, qs = big(poses), big(fr["origin"] * scale), _rl(fr["width"] * scale), _rl(quat)
+        ca_l, cb_l = big(grp.contact_a[take] * scale), big(grp.contact_b[take] * scale)
+        xs, ys, angs = _rl(g["x"][sub] * scale), _rl(g["y"][sub] * scale), _rl(g["angle_deg"][sub])
+        oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
+        coll, ids = g["collision"][sub].tolist(), g["id"][sub].tolist()
+        table = None if grp.table is None else big(_scaled_poses(grp.table[take], scale))
+        for j, i in enumerate(sub.tolist()):
+            q = qs[j]
+            d = {"grasp_id": ids[j], **grp.base, "x": xs[j], "y": ys[j], "angle_deg": angs[j],
+                 "overlap_a": oas[j], "overlap_b": obs[j], "width": width[j],
+                 "pose": pose[j], "position": origin[j],
+                 "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
+                 "contact_a": ca_l[j], "contact_b": cb_l[j],
+                 "collision_free": None if coll[j] < 0 else coll[j] == 0, "units": units}
+            if table is not None:
+                d["pose_table"] = table[j]
+            out_index[i] = d
+    return [out_index[i] for i in order.tolist()]
+
+
+def _scaled_poses(poses: np.ndarray, scale: float) -> np.ndarray:
+    """4 × 4 poses with their translations times ``scale``."""
+    if scale == 1.0:
+        return poses
+    out = np.array(poses, dtype=np.float64, copy=True)
+    out[..., :3, 3] *= scale
+    return out
+
+
+def _ra(a: np.ndarray) -> np.ndarray:
+    """An array rounded to 9 decimals (nanometres; drops float noise and -0.0)."""
+    return np.round(np.asarray(a, dtype=np.float64), 9) + 0.0
+
+
+def _rl(a: np.ndarray) -> list:
+    """:func:`_ra` as lists."""
+    return _ra(a).tolist()
+
+
+def pose_from_row(row) -> RestingPose:
+    t = np.asarray(row.transform, dtype=np.float64)
+    down = np.linalg.inv(t)[:3, :3] @ np.array([0.0, 0.0, -1.0])
+    # the stored pose keeps its transform; the centre of mass it was computed for is not kept
+    return RestingPose(index=row.idx, probability=row.probability, transform=t,
+                       normal=down, center_mass=np.full(3, np.nan), com_source=row.com_source)
