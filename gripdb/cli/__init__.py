@@ -213,7 +213,7 @@ def make_cli() -> click.Group:
         else:
             # json, jsonl and csv are written as the records come, a chunk at a time
             with iter_query(obj.store, **options) as grasps:
-                count = write_grasps(fmt, grasps, click.get_text_stream("stdout").write)
+                count = write_grasps(fmt, grasps, lambda text: click.echo(text, nl=False))
         if not obj.quiet and fmt != "json":
             click.echo(answered_by(grasps, count), err=True)
 

@@ -1,0 +1,189 @@
+"""The read path (gripdb.answers): what a query imports, the stream against the list, the
+database's order and limit against numpy's, the streamed formats, bounded memory."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import sqlalchemy as sa
+from click.testing import CliRunner
+from conftest import SAMPLES
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gripdb import api
+from gripdb.answers import ORDERS, iter_query, query
+from gripdb.cli import cli
+from gripdb.frames import quaternions
+from gripdb.records import grasps_csv
+from gripdb.store import open_store
+
+HEAVY = ("trimesh", "scipy", "matplotlib", "alembic", "manifold3d", "shapely")
+
+
+@pytest.fixture(scope="module")
+def two_parts(tmp_path_factory):
+    """object_2 and object_3 with the paper's jaw: two runs, a few thousand grasps."""
+    url = f"sqlite:///{tmp_path_factory.mktemp('answers') / 'two.sqlite'}"
+    with open_store(url) as store:
+        for _ in api.ingest_many(store, [str(SAMPLES / "object_2.stl"), str(SAMPLES / "object_3.stl")],
+                                 "jaw-20x30", jobs=1):
+            pass
+    return url
+
+
+def _ids(grasps) -> list[int]:
+    return [g.grasp_id for g in grasps]
+
+
+def test_a_query_imports_no_mesh_clipping_or_migration_code(two_parts):
+    code = (
+        "import sys, io, contextlib\n"
+        "from gripdb.cli import main\n"
+        f"sys.argv = ['gripdb', '--db', {two_parts!r}, 'query', '--part', 'object_2', '--limit', '5',"
+        " '--format', 'jsonl']\n"
+        "out = io.StringIO()\n"
+        "try:\n"
+        "    with contextlib.redirect_stdout(out):\n"
+        "        main()\n"
+        "except SystemExit as exc:\n"
+        "    assert exc.code in (0, None), exc.code\n"
+        "assert len(out.getvalue().splitlines()) == 5, out.getvalue()\n"
+        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"GRIPDB_LOAD_PLUGINS": "", "PATH": "/usr/bin:/bin"})
+    assert res.stdout.strip() == "[]", res.stdout + res.stderr
+
+
+def test_the_schema_head_is_the_migrations_head():
+    from gripdb.store.db import SCHEMA_HEAD, head_revision
+
+    assert SCHEMA_HEAD == head_revision()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4), min_size=1, max_size=30),
+       st.sampled_from([0.0, 90.0, 180.0]))
+def test_quaternions_are_scipys(qs, turn):
+    from scipy.spatial.transform import Rotation
+
+    q = np.array(qs)
+    q = q[np.linalg.norm(q, axis=1) > 1e-3]
+    if not len(q):
+        return
+    # rotations from random quaternions, and the axis-aligned ones grasp frames often are
+    mats = np.concatenate([Rotation.from_quat(q).as_matrix(),
+                           Rotation.from_euler("xyz", [[turn, 0, 0], [0, turn, 90], [turn, 90, turn]],
+                                               degrees=True).as_matrix()])
+    ref = Rotation.from_matrix(mats).as_quat()
+    ref[ref[:, 3] < 0] *= -1
+    np.testing.assert_allclose(quaternions(mats), ref, atol=1e-15)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("part", ["object_3", None])
+def test_sql_order_and_limit_are_numpys(two_parts, order, part):
+    """The database's ORDER BY ... LIMIT (no filter needs every row) gives exactly the
+    records of numpy's order over all rows (a filter that keeps all forces that path)."""
+    with open_store(two_parts) as store:
+        everything = query(store, part=part, min_overlap=60, order=order,
+                           filters={"max-points": 10 ** 9})
+        assert len(everything) > 1000
+        for limit in (None, 0, 1, 7, 1000):
+            got = query(store, part=part, min_overlap=60, order=order, limit=limit)
+            want = everything if limit is None else everything[:limit]
+            assert [g.to_dict() for g in got] == [g.to_dict() for g in want]
+            assert got.runs == everything.runs
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 10_000])
+def test_the_stream_is_the_list_in_chunks(two_parts, chunk):
+    with open_store(two_parts) as store:
+        for kw in ({}, {"filters": {"spacing": 3.0}}, {"resting_pose": 0, "limit": 50},
+                   {"order": "width", "limit": 30, "units": "m"}):
+            whole = query(store, part="object_2", min_overlap=70, **kw)
+            with iter_query(store, part="object_2", min_overlap=70, chunk=chunk, **kw) as stream:
+                assert stream.runs == whole.runs and stream.count == len(whole)
+                blocks = list(stream.chunks())
+            assert all(0 < len(b) <= chunk for b in blocks)
+            assert [g for b in blocks for g in b] == list(whole)
+            with iter_query(store, part="object_2", min_overlap=70, chunk=chunk, **kw) as stream:
+                dicts = [d for b in stream.dict_chunks() for d in b]
+            assert dicts == [g.to_dict() for g in whole]
+
+
+def test_a_stream_is_read_once_and_closes(two_parts):
+    with open_store(two_parts) as store:
+        stream = iter_query(store, part="object_3", limit=3)
+        assert len(list(stream)) == 3
+        with pytest.raises(RuntimeError):
+            list(stream)
+
+
+def test_streamed_formats_are_the_documents(two_parts):
+    with open_store(two_parts) as store:
+        want = query(store, min_overlap=80)
+        want_pose = query(store, part="object_3", min_overlap=80, resting_pose=0)
+    r = CliRunner()
+
+    def out(*args):
+        res = r.invoke(cli, ["--db", two_parts, "-q", "query", "--min-overlap", "80", *args],
+                       catch_exceptions=False)
+        assert res.exit_code == 0, res.output
+        return res.stdout
+
+    assert json.loads(out("--format", "json")) == json.loads(json.dumps(want.to_dict()))
+    lines = out("--format", "jsonl").splitlines()
+    assert [json.loads(x) for x in lines] == json.loads(json.dumps([g.to_dict() for g in want]))
+    assert out("--format", "csv") == grasps_csv(want)
+    doc = json.loads(out("--part", "object_3", "--resting-pose", "0", "--format", "json"))
+    assert doc == json.loads(json.dumps(want_pose.to_dict()))
+    assert all("pose_table" in g for g in doc["grasps"])
+    empty = json.loads(out("--part", "object_3", "--limit", "0", "--format", "json"))
+    assert empty["count"] == 0 and empty["grasps"] == [] and empty["runs"]
+    assert out("--part", "object_3", "--limit", "0", "--format", "jsonl") == ""
+    assert list(csv.reader(io.StringIO(out("--limit", "0", "--format", "csv")))) == [
+        next(csv.reader(io.StringIO(grasps_csv([]))))]
+
+
+def test_jsonl_of_a_large_answer_runs_in_bounded_memory(two_parts, tmp_path):
+    """60k synthetic grasps (object_3's rows copied) as JSONL: the child's peak memory
+    stays near that of a one-grasp answer (the list and one JSON document took ~1 GB)."""
+    url = f"sqlite:///{tmp_path / 'big.sqlite'}"
+    src = two_parts.removeprefix("sqlite:///")
+    dst = str(tmp_path / "big.sqlite")
+    with open(src, "rb") as a, open(dst, "wb") as b:
+        b.write(a.read())
+    engine = sa.create_engine(url)
+    cols = "run_id, pair_idx, reversed, x, y, angle_deg, overlap_a, overlap_b, min_overlap, width, collision"
+    with engine.begin() as conn:
+        run = conn.exec_driver_sql("SELECT run_id FROM grasps GROUP BY run_id ORDER BY count(*) DESC").first()[0]
+        while conn.exec_driver_sql(f"SELECT count(*) FROM grasps WHERE run_id = {run}").scalar() < 60_000:
+            conn.exec_driver_sql(f"INSERT INTO grasps ({cols}) SELECT {cols} FROM grasps WHERE run_id = {run}")
+    engine.dispose()
+    with open_store(url) as store:
+        part = query(store, limit=1, run=run, min_overlap=50)[0].part
+
+    def peak_kb(limit: str) -> tuple[int, int]:
+        code = (
+            "import resource, subprocess, sys\n"
+            f"p = subprocess.run([sys.executable, '-m', 'gripdb', '--db', {url!r}, '-q', 'query',"
+            f" '--part', {part!r}, '--min-overlap', '50', '--format', 'jsonl', *{limit!r}.split()],"
+            " stdout=subprocess.PIPE, check=True)\n"
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, p.stdout.count(b'\\n'))\n"
+        )
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        kb, n = res.stdout.split()
+        return int(kb), int(n)
+
+    small, n1 = peak_kb("--limit 1")
+    big, n = peak_kb("")
+    assert n1 == 1 and n >= 60_000
+    assert big < small + 150_000, (small, big)  # kB: the chunks, not the answer
