@@ -180,6 +180,162 @@ def _compute_in_worker(state, k: int):
         return exc
 
 
+@dataclass(frozen=True)
+class CatalogueItem:
+    """One part x gripper of a catalogue ingest: the file and what its manifest row sets
+    (``None``: the plan's own)."""
+
+    path: str
+    gripper: str | None = None
+    name: str | None = None
+    units: str | None = None
+
+    def plan(self, base: IngestPlan) -> IngestPlan:
+        """``base`` with this row's gripper, name and units."""
+        changes = {k: v for k, v in (("gripper", self.gripper), ("name", self.name), ("units", self.units))
+                   if v is not None}
+        return replace(base, **changes) if changes else base
+
+
+#: a manifest's columns: ``path`` is required, the others may be left out or empty
+MANIFEST_COLUMNS = ("path", "name", "units", "grippers")
+
+
+def read_manifest(path: str) -> list[CatalogueItem]:
+    """The parts of a catalogue manifest: a CSV with a header naming ``path`` (relative
+    to the manifest's folder, or absolute) and optionally ``name``, ``units`` and
+    ``grippers`` (``;``-separated: one item per gripper).  Any problem is an
+    :class:`~gripdb.errors.InputError` naming the line."""
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            rows = list(csv.DictReader(fh))
+            header = rows and list(rows[0]) or []
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"cannot read the manifest: {exc}", path=path) from None
+    if not rows:
+        raise InputError("the manifest has no parts", path=path,
+                         hint="a CSV with a header: " + ",".join(MANIFEST_COLUMNS))
+    unknown = [c for c in header if c not in MANIFEST_COLUMNS]
+    if "path" not in header or unknown:
+        raise InputError("the manifest's header must name path (and name, units, grippers)"
+                         + (f"; unknown: {', '.join(map(str, unknown))}" if unknown else ""), path=path)
+    folder = os.path.dirname(os.path.abspath(path))
+    items, names = [], {}
+    for line, row in enumerate(rows, start=2):
+        file = (row.get("path") or "").strip()
+        if not file or None in row:
+            raise InputError(f"line {line}: " + ("no path" if not file else "more fields than columns"),
+                             path=path)
+        name = (row.get("name") or "").strip() or None
+        if name is not None and names.setdefault(name, line) != line:
+            raise InputError(f"line {line}: the name {name!r} is on line {names[name]} too", path=path)
+        grippers = [g.strip() for g in (row.get("grippers") or "").split(";") if g.strip()] or [None]
+        full = file if os.path.isabs(file) else os.path.join(folder, file)
+        for g in grippers:
+            items.append(CatalogueItem(full, g, name, (row.get("units") or "").strip() or None))
+    return items
+
+
+def expand_inputs(args: list[str], registry: Registry | None = None) -> list[str]:
+    """Files from command-line inputs: a folder gives its files with a known extension
+    (sorted, not recursing), a pattern with ``*``, ``?`` or ``[`` that is no file gives its
+    matches (sorted); anything else stays as it is (its ingest says what is wrong)."""
+    import glob
+
+    reg = registry or get_registry()
+    known = {e for x in reg.all("loader") for e in x.obj.extensions}
+    out: list[str] = []
+    for arg in args:
+        if os.path.isdir(arg):
+            found = sorted(os.path.join(arg, f) for f in os.listdir(arg)
+                           if os.path.splitext(f)[1].lower() in known and os.path.isfile(os.path.join(arg, f)))
+            if not found:
+                raise InputError("no part files in the folder", path=arg, hint="known: " + " ".join(sorted(known)))
+            out.extend(found)
+        elif not os.path.exists(arg) and any(c in arg for c in "*?["):
+            found = sorted(p for p in glob.glob(arg) if os.path.isfile(p))
+            if not found:
+                raise InputError("no file matches the pattern", path=arg)
+            out.extend(found)
+        else:
+            out.append(arg)
+    return out
+
+
+#: ``mapper(url, [(plan, path), ...])`` yields ``(k, computed part or GripdbError)`` as each
+#: part ends, computed elsewhere (:func:`gripdb.cluster.dask_mapper`)
+Mapper = Callable[[str, list], Iterator[tuple[int, object]]]
+
+
+def ingest_catalogue(store: Store, items: list[CatalogueItem], plan: IngestPlan, *,
+                     registry: Registry | None = None, mapper: Mapper | None = None,
+                     progress: Progress | None = None
+                     ) -> Iterator[tuple[int, CatalogueItem, IngestReport | GripdbError]]:
+    """Ingest a catalogue: each item (a file, with its own gripper, name, units) as
+    :func:`ingest_many` ingests a part, yielding ``(k, item, report or GripdbError)`` as
+    each one ends.  Every item's plan and gripper are checked before any part is read.
+
+    Parts are computed one by one here, in ``plan.jobs`` forked processes, or by
+    ``mapper`` (e.g. on a Dask cluster); either way only this process writes, one short
+    transaction per part, so a part is stored whole or not at all, and once: a re-run finds
+    what is stored and skips it (resumable).  ``progress(done, total)`` counts parts."""
+    preps: dict[tuple, _Prepared] = {}
+    plans = []
+    for it in items:
+        p = it.plan(plan)
+        p.validate()
+        key = (p.gripper, p.backend)
+        if key not in preps:
+            preps[key] = prepare(store, p, registry)
+        plans.append(p)
+    per_item = [replace(preps[(p.gripper, p.backend)], plan=p) for p in plans]
+    n = len(items)
+    if mapper is not None:
+        outcomes = mapper(store.url, [(p, it.path) for p, it in zip(plans, items, strict=True)])
+    elif plan.jobs > 1 and n > 1:
+        outcomes = fork_map(_compute_item, range(n), plan.jobs, state=(store, per_item, items),
+                            setup=_drop_connections)
+    else:
+        outcomes = ((k, _compute_item((store, per_item, items), k)) for k in range(n))
+    try:
+        for done, (k, got) in enumerate(outcomes, start=1):
+            if isinstance(got, (_Computed, _Repoint)):
+                now = time.perf_counter()  # another process's clock: keep its durations only
+                got.t0, got.t_done = now - (got.t_done - got.t0), now
+                try:
+                    got = _write(store, per_item[k], got)
+                except GripdbError as exc:
+                    got = exc
+            if isinstance(got, GripdbError) and got.path is None:
+                got.path = items[k].path
+            if progress is not None:
+                progress(done, n)
+            yield k, items[k], got
+    finally:
+        close = getattr(outcomes, "close", None)
+        if close is not None:
+            close()
+
+
+def _compute_item(state, k: int):
+    store, preps, items = state
+    try:
+        got = _compute(store, preps[k], items[k].path, None, 1, time.perf_counter())
+    except GripdbError as exc:
+        return exc
+    if isinstance(got, _Repoint | _Computed):
+        got.t_done = time.perf_counter()
+    return got
+
+
+def compute_for(store: Store, prep: _Prepared, path: str):
+    """One part's computation (what a catalogue worker runs): a :class:`_Computed` or
+    ``_Repoint`` to write, a stored run's report, or the GripdbError it raised."""
+    return _compute_item((store, [prep], [CatalogueItem(path)]), 0)
+
+
 @dataclass
 class _Computed:
     """One part's computation, ready to be written."""

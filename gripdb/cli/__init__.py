@@ -14,7 +14,7 @@ import sys
 import click
 
 from .. import __version__
-from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError
+from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError, SettingsError
 from .output import (
     Progress,
     answered_by,
@@ -83,8 +83,9 @@ def make_cli() -> click.Group:
         ctx.call_on_close(ctx.obj.close)
 
     @cli.command()
-    @click.argument("parts", nargs=-1, required=True, type=click.Path(dir_okay=False))
-    @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
+    @click.argument("parts", nargs=-1, type=click.Path())
+    @click.option("--gripper", "-g", default=None,
+                  help="Gripper name (see 'gripdb grippers'); with --manifest, for rows that name none.")
     @click.option("--distance", type=float, default=5.0, show_default=True, help="Grid step in mm.")
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
     @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
@@ -97,11 +98,19 @@ def make_cli() -> click.Group:
                   help="A file whose content differs from the part stored under its name becomes the current version.")
     @click.option("--jobs", "-j", type=int, default=None,
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
+    @click.option("--manifest", type=click.Path(dir_okay=False), default=None, metavar="CSV",
+                  help="A catalogue: CSV with path, name, units, grippers (';'-separated) columns.")
+    @click.option("--executor", type=click.Choice(["processes", "dask"]), default="processes", show_default=True,
+                  help="Where parts are computed: forked processes here, or Dask workers "
+                       "(a LocalCluster of --jobs processes unless --scheduler).")
+    @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                  help="An existing Dask scheduler to compute the parts on (implies --executor dask).")
     @format_option("table", "json")
     @click.pass_obj
     def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, backend, units, force,
-               name, replace, jobs, fmt):
-        """Compute and store the grasp sets of PARTS for one gripper.
+               name, replace, jobs, manifest, executor, scheduler, fmt):
+        """Compute and store the grasp sets of PARTS (files, folders, patterns) or of a
+        catalogue (--manifest), on this machine or on Dask workers (--executor dask).
 
         A part's name points at one version of it (its content and units): a different file
         under a stored name is refused (exit 6) unless --replace or --name."""
@@ -110,7 +119,15 @@ def make_cli() -> click.Group:
 
         if jobs is None:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
+        catalogue = manifest is not None or executor == "dask" or scheduler is not None
+        if not parts and manifest is None:
+            raise SettingsError("give PARTS (files, folders, patterns) or a manifest", field="manifest")
+        if gripper is None and manifest is None:
+            raise SettingsError("a gripper name is needed", field="gripper")
+        if catalogue and name is not None:
+            raise SettingsError("a name is for one file (a manifest names its parts)", field="name")
+        parts = api.expand_inputs(list(parts))
+        plan = IngestPlan(gripper=gripper or "", backend=backend, units=units, force=force, jobs=jobs,
                           name=name, replace=replace,
                           run=RunSettings(distance=distance, rotations=rotations,
                                           store_min_overlap=store_min_overlap))
@@ -119,10 +136,24 @@ def make_cli() -> click.Group:
         # several parts with jobs > 1: whole parts over the processes, each then on one;
         # otherwise parts in turn, each one's face pairs over the processes (the plan is
         # validated and its gripper and backend resolved before any part is read)
-        outcomes = api.ingest_many(
-            obj.store, list(parts), plan=plan,
-            progress=bar.for_parts(len(parts)) if len(parts) > 1 and jobs > 1 else None,
-            pair_progress=lambda k, path: bar.for_part(path, k, len(parts)))
+        if catalogue:
+            items = ([] if manifest is None else api.read_manifest(manifest)) + [
+                api.CatalogueItem(p) for p in parts]
+            if any(it.gripper is None for it in items) and gripper is None:
+                raise SettingsError("a gripper name is needed (a manifest row names none)", field="gripper")
+            mapper = None
+            if executor == "dask" or scheduler is not None:
+                from ..cluster import dask_mapper
+
+                mapper = dask_mapper(scheduler, workers=jobs)
+            parts = [it.path for it in items]
+            outcomes = ((k, it.path, got) for k, it, got in api.ingest_catalogue(
+                obj.store, items, plan, mapper=mapper, progress=bar.for_parts(len(items))))
+        else:
+            outcomes = api.ingest_many(
+                obj.store, list(parts), plan=plan,
+                progress=bar.for_parts(len(parts)) if len(parts) > 1 and jobs > 1 else None,
+                pair_progress=lambda k, path: bar.for_part(path, k, len(parts)))
         for k, path, got in outcomes:
             if isinstance(got, GripdbError):
                 bar.done()
