@@ -1,0 +1,137 @@
+"""Catalogue ingests on Dask (gripdb.cluster; skipped without ``gripdb[dask]``): a
+LocalCluster stores exactly the grasps of one process, a re-run skips what is stored, and a
+worker killed mid-run has its parts computed elsewhere, each stored once and whole."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import uuid
+
+import pytest
+import sqlalchemy as sa
+from click.testing import CliRunner
+
+from gripdb import api
+from gripdb.cli import cli
+from gripdb.settings import IngestPlan
+from gripdb.store import open_store
+
+distributed = pytest.importorskip("distributed")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PG = os.environ.get("GRIPDB_TEST_POSTGRES")
+
+
+def _catalogue_module():
+    spec = importlib.util.spec_from_file_location("gripdb_bench_catalogue",
+                                                  os.path.join(ROOT, "bench", "catalogue.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def catalogue(tmp_path_factory):
+    """6 seeded catalogue parts (every family) and their manifest."""
+    return _catalogue_module().make_catalogue(tmp_path_factory.mktemp("catalogue"), 6, seed=3)
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def fresh_db(request, tmp_path):
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'db.sqlite'}"
+        return
+    if not PG:
+        pytest.skip("no PostgreSQL server (set GRIPDB_TEST_POSTGRES)")
+    admin = sa.create_engine(PG, isolation_level="AUTOCOMMIT")
+    name = "t_" + uuid.uuid4().hex[:12]
+    with admin.connect() as c:
+        c.exec_driver_sql(f'CREATE DATABASE "{name}"')
+    try:
+        yield sa.engine.make_url(PG).set(database=name).render_as_string(hide_password=False)
+    finally:
+        with admin.connect() as c:
+            c.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.dispose()
+
+
+def stored(url: str) -> tuple[dict, list]:
+    """Runs per part name, and every grasp as (part, pair, side, x, y, angle, overlaps,
+    width, collision), sorted: what two ingests must agree on."""
+    e = sa.create_engine(url)
+    with e.connect() as c:
+        runs = dict(c.exec_driver_sql(
+            "SELECT p.name, count(*) FROM runs r JOIN analyses a ON r.analysis_id = a.id "
+            "JOIN parts p ON a.part_id = p.id GROUP BY p.name").all())
+        grasps = sorted(tuple(r) for r in c.exec_driver_sql(
+            "SELECT p.name, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a, g.overlap_b, "
+            "g.width, g.collision FROM grasps g JOIN runs r ON g.run_id = r.id "
+            "JOIN analyses a ON r.analysis_id = a.id JOIN parts p ON a.part_id = p.id").all())
+    e.dispose()
+    return runs, grasps
+
+
+@pytest.fixture(scope="module")
+def one_process(catalogue, tmp_path_factory):
+    """The catalogue ingested by one process, as the reference."""
+    url = f"sqlite:///{tmp_path_factory.mktemp('ref') / 'ref.sqlite'}"
+    res = CliRunner().invoke(cli, ["--db", url, "-q", "ingest", "--manifest", str(catalogue), "-j", "1"],
+                             catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    return stored(url)
+
+
+def test_a_local_cluster_stores_the_grasps_of_one_process(catalogue, one_process, fresh_db):
+    r = CliRunner()
+    args = ["--db", fresh_db, "-q", "ingest", "--manifest", str(catalogue), "--executor", "dask", "-j", "2",
+            "--format", "json"]
+    res = r.invoke(cli, args, catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    runs, grasps = stored(fresh_db)
+    assert runs == one_process[0] and set(runs.values()) == {1}
+    assert grasps == one_process[1] and len(grasps) > 1000
+    # resumable: a re-run computes nothing and stores nothing more
+    res = r.invoke(cli, args, catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    import json
+
+    assert {p["status"] for p in json.loads(res.stdout)["parts"]} == {"already stored"}
+    assert stored(fresh_db) == (runs, grasps)
+
+
+def test_a_killed_worker_has_its_parts_computed_elsewhere(catalogue, one_process, tmp_path):
+    from gripdb.cluster import dask_mapper
+
+    url = f"sqlite:///{tmp_path / 'killed.sqlite'}"
+    items = api.read_manifest(str(catalogue))
+    plan = IngestPlan(gripper="jaw-20x30", jobs=1)
+    killed = []
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        mapper = dask_mapper(cluster.scheduler_address)
+
+        def kill_one(done, total):
+            if not killed:
+                nanny = next(iter(cluster.workers.values()))
+                pid = nanny.process.process.pid
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        with open_store(url) as store:
+            out = list(api.ingest_catalogue(store, items, plan, mapper=mapper, progress=kill_one))
+    assert killed
+    assert [type(got).__name__ for _, _, got in out] == ["IngestReport"] * len(items)
+    assert sorted(k for k, _, _ in out) == list(range(len(items)))
+    runs, grasps = stored(url)
+    assert runs == {it.name: 1 for it in items}  # every part once
+    assert grasps == one_process[1]  # whole: exactly the grasps of one process
+
+
+def test_dask_settings_are_one_line_errors(catalogue, tmp_path):
+    r = CliRunner()
+    res = r.invoke(cli, ["--db", str(tmp_path / "x.sqlite"), "ingest", "--manifest", str(catalogue),
+                         "--scheduler", "localhost:1"])
+    assert res.exit_code == 2 and res.stderr.strip().startswith("error: --scheduler:"), res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
