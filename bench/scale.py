@@ -1,0 +1,266 @@
+"""Catalogue scale, as ratios in one run: ingest throughput (Dask LocalCluster vs ``-j 2``
+vs ``-j 1``, into SQLite and PostgreSQL), database bytes per stored candidate, and query
+latency on the result and on a large database, each beside the bare select as the floor.
+
+    python bench/scale.py                          # 200 catalogue parts x 2 grippers, 10M rows
+    python bench/scale.py --parts 1000 --plate ../shared/meshes/trimesh_counter.unitsmm.STL
+    python bench/scale.py --quick                  # 24 parts, 1M rows: a smoke run
+    python bench/scale.py --postgres postgresql+psycopg://USER@HOST/DB   # also into PostgreSQL
+
+Every figure is a wall time of a fresh ``gripdb`` process (start included), the best of
+``--repeat``; "floor" is the same SELECT run by Python's sqlite3 module in a fresh
+process (start included) and alone in-process.  The large database copies the catalogue's
+stored rows until it holds ``--big`` candidates (synthetic rows, real runs).  With
+``--plate`` the 84k-triangle plate is ingested at ``--distance 1`` and its >= 90 % answer
+is written as JSONL (wall and peak memory of the process).  Machine-dependent: run on an
+idle machine; the ratios travel better than the seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+GRIPDB = [sys.executable, "-m", "gripdb"]
+
+
+def _catalogue():
+    spec = importlib.util.spec_from_file_location("gripdb_bench_catalogue", HERE / "catalogue.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def run(args: list[str], **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(GRIPDB + args, check=True, capture_output=True, **kw)
+
+
+def wall(cmd: list[str], repeat: int) -> float:
+    """Best wall time of ``cmd`` (a fresh process each time), output discarded."""
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def peak(cmd: list[str]) -> tuple[float, float, int]:
+    """Wall seconds, peak RSS (MB) and output lines of ``cmd``, measured by a helper process."""
+    code = (
+        "import resource, subprocess, sys, time, json\n"
+        "t = time.perf_counter()\n"
+        "p = subprocess.Popen(json.loads(sys.argv[1]), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)\n"
+        "n = 0\n"
+        "while chunk := p.stdout.read(1 << 20):\n"
+        "    n += chunk.count(10)\n"
+        "assert p.wait() == 0\n"
+        "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, n)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, json.dumps(cmd)], check=True, capture_output=True,
+                         text=True).stdout.split()
+    return float(out[0]), int(out[1]) / 1024, int(out[2])
+
+
+def select_sql(run_id: int, threshold: float, limit: int | None) -> str:
+    return ("SELECT id, run_id, pair_idx, reversed, x, y, angle_deg, overlap_a, overlap_b, min_overlap, "
+            f"width, coalesce(collision, -1) FROM grasps WHERE run_id IN ({run_id}) AND "
+            f"(collision IS NULL OR collision = 0) AND min_overlap >= {threshold} - 1e-09 "
+            "ORDER BY min_overlap DESC, run_id, pair_idx, id" + (f" LIMIT {limit}" if limit else ""))
+
+
+def floor(db: str, sql: str, repeat: int) -> tuple[float, float]:
+    """The select in a fresh Python process with sqlite3 (start included), and alone."""
+    cmd = [sys.executable, "-c", f"import sqlite3; sqlite3.connect({db!r}).execute({sql!r}).fetchall()"]
+    proc = wall(cmd, repeat)
+    con = sqlite3.connect(db)
+    best = float("inf")
+    for _ in range(max(3, repeat)):
+        t = time.perf_counter()
+        con.execute(sql).fetchall()
+        best = min(best, time.perf_counter() - t)
+    con.close()
+    return proc, best
+
+
+def answering(db: str) -> list[tuple[str, int, int]]:
+    """(part, run, grasps) of each stored run, most grasps first."""
+    con = sqlite3.connect(db)
+    rows = con.execute(
+        "SELECT p.name, r.id, count(g.id) FROM runs r JOIN analyses a ON r.analysis_id = a.id "
+        "JOIN parts p ON a.part_id = p.id JOIN grippers gr ON r.gripper_id = gr.id "
+        "LEFT JOIN grasps g ON g.run_id = r.id GROUP BY r.id ORDER BY count(g.id) DESC").fetchall()
+    con.close()
+    return rows
+
+
+def fresh_pg(url: str) -> tuple[str, callable]:
+    import sqlalchemy as sa
+
+    admin = sa.create_engine(url, isolation_level="AUTOCOMMIT")
+    name = "bench_" + uuid.uuid4().hex[:10]
+    with admin.connect() as c:
+        c.exec_driver_sql(f'CREATE DATABASE "{name}"')
+
+    def drop():
+        with admin.connect() as c:
+            c.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.dispose()
+
+    return sa.engine.make_url(url).set(database=name).render_as_string(hide_password=False), drop
+
+
+def ingest_table(manifest: Path, work: Path, items: int, postgres: str | None) -> tuple[list, str]:
+    """Parts/s of each executor into each database; returns the rows and a SQLite result."""
+    rows, result = [], None
+    modes = [("-j 1", ["-j", "1"]), ("-j 2", ["-j", "2"]), ("dask LocalCluster, 2 workers",
+                                                             ["-j", "2", "--executor", "dask"])]
+    for db in ["sqlite"] + (["postgresql"] if postgres else []):
+        base = None
+        for label, extra in modes:
+            drop = None
+            if db == "sqlite":
+                path = work / f"ingest-{len(rows)}.sqlite"
+                url = f"sqlite:///{path}"
+            else:
+                url, drop = fresh_pg(postgres)
+            try:
+                t = time.perf_counter()
+                run(["-q", "--db", url, "ingest", "--manifest", str(manifest), *extra])
+                secs = time.perf_counter() - t
+                stats = json.loads(run(["--db", url, "stats", "--format", "json"]).stdout)
+            finally:
+                if drop is not None:
+                    drop()
+            rate = items / secs
+            base = base or rate
+            grasps = stats["totals"]["grasps"]
+            rows.append({"database": db, "executor": label, "seconds": round(secs, 1),
+                         "parts/s": round(rate, 2), "vs -j 1": round(rate / base, 2),
+                         "candidates": grasps,
+                         "bytes/candidate": round(stats["storage_bytes"] / max(grasps, 1), 1)
+                         if stats.get("storage_bytes") else None})
+            if db == "sqlite" and result is None:
+                result = str(path)
+    for r in rows:
+        j2 = next(x for x in rows if x["database"] == r["database"] and x["executor"] == "-j 2")
+        r["vs -j 2"] = round(r["parts/s"] / j2["parts/s"], 2)
+    return rows, result
+
+
+def grow(src: str, dst: str, big: int) -> int:
+    """Copy ``src`` and double its grasp rows (in their own runs) until ``big`` rows."""
+    shutil.copyfile(src, dst)
+    con = sqlite3.connect(dst)
+    cols = "run_id, pair_idx, reversed, x, y, angle_deg, overlap_a, overlap_b, min_overlap, width, collision"
+    n = con.execute("SELECT count(*) FROM grasps").fetchone()[0]
+    while n < big:
+        take = min(n, big - n)
+        con.execute(f"INSERT INTO grasps ({cols}) SELECT {cols} FROM grasps ORDER BY id LIMIT {take}")
+        con.commit()
+        n += take
+    con.execute("UPDATE runs SET candidate_count = (SELECT count(*) FROM grasps WHERE run_id = runs.id)")
+    con.commit()
+    con.close()
+    return n
+
+
+def query_rows(db: str, label: str, repeat: int, whole: bool, threshold: float = 90.0) -> list[dict]:
+    runs = answering(db)
+    part, run_id, n = runs[0]
+    url = f"sqlite:///{db}"
+    out = []
+    cmd = GRIPDB + ["-q", "--db", url, "query", "--part", part, "--min-overlap", str(threshold),
+                    "--run", str(run_id), "--limit", "5", "--format", "json"]
+    proc_floor, sel = floor(db, select_sql(run_id, threshold, 5), repeat)
+    t = wall(cmd, repeat)
+    out.append({"database": label, "query": f"--limit 5 ({part}, {n} stored)", "seconds": round(t, 3),
+                "floor (process)": round(proc_floor, 3), "floor (select)": round(sel, 5),
+                "vs floor": round(t / proc_floor, 1), "peak MB": None})
+    # top-10 per part for every part: the library in one process, against the selects
+    code = ("import sys, time\nfrom gripdb import open_store, query\n"
+            f"s = open_store({url!r})\nparts = {[p for p, _, _ in runs]!r}\n"
+            "t = time.perf_counter()\n"
+            f"n = sum(len(query(s, part=p, min_overlap={threshold}, limit=10)) for p in parts)\n"
+            "print(time.perf_counter() - t, n)\n")
+    lib = min(float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                   text=True).stdout.split()[0]) for _ in range(repeat))
+    con = sqlite3.connect(db)
+    t0 = time.perf_counter()
+    for _, rid, _ in runs:
+        con.execute(select_sql(rid, threshold, 10)).fetchall()
+    sel_all = time.perf_counter() - t0
+    con.close()
+    out.append({"database": label, "query": f"top 10 of each of {len(runs)} runs (in one process)",
+                "seconds": round(lib, 3), "floor (process)": None, "floor (select)": round(sel_all, 4),
+                "vs floor": round(lib / max(sel_all, 1e-9), 1), "peak MB": None})
+    if whole:
+        cmd = GRIPDB + ["-q", "--db", url, "query", "--part", part, "--run", str(run_id), "--min-overlap",
+                        str(threshold), "--format", "jsonl"]
+        secs, mb, lines = peak(cmd)
+        proc_floor, sel = floor(db, select_sql(run_id, threshold, None), 1)
+        out.append({"database": label, "query": f"whole answer as JSONL ({lines} grasps)",
+                    "seconds": round(secs, 2), "floor (process)": round(proc_floor, 3),
+                    "floor (select)": round(sel, 4), "vs floor": round(secs / proc_floor, 1),
+                    "peak MB": round(mb)})
+    return out
+
+
+def markdown(rows: list[dict]) -> str:
+    cols = list(rows[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join("" if r[c] is None else str(r[c]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--parts", type=int, default=200, help="catalogue parts (each with every gripper)")
+    ap.add_argument("--gripper", action="append", default=None, help="default: jaw-20x30 and onrobot-rg2")
+    ap.add_argument("--big", type=int, default=10_000_000, help="candidates in the large database")
+    ap.add_argument("--plate", default=None, help="the 84k-triangle plate's STL")
+    ap.add_argument("--postgres", default=None, help="a PostgreSQL URL to ingest into as well")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--work", default=None, help="keep the files here (default: a temporary folder)")
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    if a.quick:
+        a.parts, a.big, a.repeat = 24, 1_000_000, 1
+    grippers = tuple(a.gripper or ["jaw-20x30", "robotiq-2f-85"])
+    work = Path(a.work or tempfile.mkdtemp(prefix="gripdb-scale-"))
+    work.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("GRIPDB_LOAD_PLUGINS", "gripdb-grippers-catalog")
+    manifest = _catalogue().make_catalogue(work / "catalogue", a.parts, seed=0, grippers=grippers)
+    items = a.parts * len(grippers)
+    print(f"## Ingest: {a.parts} catalogue parts x {len(grippers)} grippers ({', '.join(grippers)}) "
+          f"= {items} part-gripper runs, {os.cpu_count()} cores\n")
+    rows, result = ingest_table(manifest, work, items, a.postgres)
+    print(markdown(rows) + "\n")
+    print("## Queries (>= 90 % overlap)\n")
+    q = query_rows(result, "catalogue", a.repeat, whole=True)
+    big = str(work / "big.sqlite")
+    n = grow(result, big, a.big)
+    q += query_rows(big, f"{n / 1e6:.0f}M candidates", a.repeat, whole=False)
+    if a.plate:
+        plate = str(work / "plate.sqlite")
+        run(["-q", "--db", plate, "ingest", a.plate, "--gripper", "jaw-20x30", "--distance", "1", "-j", "2"])
+        q += query_rows(plate, "plate, 1 mm", a.repeat, whole=True)
+    print(markdown(q))
+    if a.work is None:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
