@@ -234,6 +234,9 @@ class GraspStream:
             if self._cols is not None:
                 blocks = ({k: v[lo:lo + self._chunk] for k, v in self._cols.items()}
                           for lo in range(0, len(self._cols["id"]), self._chunk))
+            elif self._limit is not None and len(self._answering) > 1 and self._order == "best" \
+                    and self._limit <= self._chunk:
+                blocks = [self._best_of_each_run()]
             else:
                 blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._where,
                                                   _order_by(self._order), self._limit, self._chunk)
@@ -242,6 +245,19 @@ class GraspStream:
                     yield _records(self._layout(cols), self._scale, self.units, arrays)
         finally:
             self.close()
+
+    def _best_of_each_run(self) -> dict[str, np.ndarray]:
+        """The best ``limit`` rows of several runs: each run's best ``limit`` on the index,
+        merged -- not every run's rows sorted together."""
+        parts = [next(reads.iter_grasp_columns(self._s, [rid], self._where, _order_by("best"),
+                                               self._limit, self._chunk), None)
+                 for rid in self._run_ids()]
+        parts = [p for p in parts if p is not None]
+        if not parts:
+            return {k: np.zeros(0) for k in reads.GRASP_COLUMNS}
+        cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        order = np.lexsort((cols["id"], cols["pair"], cols["run"], -cols["min_overlap"]))[:self._limit]
+        return {k: v[order] for k, v in cols.items()}
 
     def __iter__(self) -> Iterator[Grasp]:
         for block in self.chunks():
