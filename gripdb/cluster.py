@@ -65,7 +65,13 @@ def dask_mapper(scheduler: str | None = None, workers: int = 2, retries: int = 2
     def mapper(url: str, jobs: list) -> Iterator[tuple[int, object]]:
         import dask
 
-        with dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}):
+        # every task goes to a worker at once ("inf"): with the default queueing a worker
+        # waits for the scheduler, which shares this process with the writes, between parts;
+        # and glibc's own malloc trimming (Dask's MALLOC_TRIM_THRESHOLD_ makes every large
+        # numpy array an mmap: a part computed a third slower)
+        with dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures,
+                              "distributed.scheduler.worker-saturation": "inf",
+                              "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
             cluster = None
             try:
                 if scheduler is None:
