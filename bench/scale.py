@@ -185,8 +185,10 @@ def query_rows(db: str, label: str, repeat: int, whole: bool, threshold: float =
                     "--run", str(run_id), "--limit", "5", "--format", "json"]
     proc_floor, sel = floor(db, select_sql(run_id, threshold, 5), repeat)
     t = wall(cmd, repeat)
-    out.append({"database": label, "query": f"--limit 5 ({part}, {n} stored)", "seconds": round(t, 3),
-                "floor (process)": round(proc_floor, 3), "floor (select)": round(sel, 5),
+    # what the libraries a query needs cost to import alone, in a fresh process
+    libs = wall([sys.executable, "-c", "import numpy, sqlalchemy.orm, click, orjson"], repeat)
+    out.append({"database": label, "query": f"--limit 5 ({part}, {n} stored; imports alone {libs:.3f} s)",
+                "seconds": round(t, 3), "floor (process)": round(proc_floor, 3), "floor (select)": round(sel, 5),
                 "vs floor": round(t / proc_floor, 1), "peak MB": None})
     # top-10 per part for every part: the library in one process, against the selects
     code = ("import sys, time\nfrom gripdb import open_store, query\n"
