@@ -134,11 +134,11 @@ def test_a_bad_mesh_is_one_line_exit_3_and_the_database_is_unchanged(seeded_db, 
 
 def test_a_missing_file_and_a_folder(seeded_db, tmp_path):
     before = snapshot(seeded_db)
-    for path, words in ((tmp_path / "nope.stl", "no such file"), (tmp_path, "is a folder")):
+    for path, words in ((tmp_path / "nope.stl", "no such file"), (tmp_path, "no part files in the folder")):
         res = CliRunner().invoke(cli, ["--db", str(seeded_db), "ingest", str(path), *GRIP])
-        # click refuses a folder itself (usage, exit 2); a missing file is ours (exit 3)
-        assert res.exit_code in (2, 3) and ("nope" in res.output or "directory" in res.output), res.output
-        assert words in res.output or "is a directory" in res.output
+        # a folder is an input (its mesh files): one with none is refused like a missing file
+        assert res.exit_code == 3 and len(res.output.strip().splitlines()) == 1, res.output
+        assert words in res.output and str(path) in res.output
     assert snapshot(seeded_db) == before
     with pytest.raises(InputError, match="is a folder"):
         load_part(str(tmp_path))
