@@ -14,21 +14,20 @@ import sys
 import click
 
 from .. import __version__
-from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError
+from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError, SettingsError
 from .checks import positive_count, positive_length
 from .output import (
     Progress,
     answered_by,
-    echo_json,
     emit,
     err,
     flag_for,
     format_option,
-    grasps_csv,
     note,
     print_grippers,
     run_options,
     tol_text,
+    write_grasps,
 )
 from .output import render_table as render_table
 
@@ -106,8 +105,9 @@ def make_cli() -> click.Group:
     @cli.command()
     # plain strings, checked per file by the ingest (a folder, FIFO or undecodable name
     # is that file's one-line failure, not click's usage error for the whole batch)
-    @click.argument("parts", nargs=-1, required=True)
-    @click.option("--gripper", "-g", required=True, help="Gripper name (see 'gripdb grippers').")
+    @click.argument("parts", nargs=-1)
+    @click.option("--gripper", "-g", default=None,
+                  help="Gripper name (see 'gripdb grippers'); with --manifest, for rows that name none.")
     @click.option("--distance", type=float, default=5.0, show_default=True, help="Grid step in mm.")
     @click.option("--rotations", type=int, default=6, show_default=True, help="Jaw angles per grid point (every 360/N degrees).")
     @click.option("--store-min-overlap", type=float, default=50.0, show_default=True,
@@ -127,11 +127,19 @@ def make_cli() -> click.Group:
                   help="A file whose content differs from the part stored under its name becomes the current version.")
     @click.option("--jobs", "-j", type=int, default=None,
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
+    @click.option("--manifest", type=click.Path(dir_okay=False), default=None, metavar="CSV",
+                  help="A catalogue: CSV with path, name, units, grippers (';'-separated) columns.")
+    @click.option("--executor", type=click.Choice(["processes", "dask"]), default="processes", show_default=True,
+                  help="Where parts are computed: forked processes here, or Dask workers "
+                       "(a LocalCluster of --jobs processes unless --scheduler).")
+    @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                  help="An existing Dask scheduler to compute the parts on (implies --executor dask).")
     @format_option("table", "json")
     @click.pass_obj
     def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, contact_tol, backend, units,
-               chord_tol, merge, force, name, replace, jobs, fmt):
-        """Compute and store the grasp sets of PARTS for one gripper.
+               chord_tol, merge, force, name, replace, jobs, manifest, executor, scheduler, fmt):
+        """Compute and store the grasp sets of PARTS (files, folders, patterns) or of a
+        catalogue (--manifest), on this machine or on Dask workers (--executor dask).
 
         A part's name points at one version of it (its content and units): a different file
         under a stored name is refused (exit 6) unless --replace or --name."""
@@ -141,7 +149,15 @@ def make_cli() -> click.Group:
 
         if jobs is None:
             jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        plan = IngestPlan(gripper=gripper, backend=backend, units=units, force=force, jobs=jobs,
+        catalogue = manifest is not None or executor == "dask" or scheduler is not None
+        if not parts and manifest is None:
+            raise SettingsError("give PARTS (files, folders, patterns) or a manifest", field="manifest")
+        if gripper is None and manifest is None:
+            raise SettingsError("a gripper name is needed", field="gripper")
+        if catalogue and name is not None:
+            raise SettingsError("a name is for one file (a manifest names its parts)", field="name")
+        parts = api.expand_inputs(list(parts))
+        plan = IngestPlan(gripper=gripper or "", backend=backend, units=units, force=force, jobs=jobs,
                           name=name, replace=replace,
                           chord_tol=chord_tol, merge=merge,
                           run=RunSettings(distance=distance, rotations=rotations,
@@ -151,10 +167,24 @@ def make_cli() -> click.Group:
         # several parts with jobs > 1: whole parts over the processes, each then on one;
         # otherwise parts in turn, each one's face pairs over the processes (the plan is
         # validated and its gripper and backend resolved before any part is read)
-        outcomes = api.ingest_many(
-            obj.store, list(parts), plan=plan,
-            progress=bar.for_parts(len(parts)) if len(parts) > 1 and jobs > 1 else None,
-            pair_progress=lambda k, path: bar.for_part(path, k, len(parts)))
+        if catalogue:
+            items = ([] if manifest is None else api.read_manifest(manifest)) + [
+                api.CatalogueItem(p) for p in parts]
+            if any(it.gripper is None for it in items) and gripper is None:
+                raise SettingsError("a gripper name is needed (a manifest row names none)", field="gripper")
+            mapper = None
+            if executor == "dask" or scheduler is not None:
+                from ..cluster import dask_mapper
+
+                mapper = dask_mapper(scheduler, workers=jobs)
+            parts = [it.path for it in items]
+            outcomes = ((k, it.path, got) for k, it, got in api.ingest_catalogue(
+                obj.store, items, plan, mapper=mapper, progress=bar.for_parts(len(items))))
+        else:
+            outcomes = api.ingest_many(
+                obj.store, list(parts), plan=plan,
+                progress=bar.for_parts(len(parts)) if len(parts) > 1 and jobs > 1 else None,
+                pair_progress=lambda k, path: bar.for_part(path, k, len(parts)))
         for k, path, got in outcomes:
             if isinstance(got, GripdbError):
                 bar.done()
@@ -222,7 +252,7 @@ def make_cli() -> click.Group:
                   help="Only grasps whose gripper stays above the table with the part in resting pose K (see 'gripdb poses').")
     @click.option("--approach-cone", type=float, default=None, metavar="DEG",
                   help="With --resting-pose: only grasps approaching within DEG of straight down.")
-    @format_option("table", "json", "csv")
+    @format_option("table", "json", "jsonl", "csv")
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
               limit, run, distance, rotations, units, include_colliding, resting_pose, approach_cone, fmt):
@@ -231,25 +261,27 @@ def make_cli() -> click.Group:
         By default the newest run of each part's current version answers; --run or
         --distance/--rotations choose another ('gripdb runs' lists them).  PART may also be
         a content hash (prefix), which reaches a replaced version."""
-        from .. import api
+        from ..answers import iter_query, query
 
-        grasps = api.query(
-            obj.reader, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
+        options = dict(
+            part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
             filters={"spacing": spacing, "rotations-per-point": rotations_per_point,
                      "max-points": max_points},
             order=order, include_colliding=include_colliding, resting_pose=resting_pose,
             approach_cone=approach_cone, run=run, distance=distance, rotations=rotations, units=units,
         )
-        if fmt == "json":
-            echo_json(grasps.to_dict())
-        elif fmt == "csv":
-            click.echo(grasps_csv(grasps), nl=False)
-        else:
+        if fmt == "table":
+            grasps = query(obj.reader, **options)
             click.echo(render_table(grasps, ["grasp_id", "part", "gripper", "pair", "face_a", "face_b", "x",
                                              "y", "angle_deg", "overlap_a", "overlap_b", "width",
                                              "collision_free"]))
+            count = len(grasps)
+        else:
+            # json, jsonl and csv are written as the records come, a chunk at a time
+            with iter_query(obj.reader, **options) as grasps:
+                count = write_grasps(fmt, grasps, lambda text: click.echo(text, nl=False))
         if not obj.quiet and fmt != "json":
-            note(answered_by(grasps))
+            note(answered_by(grasps, count))
 
     @cli.command()
     @click.argument("part")
