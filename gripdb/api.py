@@ -281,30 +281,34 @@ def read_manifest(path: str) -> list[CatalogueItem]:
     return items
 
 
-def expand_inputs(args: list[str], registry: Registry | None = None) -> list[str]:
-    """Files from command-line inputs: a folder gives its files with a known extension
-    (sorted, not recursing), a pattern with ``*``, ``?`` or ``[`` that is no file gives its
-    matches (sorted); anything else stays as it is (its ingest says what is wrong)."""
+def expand_inputs(args: list[str], registry: Registry | None = None) -> tuple[list[str], list[InputError]]:
+    """Files from command-line inputs, and the inputs that gave none: a folder gives its
+    files with a known extension (sorted, not recursing), a pattern with ``*``, ``?`` or
+    ``[`` that is no file gives its matches (sorted); anything else stays as it is (its
+    ingest says what is wrong).  A folder with no part file or a pattern matching nothing
+    is an :class:`~gripdb.errors.InputError` of its own, so a batch goes on without it."""
     import glob
 
     reg = registry or get_registry()
     known = {e for x in reg.all("loader") for e in x.obj.extensions}
     out: list[str] = []
+    empty: list[InputError] = []
     for arg in args:
         if os.path.isdir(arg):
             found = sorted(os.path.join(arg, f) for f in os.listdir(arg)
                            if os.path.splitext(f)[1].lower() in known and os.path.isfile(os.path.join(arg, f)))
             if not found:
-                raise InputError("no part files in the folder", path=arg, hint="known: " + " ".join(sorted(known)))
+                empty.append(InputError("no part files in the folder", path=shown_path(arg),
+                                        hint="known: " + " ".join(sorted(known))))
             out.extend(found)
         elif not os.path.exists(arg) and any(c in arg for c in "*?["):
             found = sorted(p for p in glob.glob(arg) if os.path.isfile(p))
             if not found:
-                raise InputError("no file matches the pattern", path=arg)
+                empty.append(InputError("no file matches the pattern", path=shown_path(arg)))
             out.extend(found)
         else:
             out.append(arg)
-    return out
+    return out, empty
 
 
 #: ``mapper(url, [(plan, path), ...])`` yields ``(k, computed part or GripdbError)`` as each

@@ -156,7 +156,9 @@ def make_cli() -> click.Group:
             raise SettingsError("a gripper name is needed", field="gripper")
         if catalogue and name is not None:
             raise SettingsError("a name is for one file (a manifest names its parts)", field="name")
-        parts = api.expand_inputs(list(parts))
+        parts, empty = api.expand_inputs(list(parts))
+        for exc in empty:  # a folder or pattern with no part file: its line, the batch goes on
+            err(one_line(exc))
         plan = IngestPlan(gripper=gripper or "", backend=backend, units=units, force=force, jobs=jobs,
                           name=name, replace=replace,
                           chord_tol=chord_tol, merge=merge,
@@ -207,8 +209,9 @@ def make_cli() -> click.Group:
             reports[k] = got
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
-        codes = {c for _, _, c in sorted(failed)}
-        failed = [shown_path(p) for _, p, _ in sorted(failed)]  # in the order given, whatever ended first
+        codes = {c for _, _, c in sorted(failed)} | ({EXIT_INPUT} if empty else set())
+        failed = [exc.path for exc in empty] + [
+            shown_path(p) for _, p, _ in sorted(failed)]  # in the order given, whatever ended first
         rows = [
             {"part": r.name, "part_hash": r.part_hash, "run": r.run_id, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
@@ -226,8 +229,8 @@ def make_cli() -> click.Group:
                   "contact tol", "seconds", "status", "reused",
                   *(["chord_tol"] if any(r.chord_tol is not None for r in reports) else [])])
         if fmt != "json":
-            if failed and len(parts) > 1:
-                note(f"{len(failed)} of {len(parts)} parts failed: " + ", ".join(failed))
+            if failed and len(parts) + len(empty) > 1:
+                note(f"{len(failed)} of {len(parts) + len(empty)} parts failed: " + ", ".join(failed))
         if failed:
             # 6 when every failure was a refused name, else 3 (a part could not be read)
             sys.exit(EXIT_CONFLICT if codes == {EXIT_CONFLICT} else EXIT_INPUT)
