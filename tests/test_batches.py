@@ -52,7 +52,7 @@ def batch(tmp_path):
     bad = {
         os.fsdecode(undecodable): "the file name is not valid UTF-8",
         str(fifo): "not a regular file: a FIFO (named pipe)",
-        str(folder): "is a folder, not a mesh file",
+        str(folder): "no part files in the folder",  # a folder stands for its part files: none here
         str(tmp_path / "missing.stl"): "no such file",
         str(loop_a): "too many levels of symbolic links (a symlink loop)",
         str(dangling): "a dangling symlink",

@@ -156,6 +156,7 @@ def make_cli() -> click.Group:
             raise SettingsError("a gripper name is needed", field="gripper")
         if catalogue and name is not None:
             raise SettingsError("a name is for one file (a manifest names its parts)", field="name")
+        given = {shown_path(a): i for i, a in enumerate(parts)}  # the order failures are listed in
         parts, empty = api.expand_inputs(list(parts))
         for exc in empty:  # a folder or pattern with no part file: its line, the batch goes on
             err(one_line(exc))
@@ -210,8 +211,8 @@ def make_cli() -> click.Group:
         bar.done()
         reports = [reports[k] for k in sorted(reports)]
         codes = {c for _, _, c in sorted(failed)} | ({EXIT_INPUT} if empty else set())
-        failed = [exc.path for exc in empty] + [
-            shown_path(p) for _, p, _ in sorted(failed)]  # in the order given, whatever ended first
+        failed = sorted([exc.path for exc in empty] + [shown_path(p) for _, p, _ in sorted(failed)],
+                        key=lambda p: given.get(p, len(given)))  # in the order given, whatever ended first
         rows = [
             {"part": r.name, "part_hash": r.part_hash, "run": r.run_id, "faces": r.faces, "surfaces": r.surfaces, "pairs": r.pairs,
              "potential": r.potential, "suitable": r.suitable, "stored": r.stored,
