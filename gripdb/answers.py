@@ -272,7 +272,8 @@ class GraspStream:
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        # the read's own context sees the error: a corrupt page becomes its one-line StoreError
+        self._stack.__exit__(*exc)
 
     # -- layout ------------------------------------------------------------------------
 

@@ -140,11 +140,20 @@ def test_streamed_formats_are_the_documents(two_parts):
     doc = json.loads(out("--part", "object_3", "--resting-pose", "0", "--format", "json"))
     assert doc == json.loads(json.dumps(want_pose.to_dict()))
     assert all("pose_table" in g for g in doc["grasps"])
-    empty = json.loads(out("--part", "object_3", "--limit", "0", "--format", "json"))
+    # an empty answer (the CLI's --limit is >= 1; the library's may be 0): the same writers
+    from gripdb.answers import iter_query
+    from gripdb.cli.output import write_grasps
+
+    def written(fmt: str, **options) -> str:
+        parts: list[str] = []
+        with open_store(two_parts) as store, iter_query(store, min_overlap=80, limit=0, **options) as stream:
+            write_grasps(fmt, stream, parts.append)
+        return "".join(parts)
+
+    empty = json.loads(written("json", part="object_3"))
     assert empty["count"] == 0 and empty["grasps"] == [] and empty["runs"]
-    assert out("--part", "object_3", "--limit", "0", "--format", "jsonl") == ""
-    assert list(csv.reader(io.StringIO(out("--limit", "0", "--format", "csv")))) == [
-        next(csv.reader(io.StringIO(grasps_csv([]))))]
+    assert written("jsonl", part="object_3") == ""
+    assert list(csv.reader(io.StringIO(written("csv")))) == [next(csv.reader(io.StringIO(grasps_csv([]))))]
 
 
 def test_jsonl_of_a_large_answer_runs_in_bounded_memory(two_parts, tmp_path):
