@@ -244,7 +244,11 @@ class GraspStream:
             for cols in blocks:
                 if len(cols["id"]):
                     yield _records(self._layout(cols), self._scale, self.units, arrays)
-        finally:
+        except BaseException as exc:
+            # the read's own context sees the error (a corrupt page: its one-line StoreError)
+            if not self._stack.__exit__(type(exc), exc, exc.__traceback__):
+                raise
+        else:
             self.close()
 
     def _best_of_each_run(self) -> dict[str, np.ndarray]:
