@@ -516,7 +516,7 @@ def _resting_poses(part: Part, rep: IngestReport) -> list:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PoseWarning)
         try:
-            poses = stable_poses(part.vertices, part.faces)
+            poses = stable_poses(part.vertices, part.faces, closed=part.closed)
         except GripdbError as exc:
             rep.warnings.append(f"no resting poses: {exc.message}")
             return []

@@ -57,6 +57,8 @@ class Part:
     chord_tol: float | None = None
     #: the loader's index of each triangle of ``faces`` (cleaning drops some, in order)
     kept: np.ndarray | None = None
+    #: every edge has two triangles, one each way round (None: not known)
+    closed: bool | None = None
 
     @property
     def triangles(self) -> np.ndarray:
@@ -561,7 +563,11 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         what = " and ".join(x for x in (n_degenerate and f"{n_degenerate:,} degenerate",
                                         n_dup and f"{n_dup:,} duplicate") if x)
         warns.append(f"dropped {what} triangles")
-    if not (watertight or _Edges(faces, len(vertices)).watertight):
+    # closed: every edge has two triangles, one each way round (what a solid's volume and
+    # centre of mass need); unchanged by per-body flips, so recounted only after drops
+    final = edges if not dropped else _Edges(faces, len(vertices))
+    closed = final.watertight and final.wound
+    if not (watertight or final.watertight):
         warns.append("mesh is not watertight; outward normals are a best guess")
     diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     if units == "mm" and diag < METRES_SUSPECT_DIAGONAL_MM:
@@ -576,6 +582,7 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         warnings=warns,
         dropped_triangles=dropped,
         kept=kept,
+        closed=closed,
     )
 
 

@@ -112,6 +112,7 @@ def stable_poses(
     n_samples: int = 32,
     threshold: float = 1e-3,
     seed: int = 0,
+    closed: bool | None = None,
 ) -> list[RestingPose]:
     """Stable resting poses of a part on a horizontal table, most probable first.
 
@@ -138,6 +139,9 @@ def stable_poses(
         to 1 (if every pose is below it, all are kept).
     seed : int
         Seed of the sampling when ``sigma > 0``.
+    closed : bool, optional
+        Whether the mesh is closed (every edge used twice, once each way round), when the
+        caller knows it (:attr:`gripdb.mesh.Part.closed`); by default it is checked here.
 
     Returns
     -------
@@ -174,7 +178,7 @@ def stable_poses(
             )
         source = "given"
     else:
-        com, source = _mesh_com(pts, tris, hull)
+        com, source = _mesh_com(pts, tris, hull, closed)
 
     if sigma > 0:
         coms = _sample_coms(com, sigma, int(n_samples), hull, seed)
@@ -361,10 +365,12 @@ class _Hull:
         return np.bincount(nxt, weights=first, minlength=self.n_facets)
 
 
-def _mesh_com(pts: np.ndarray, tris: np.ndarray, hull: _Hull) -> tuple[np.ndarray, str]:
-    """The closed mesh's solid centroid, or the hull's (with a warning) when it has none."""
+def _mesh_com(pts: np.ndarray, tris: np.ndarray, hull: _Hull,
+              closed: bool | None = None) -> tuple[np.ndarray, str]:
+    """The closed mesh's solid centroid, or the hull's (with a warning) when it has none;
+    ``closed``: whether the mesh is closed, if known (else :func:`_closed` tells)."""
     why = None
-    if not _closed(pts, tris):
+    if not (_closed(pts, tris) if closed is None else closed):
         why = "the mesh is not watertight (or not consistently wound)"
     else:
         com = _solid_centroid(pts[tris], hull.diagonal)

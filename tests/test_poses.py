@@ -422,3 +422,39 @@ def test_pose_in_table_is_the_transform_applied():
     # points: above_table agrees with pose_in_table's z
     pts = grasps[:, None, :3, 3]
     np.testing.assert_array_equal(above_table(pts, pose, tol=0), out[:, 2, 3] >= 0)
+
+
+def _closed_cases(tmp_path):
+    """Closed and open meshes, written as files and loaded as an ingest loads them."""
+    box = trimesh.creation.box((40.0, 60.0, 80.0))
+    holed = trimesh.Trimesh(box.vertices, box.faces[1:], process=False)  # one triangle missing
+    flipped = box.copy()
+    flipped.faces[0] = flipped.faces[0][::-1]  # one triangle wound the other way
+    two = trimesh.util.concatenate([box, trimesh.creation.box((10.0, 10.0, 10.0)).apply_translation((100, 0, 0))])
+    sliver = trimesh.Trimesh(np.vstack([box.vertices, [[20.0, 30.0, 40.0]]]),
+                             np.vstack([box.faces, [[0, 0, 8]]]), process=False)  # a degenerate triangle
+    out = {}
+    for name, mesh in (("box", box), ("holed", holed), ("flipped", flipped), ("two", two), ("sliver", sliver)):
+        path = tmp_path / f"{name}.stl"
+        mesh.export(path)
+        out[name] = str(path)
+    for name in ("object_1.stl", "object_2.stl", "object_3.stl"):
+        out[name] = str(SAMPLES / name)
+    return out
+
+
+def test_a_parts_closed_flag_is_what_the_pose_check_finds(tmp_path):
+    """``Part.closed`` (from the cleaning's edge counts) equals the poses' own check on the
+    cleaned mesh, so the ingest may skip that check; and the poses are the same either way."""
+    from gripdb.poses import _closed
+
+    seen = set()
+    for name, path in _closed_cases(tmp_path).items():
+        part = load_part(path)
+        want = _closed(part.vertices, part.faces)
+        assert part.closed is want, name
+        seen.add(want)
+        given = stable_poses(part.vertices, part.faces, closed=part.closed)
+        found = stable_poses(part.vertices, part.faces)
+        assert [(p.probability, p.com_source) for p in given] == [(p.probability, p.com_source) for p in found]
+    assert seen == {True, False}
