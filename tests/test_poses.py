@@ -446,7 +446,9 @@ def _closed_cases(tmp_path):
 def test_a_parts_closed_flag_is_what_the_pose_check_finds(tmp_path):
     """``Part.closed`` (from the cleaning's edge counts) equals the poses' own check on the
     cleaned mesh, so the ingest may skip that check; and the poses are the same either way."""
-    from gripdb.poses import _closed
+    import warnings
+
+    from gripdb.poses import PoseWarning, _closed
 
     seen = set()
     for name, path in _closed_cases(tmp_path).items():
@@ -454,7 +456,9 @@ def test_a_parts_closed_flag_is_what_the_pose_check_finds(tmp_path):
         want = _closed(part.vertices, part.faces)
         assert part.closed is want, name
         seen.add(want)
-        given = stable_poses(part.vertices, part.faces, closed=part.closed)
-        found = stable_poses(part.vertices, part.faces)
+        with warnings.catch_warnings():  # an open mesh's poses warn: the hull's centroid
+            warnings.simplefilter("ignore", PoseWarning)
+            given = stable_poses(part.vertices, part.faces, closed=part.closed)
+            found = stable_poses(part.vertices, part.faces)
         assert [(p.probability, p.com_source) for p in given] == [(p.probability, p.com_source) for p in found]
     assert seen == {True, False}
