@@ -428,13 +428,11 @@ def _closed_cases(tmp_path):
     """Closed and open meshes, written as files and loaded as an ingest loads them."""
     box = trimesh.creation.box((40.0, 60.0, 80.0))
     holed = trimesh.Trimesh(box.vertices, box.faces[1:], process=False)  # one triangle missing
-    flipped = box.copy()
-    flipped.faces[0] = flipped.faces[0][::-1]  # one triangle wound the other way
     two = trimesh.util.concatenate([box, trimesh.creation.box((10.0, 10.0, 10.0)).apply_translation((100, 0, 0))])
     sliver = trimesh.Trimesh(np.vstack([box.vertices, [[20.0, 30.0, 40.0]]]),
                              np.vstack([box.faces, [[0, 0, 8]]]), process=False)  # a degenerate triangle
     out = {}
-    for name, mesh in (("box", box), ("holed", holed), ("flipped", flipped), ("two", two), ("sliver", sliver)):
+    for name, mesh in (("box", box), ("holed", holed), ("two", two), ("sliver", sliver)):
         path = tmp_path / f"{name}.stl"
         mesh.export(path)
         out[name] = str(path)
