@@ -428,11 +428,13 @@ def _closed_cases(tmp_path):
     """Closed and open meshes, written as files and loaded as an ingest loads them."""
     box = trimesh.creation.box((40.0, 60.0, 80.0))
     holed = trimesh.Trimesh(box.vertices, box.faces[1:], process=False)  # one triangle missing
+    flipped = box.copy()
+    flipped.faces[0] = flipped.faces[0][::-1]  # one triangle wound the other way: repaired
     two = trimesh.util.concatenate([box, trimesh.creation.box((10.0, 10.0, 10.0)).apply_translation((100, 0, 0))])
     sliver = trimesh.Trimesh(np.vstack([box.vertices, [[20.0, 30.0, 40.0]]]),
                              np.vstack([box.faces, [[0, 0, 8]]]), process=False)  # a degenerate triangle
     out = {}
-    for name, mesh in (("box", box), ("holed", holed), ("two", two), ("sliver", sliver)):
+    for name, mesh in (("box", box), ("holed", holed), ("flipped", flipped), ("two", two), ("sliver", sliver)):
         path = tmp_path / f"{name}.stl"
         mesh.export(path)
         out[name] = str(path)
@@ -453,6 +455,8 @@ def test_a_parts_closed_flag_is_what_the_pose_check_finds(tmp_path):
         part = load_part(path)
         want = _closed(part.vertices, part.faces)
         assert part.closed is want, name
+        if name == "flipped":  # the loader rewinds it: a closed solid again
+            assert part.closed
         seen.add(want)
         with warnings.catch_warnings():  # an open mesh's poses warn: the hull's centroid
             warnings.simplefilter("ignore", PoseWarning)
