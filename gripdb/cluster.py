@@ -77,7 +77,7 @@ def dask_mapper(scheduler: str | None = None, workers: int = 2, retries: int = 2
                 if scheduler is None:
                     cluster = distributed.LocalCluster(n_workers=min(workers, max(1, len(jobs))),
                                                        threads_per_worker=1, processes=True,
-                                                       dashboard_address=None)
+                                                       dashboard_address=":0")  # any free port
                 try:
                     client = distributed.Client(cluster if cluster is not None else scheduler,
                                                 timeout="30s")

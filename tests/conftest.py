@@ -95,3 +95,32 @@ def in_tmp(tmp_path, monkeypatch):
 
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+#: a PostgreSQL server for the database tests (CI starts one); without it they skip
+PG = os.environ.get("GRIPDB_TEST_POSTGRES")
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def any_db(request, tmp_path):
+    """A fresh, empty database URL of each kind (PostgreSQL: a database of its own, dropped
+    after the test)."""
+    import uuid
+
+    import sqlalchemy as sa
+
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'db.sqlite'}"
+        return
+    if not PG:
+        pytest.skip("no PostgreSQL server (set GRIPDB_TEST_POSTGRES)")
+    admin = sa.create_engine(PG, isolation_level="AUTOCOMMIT")
+    name = "t_" + uuid.uuid4().hex[:12]
+    with admin.connect() as c:
+        c.exec_driver_sql(f'CREATE DATABASE "{name}"')
+    try:
+        yield sa.engine.make_url(PG).set(database=name).render_as_string(hide_password=False)
+    finally:
+        with admin.connect() as c:
+            c.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.dispose()

@@ -7,7 +7,6 @@ from __future__ import annotations
 import importlib.util
 import os
 import signal
-import uuid
 
 import pytest
 import sqlalchemy as sa
@@ -21,7 +20,6 @@ from gripdb.store import open_store
 distributed = pytest.importorskip("distributed")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PG = os.environ.get("GRIPDB_TEST_POSTGRES")
 
 
 def _catalogue_module():
@@ -36,25 +34,6 @@ def _catalogue_module():
 def catalogue(tmp_path_factory):
     """6 seeded catalogue parts (every family) and their manifest."""
     return _catalogue_module().make_catalogue(tmp_path_factory.mktemp("catalogue"), 6, seed=3)
-
-
-@pytest.fixture(params=["sqlite", "postgresql"])
-def fresh_db(request, tmp_path):
-    if request.param == "sqlite":
-        yield f"sqlite:///{tmp_path / 'db.sqlite'}"
-        return
-    if not PG:
-        pytest.skip("no PostgreSQL server (set GRIPDB_TEST_POSTGRES)")
-    admin = sa.create_engine(PG, isolation_level="AUTOCOMMIT")
-    name = "t_" + uuid.uuid4().hex[:12]
-    with admin.connect() as c:
-        c.exec_driver_sql(f'CREATE DATABASE "{name}"')
-    try:
-        yield sa.engine.make_url(PG).set(database=name).render_as_string(hide_password=False)
-    finally:
-        with admin.connect() as c:
-            c.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.dispose()
 
 
 def stored(url: str) -> tuple[dict, list]:
@@ -83,13 +62,13 @@ def one_process(catalogue, tmp_path_factory):
     return stored(url)
 
 
-def test_a_local_cluster_stores_the_grasps_of_one_process(catalogue, one_process, fresh_db):
+def test_a_local_cluster_stores_the_grasps_of_one_process(catalogue, one_process, any_db):
     r = CliRunner()
-    args = ["--db", fresh_db, "-q", "ingest", "--manifest", str(catalogue), "--executor", "dask", "-j", "2",
+    args = ["--db", any_db, "-q", "ingest", "--manifest", str(catalogue), "--executor", "dask", "-j", "2",
             "--format", "json"]
     res = r.invoke(cli, args, catch_exceptions=False)
     assert res.exit_code == 0, res.output
-    runs, grasps = stored(fresh_db)
+    runs, grasps = stored(any_db)
     assert runs == one_process[0] and set(runs.values()) == {1}
     assert grasps == one_process[1] and len(grasps) > 1000
     # resumable: a re-run computes nothing and stores nothing more
@@ -98,7 +77,7 @@ def test_a_local_cluster_stores_the_grasps_of_one_process(catalogue, one_process
     import json
 
     assert {p["status"] for p in json.loads(res.stdout)["parts"]} == {"already stored"}
-    assert stored(fresh_db) == (runs, grasps)
+    assert stored(any_db) == (runs, grasps)
 
 
 def test_a_killed_worker_has_its_parts_computed_elsewhere(catalogue, one_process, tmp_path):
@@ -109,7 +88,7 @@ def test_a_killed_worker_has_its_parts_computed_elsewhere(catalogue, one_process
     plan = IngestPlan(gripper="jaw-20x30", jobs=1)
     killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         mapper = dask_mapper(cluster.scheduler_address)
 
         def kill_one(done, total):

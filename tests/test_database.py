@@ -12,7 +12,6 @@ import stat
 import subprocess
 import sys
 import time
-import uuid
 
 import pytest
 import sqlalchemy as sa
@@ -23,29 +22,6 @@ from gripdb.cli import cli
 from gripdb.errors import StoreError
 from gripdb.store import open_store
 from gripdb.store.models import Base, GraspRow, RunRow
-
-PG = os.environ.get("GRIPDB_TEST_POSTGRES")
-
-
-@pytest.fixture(params=["sqlite", "postgresql"])
-def any_db(request, tmp_path):
-    """A fresh, empty database URL of each kind."""
-    if request.param == "sqlite":
-        yield f"sqlite:///{tmp_path / 'db.sqlite'}"
-        return
-    if not PG:
-        pytest.skip("no PostgreSQL server (set GRIPDB_TEST_POSTGRES)")
-    admin = sa.create_engine(PG, isolation_level="AUTOCOMMIT")
-    name = "t_" + uuid.uuid4().hex[:12]
-    with admin.connect() as c:
-        c.exec_driver_sql(f'CREATE DATABASE "{name}"')
-    url = sa.engine.make_url(PG).set(database=name).render_as_string(hide_password=False)
-    try:
-        yield url
-    finally:
-        with admin.connect() as c:
-            c.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.dispose()
 
 
 def cli_ok(args):
