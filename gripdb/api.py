@@ -480,15 +480,14 @@ def part_contact_tol(part: Part) -> float:
 
 
 def _known(store: Store, prep: _Prepared, path: str, digest: str, units: str, name: str, t0: float):
-    """Before any work: a name points at one version, so a different file under it is
-    refused (:func:`gripdb.store.repo.check_name`); a run stored for this very version and
-    settings is the report (or, when the name must be pointed here, a :class:`_Repoint`)."""
+    """Before any work, in one read: a name points at one version, so a different file
+    under it is refused (:func:`gripdb.store.repo.check_name`); a run stored for this very
+    version and settings is the report (or, when the name must be pointed here, a
+    :class:`_Repoint`)."""
     plan = prep.plan
     with store.read() as s:
         repoint = repo.check_name(repo.name_target(s, name), name, digest, units, plan.replace)
-    if plan.force:
-        return None
-    done = _stored_run(store, path, digest, prep, units, name)
+        done = None if plan.force else _stored_run(s, path, digest, prep, units, name)
     if done is None:
         return None
     done.seconds = time.perf_counter() - t0
@@ -606,27 +605,23 @@ def resolve_gripper(store: Store | None, name: str, registry: Registry | None = 
     return stored_grippers.resolve(store, name, registry or get_registry())
 
 
-def _stored_run(store: Store, path: str, digest: str | None, prep: _Prepared, units: str,
-                name: str) -> IngestReport | None:
-    """The report of a run stored before for this very file and settings, read without
-    loading the mesh (a re-ingest is a no-op), or None."""
-    if digest is None:
-        return None
+def _stored_run(s, path: str, digest: str, prep: _Prepared, units: str, name: str) -> IngestReport | None:
+    """The report of a run stored before for this very file and settings, read (in the
+    session ``s``) without loading the mesh (a re-ingest is a no-op), or None."""
     plan = prep.plan
-    with store.read() as s:
-        prow = repo.find_part(s, digest, units)
-        arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
-        grow = arow and repo.find_gripper_by_hash(s, prep.gripper.definition_hash)
-        existing = grow and repo.find_run(s, arow.id, grow.id, plan.run, prep.backend.name)
-        if not existing:
-            return None
-        return IngestReport(
-            path=path, name=name, part_hash=digest, run_id=existing.id, faces=arow.face_count,
-            surfaces=repo.surface_count(s, arow.id), pairs=existing.pair_count,
-            potential=existing.potential, suitable=existing.suitable,
-            stored=existing.candidate_count, status="already stored", reused_analysis=True,
-            contact_tol=existing.contact_tol,
-        )
+    prow = repo.find_part(s, digest, units)
+    arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
+    grow = arow and repo.find_gripper_by_hash(s, prep.gripper.definition_hash)
+    existing = grow and repo.find_run(s, arow.id, grow.id, plan.run, prep.backend.name)
+    if not existing:
+        return None
+    return IngestReport(
+        path=path, name=name, part_hash=digest, run_id=existing.id, faces=arow.face_count,
+        surfaces=repo.surface_count(s, arow.id), pairs=existing.pair_count,
+        potential=existing.potential, suitable=existing.suitable,
+        stored=existing.candidate_count, status="already stored", reused_analysis=True,
+        contact_tol=existing.contact_tol,
+    )
 
 
 def _loader_for(reg: Registry, path: str):

@@ -88,6 +88,14 @@ _FIELDS = tuple(f.name for f in fields(Grasp))
 assert _FIELDS[-1] == "pose_table"  # __iter__ leaves it out when unset
 
 
+def settings_text(settings: dict | None, backend: str) -> str:
+    """``distance 5 mm, rotations 6, fast``: what tells a run from its siblings."""
+    st = settings or {}
+    d = st.get("distance")
+    return (f"distance {'?' if d is None else format(d, 'g')} mm, rotations {st.get('rotations', '?')}, "
+            f"{backend}")
+
+
 @dataclass(frozen=True)
 class RunInfo:
     """A run that answered a query: which part version, gripper and settings."""
@@ -107,10 +115,8 @@ class RunInfo:
                 "settings": self.settings, "backend": self.backend, "created_at": self.created_at}
 
     def describe(self) -> str:
-        st = self.settings or {}
         return (f"run {self.run_id}: part {self.part} ({self.part_hash[:12]}) with {self.gripper}, "
-                f"distance {st.get('distance', '?'):g} mm, rotations {st.get('rotations', '?')}, "
-                f"{self.backend}")
+                + settings_text(self.settings, self.backend))
 
 
 class Answer(list):

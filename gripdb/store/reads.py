@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 from ..contours import Frame
 from ..errors import NotFoundError, SettingsError
 from ..filters import MinOverlap, OverlapThreshold
+from ..records import settings_text
 from ..tolerances import DEFAULT, jaw_allowance
 from .models import (
     AnalysisRow,
@@ -75,7 +76,7 @@ def part_versions(s: Session, part: str | None = None) -> list[tuple[str, PartRo
     if prow is not None:
         return [(part, prow)]
     low = part.lower()
-    if len(low) >= MIN_HASH_PREFIX and set(low) <= _HEX:
+    if _hash_like(low):
         rows = list(s.scalars(sa.select(PartRow).where(PartRow.content_hash.like(low + "%"))
                               .order_by(PartRow.id)))
         hashes = {r.content_hash for r in rows}
@@ -115,7 +116,12 @@ def versions_of(s: Session, part: str) -> list[PartRow]:
 
 def is_hash_request(s: Session, part: str) -> bool:
     """Whether ``part`` names a version by hash (it is no part name)."""
-    return s.get(PartNameRow, part) is None and len(part) >= MIN_HASH_PREFIX and set(part.lower()) <= _HEX
+    return s.get(PartNameRow, part) is None and _hash_like(part.lower())
+
+
+def _hash_like(text: str) -> bool:
+    """A content-hash prefix: at least :data:`MIN_HASH_PREFIX` lower-case hex digits."""
+    return len(text) >= MIN_HASH_PREFIX and set(text) <= _HEX
 
 
 def current_name(s: Session, prow: PartRow) -> str:
@@ -131,12 +137,6 @@ def _matches(run: RunRow, distance: float | None, rotations: int | None) -> bool
                                                  rel_tol=1e-9, abs_tol=1e-12):
         return False
     return rotations is None or int(st.get("rotations", -1)) == rotations
-
-
-def describe_settings(run: RunRow) -> str:
-    """``distance 5, rotations 6, backend fast``: what tells a run from its siblings."""
-    st = run.settings or {}
-    return f"distance {st.get('distance', '?'):g}, rotations {st.get('rotations', '?')}, backend {run.backend}"
 
 
 def answering_runs(s: Session, part: str | None = None, gripper: str | None = None, *,
@@ -176,7 +176,7 @@ def answering_runs(s: Session, part: str | None = None, gripper: str | None = No
         chosen = ", ".join(x for x in (distance is not None and f"distance {distance:g}",
                                        rotations is not None and f"rotations {rotations}") if x)
         if stored and chosen:
-            have = "; ".join(sorted({describe_settings(r) for r, _, _ in stored}))
+            have = "; ".join(sorted({settings_text(r.settings, r.backend) for r, _, _ in stored}))
             raise NotFoundError(f"no stored run for {what or 'any part'} with {chosen}",
                                 hint=f"stored: {have}; 'gripdb runs' lists them")
         raise NotFoundError(f"no stored grasps for {what or 'any part'}",
