@@ -12,21 +12,37 @@ are laid out for the kept rows only, ``chunk`` at a time.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass
 
 import numpy as np
+import sqlalchemy as sa
 
 from .body import GripperBody
 from .errors import NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .poses import RestingPose, above_table, approach_angle_deg, pose_in_table
 from .records import Answer, Grasp, RunInfo, output_scale
+from .security import (
+    DEFAULT_ACCEL,
+    DEFAULT_FRICTION,
+    DEFAULT_GRIP_FORCE,
+    DEFAULT_MATERIAL,
+    MATERIALS,
+    MAX_ACCEL,
+    MassProperties,
+    check_positive,
+    in_pose,
+    lever_arm,
+    load_factor,
+    worst_case,
+)
 from .store import reads
 from .store.db import Store
 
-ORDERS = ("best", "pair", "width")
+ORDERS = ("best", "pair", "width", "security")
 
 #: rows laid out (and records made) at a time by a stream
 CHUNK = 10_000
@@ -37,7 +53,8 @@ def query(store: Store, part: str | None = None, gripper: str | None = None,
           registry=None, order: str = "best", include_colliding: bool = False,
           resting_pose: int | None = None, approach_cone: float | None = None, *,
           run: int | None = None, distance: float | None = None, rotations: int | None = None,
-          units: str = "mm") -> Answer:
+          units: str = "mm", min_security: float | None = None,
+          accel: float = DEFAULT_ACCEL) -> Answer:
     """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`: the
     newest run of each part's current version × gripper, or the run ``run``, or the newest
     with grid step ``distance`` / ``rotations``), as :class:`~gripdb.records.Grasp` records
@@ -56,10 +73,17 @@ def query(store: Store, part: str | None = None, gripper: str | None = None,
     their sweep, palm; the pads for a gripper without a body) stays above the table with
     the part in its pose K, and adds ``pose_table`` (the grasp pose in the table's frame);
     ``approach_cone`` then keeps those whose approach is within that many degrees of
-    straight down.  :func:`iter_query` gives the same records as a stream."""
+    straight down.  :func:`iter_query` gives the same records as a stream.
+
+    Every record has its grasp security (:mod:`gripdb.security`) for the part's weight
+    times ``accel`` (g): with the load in its worst direction, or, with ``resting_pose``,
+    with gravity as in that pose.  ``order="security"`` puts the most secure first (ties:
+    the larger twist margin, then the better overlap); ``min_security`` keeps those at
+    least that secure (grasps with no security never pass it)."""
     with iter_query(store, part, gripper, min_overlap, limit, filters, registry, order,
                     include_colliding, resting_pose, approach_cone, run=run, distance=distance,
-                    rotations=rotations, units=units) as stream:
+                    rotations=rotations, units=units, min_security=min_security,
+                    accel=accel) as stream:
         return Answer(list(stream), stream.runs, stream.units)
 
 
@@ -69,6 +93,7 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
                resting_pose: int | None = None, approach_cone: float | None = None, *,
                run: int | None = None, distance: float | None = None,
                rotations: int | None = None, units: str = "mm",
+               min_security: float | None = None, accel: float = DEFAULT_ACCEL,
                chunk: int = CHUNK) -> GraspStream:
     """The grasps :func:`query` answers, as a :class:`GraspStream`: records in the same
     order, made ``chunk`` at a time, so memory stays bounded whatever the answer's size.
@@ -94,6 +119,9 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
                                 field="approach_cone")
     if resting_pose is not None and resting_pose < 0:
         raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
+    accel = check_positive(accel, "the acceleration factor", MAX_ACCEL, " g", "accel")
+    if min_security is not None:
+        min_security = check_min_security(min_security)
     stack = ExitStack()
     s = stack.enter_context(store.read())
     try:
@@ -110,8 +138,11 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
                 in_python.append((f, value))
             else:
                 where.append(clause)
+        basis = {a.run.id: security_basis(a, accel, resting_pose) for a in runs}
+        if min_security is not None and resting_pose is None:
+            where.append(_security_sql(basis)[0] >= min_security)
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
-                             resting_pose, approach_cone)
+                             resting_pose, approach_cone, basis, min_security)
         if in_python or resting_pose is not None:
             stream._select(in_python)
         return stream
@@ -137,10 +168,59 @@ def _active_filters(registry, min_overlap, filters: dict | None) -> list:
             for name, value in {"min-overlap": min_overlap, **given}.items()]
 
 
+def check_min_security(value) -> float:
+    """A ``min_security`` as a float >= 0, else a one-line SettingsError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise SettingsError(f"the minimum security must be a number, got {value!r}",
+                            field="min_security") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise SettingsError(f"the minimum security must be >= 0, got {value!r}", field="min_security")
+    return v
+
+
+def security_basis(a: reads.Answering, accel: float, resting_pose: int | None) -> dict:
+    """What a run's grasp security rests on (``RunInfo.security``), with ``k`` =
+    μF/(m·a) (:func:`gripdb.security.load_factor`); or ``{"reason": ...}``."""
+    mass = MassProperties.from_dict(a.part.mass)
+    if mass is None:
+        why = ("the part's mesh is not closed: it has no mass or centre of mass"
+               if a.part.mass else "the part was stored before gripdb computed mass properties: "
+               "ingest it again")
+        return {"reason": why}
+    if a.part.density is None:
+        density, material = MATERIALS[DEFAULT_MATERIAL][0], DEFAULT_MATERIAL + " (default)"
+    else:
+        density, material = a.part.density, a.part.material
+    force = DEFAULT_GRIP_FORCE if a.gripper.grip_force is None else a.gripper.grip_force
+    mu = DEFAULT_FRICTION if a.gripper.friction is None else a.gripper.friction
+    m = mass.mass_kg(density)
+    return {"mass_kg": m, "density": density, "material": material,
+            "center_mass": list(mass.center_mass), "grip_force": force, "friction": mu,
+            "accel": accel, "resting_pose": resting_pose, "k": load_factor(m, force, mu, accel)}
+
+
+def _security_sql(basis: dict[int, dict]):
+    """SQL for the worst-case security and twist security of a row: ``k`` of its run
+    times ``min(2, twist_lever)`` and times ``twist_lever`` (NULL without either)."""
+    g = reads.GraspRow
+    ks = {rid: b["k"] for rid, b in basis.items() if "k" in b}
+    if not ks:
+        return sa.null(), sa.null()
+    k = sa.case(ks, value=g.run_id, else_=sa.null())
+    lever = g.twist_lever
+    # (a NULL lever stays NULL: ``lever < 2`` is NULL then, and CASE would take its ELSE)
+    return k * sa.case((lever.is_(None), sa.null()), (lever < 2.0, lever), else_=2.0), k * lever
+
+
 #: ORDER BY of each ``order`` (ties: best first), as GraspRow attribute names
-def _order_by(order: str) -> list:
+def _order_by(order: str, basis: dict | None = None) -> list:
     g = reads.GraspRow
     best = [g.min_overlap.desc(), g.run_id, g.pair_idx, g.id]
+    if order == "security":
+        sec, twist = _security_sql(basis or {})
+        return [sec.desc().nulls_last(), twist.desc().nulls_last(), *best]
     if order == "width":
         return [g.width, *best]
     if order == "pair":
@@ -155,9 +235,12 @@ class GraspStream:
 
     def __init__(self, stack: ExitStack, session, runs: list[reads.Answering], units: str,
                  scale: float, where: list, order: str, limit: int | None, chunk: int,
-                 resting_pose: int | None, cone: float | None):
+                 resting_pose: int | None, cone: float | None, basis: dict | None = None,
+                 min_security: float | None = None):
         self._stack, self._s, self._answering = stack, session, runs
-        self.runs = [_run_info(a) for a in runs]
+        self._basis = basis or {}
+        self._min_security = min_security
+        self.runs = [_run_info(a, self._basis.get(a.run.id), scale) for a in runs]
         self.units, self._scale = units, scale
         self._where, self._order, self._limit, self._chunk = where, order, limit, chunk
         self._resting, self._cone = resting_pose, cone
@@ -187,17 +270,32 @@ class GraspStream:
                                   cols["reversed"][sel], cols["pair"][sel], cols["run"][sel]))]
         elif self._order == "width":
             sel = sel[np.argsort(cols["width"][sel], kind="stable")]
+        elif self._order == "security" and self._resting is None:
+            sec = self._worst(cols)
+            sel = sel[_by_security(sec["security"][sel], sec["twist"][sel])]
         cols = {k: v[sel] for k, v in cols.items()}
         if self._resting is not None:
-            # which rows keep the gripper above the table: laid out chunk by chunk, the
-            # poses dropped again (they are laid out once more for the rows returned)
-            ok = np.zeros(len(cols["id"]), dtype=bool)
-            for lo in range(0, len(ok), self._chunk):
+            # which rows keep the gripper above the table (and their security in the pose):
+            # laid out chunk by chunk, the poses dropped again (they are laid out once more
+            # for the rows returned)
+            n = len(cols["id"])
+            ok = np.zeros(n, dtype=bool)
+            sec, twist = np.full(n, np.nan), np.full(n, np.nan)
+            by_security = self._order == "security" or self._min_security is not None
+            for lo in range(0, n, self._chunk):
                 part = {k: v[lo:lo + self._chunk] for k, v in cols.items()}
-                ok[lo:lo + self._chunk] = self._layout(part)[2]
-                if self._limit is not None and ok.sum() >= self._limit:
+                _, _, ok_part, sec_part = self._layout(part)
+                ok[lo:lo + self._chunk] = ok_part
+                sec[lo:lo + self._chunk] = sec_part["security"]
+                twist[lo:lo + self._chunk] = sec_part["twist"]
+                if self._limit is not None and ok.sum() >= self._limit and not by_security:
                     break
-            cols = {k: v[ok] for k, v in cols.items()}
+            if self._min_security is not None:
+                ok &= sec >= self._min_security  # NaN (no security) never passes
+            idx = np.flatnonzero(ok)
+            if self._order == "security":
+                idx = idx[_by_security(sec[idx], twist[idx])]
+            cols = {k: v[idx] for k, v in cols.items()}
         if self._limit is not None:
             cols = {k: v[:self._limit] for k, v in cols.items()}
         self._cols = cols
@@ -205,6 +303,17 @@ class GraspStream:
 
     def _run_ids(self) -> list[int]:
         return [a.run.id for a in self._answering]
+
+    def _worst(self, cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Worst-case security of rows (NaN where unknown), run by run."""
+        out = {k: np.full(len(cols["id"]), np.nan) for k in ("security", "slip", "twist")}
+        for rid, b in self._basis.items():
+            rows = np.flatnonzero(cols["run"] == rid)
+            if "k" in b and len(rows):
+                got = worst_case(b["k"], cols["twist_lever"][rows])
+                for k, v in got.items():
+                    out[k][rows] = v
+        return out
 
     @property
     def count(self) -> int:
@@ -240,7 +349,8 @@ class GraspStream:
                 blocks = [self._best_of_each_run()]
             else:
                 blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._where,
-                                                  _order_by(self._order), self._limit, self._chunk)
+                                                  _order_by(self._order, self._basis),
+                                                  self._limit, self._chunk)
             for cols in blocks:
                 if len(cols["id"]):
                     yield _records(self._layout(cols), self._scale, self.units, arrays)
@@ -297,10 +407,12 @@ class GraspStream:
             got = self._run_cache[rid] = _RunLayout(a, reads.run_geometry(self._s, a), rest, body)
         return got
 
-    def _layout(self, g: dict[str, np.ndarray]) -> tuple[dict, list[_Group], np.ndarray]:
+    def _layout(self, g: dict[str, np.ndarray]) -> tuple[dict, list[_Group], np.ndarray, dict]:
         """Poses and contacts of the rows ``g``, by group; with a resting pose, which rows
-        keep the gripper above the table (and within the approach cone)."""
+        keep the gripper above the table (and within the approach cone); each row's
+        security (``security``, ``slip``, ``twist``, ``com_distance``; NaN where unknown)."""
         keep = np.ones(len(g["id"]), dtype=bool)
+        sec = {k: np.full(len(g["id"]), np.nan) for k in ("security", "slip", "twist", "com_distance")}
         groups: list[_Group] = []
         runs = g["run"]
         for rid in np.unique(runs).tolist():
@@ -328,17 +440,46 @@ class GraspStream:
                     if self._cone is not None:
                         ok &= approach_angle_deg(table[:, :3, 2], np.array([0.0, 0.0, -1.0])) <= self._cone + 1e-9
                     keep[sub] &= ok
+                self._security(sub, g, r, fr, sec)
                 base = {"run_id": rid, "part": a.name, "part_hash": a.part.content_hash,
                         "gripper": a.gripper.name, "pair": int(key[0]), "face_a": int(fa), "face_b": int(fb),
                         "brep_faces_a": geo.surfaces[fa].brep_faces, "brep_faces_b": geo.surfaces[fb].brep_faces}
-                groups.append(_Group(sub, base, fr, ca, cb, table))
-        return g, groups, keep
+                groups.append(_Group(sub, base, fr, ca, cb, table, geo.jaw_area_a, geo.jaw_area_b))
+        return g, groups, keep, sec
+
+    def _security(self, rows: np.ndarray, g: dict, r: _RunLayout, fr: dict, out: dict) -> None:
+        """The security of ``rows`` (one run and pair, laid out as ``fr``) into ``out``."""
+        b = self._basis.get(r.answering.run.id) or {}
+        if "k" not in b:
+            return
+        com = np.asarray(b["center_mass"], dtype=np.float64)
+        out["com_distance"][rows] = lever_arm(com, fr["origin"], fr["y"])
+        if r.rest is None:
+            got = worst_case(b["k"], g["twist_lever"][rows])
+        else:
+            got = in_pose(b["k"], r.rest.normal, com, fr["origin"], fr["y"],
+                          g["patch_r_a"][rows] + g["patch_r_b"][rows])
+        for k, v in got.items():
+            out[k][rows] = v
 
 
-def _run_info(a: reads.Answering) -> RunInfo:
+def _run_info(a: reads.Answering, basis: dict | None = None, scale: float = 1.0) -> RunInfo:
+    sec = None
+    if basis is not None:
+        sec = {k: v for k, v in basis.items() if k != "k"}
+        if "center_mass" in sec:
+            sec["center_mass"] = _rl(np.asarray(sec["center_mass"]) * scale)
     return RunInfo(run_id=a.run.id, part=a.name, part_hash=a.part.content_hash,
                    part_units=a.part.units, gripper=a.gripper.name, settings=a.run.settings,
-                   backend=a.run.backend, created_at=a.run.created_at.isoformat())
+                   backend=a.run.backend, created_at=a.run.created_at.isoformat(), security=sec)
+
+
+def _by_security(security: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    """The order of rows given best first, most secure first (ties: the larger twist
+    security), rows without security last; stable, so ties keep their order."""
+    s = np.where(np.isnan(security), -np.inf, security)
+    t = np.where(np.isnan(twist), -np.inf, twist)
+    return np.lexsort((np.arange(len(s)), -t, -s))
 
 
 @dataclass
@@ -370,6 +511,8 @@ class _Group:
     contact_a: np.ndarray
     contact_b: np.ndarray
     table: np.ndarray | None
+    jaw_area_a: float = 0.0
+    jaw_area_b: float = 0.0
 
 
 def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) -> np.ndarray:
@@ -385,7 +528,7 @@ def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False
     """The records (JSON dicts) of the kept rows, in their order; lengths times ``scale``
     (mm to the output ``units``); ``arrays``: the long fields as rows of rounded arrays."""
     big = _ra if arrays else _rl
-    g, groups, keep = layout
+    g, groups, keep, sec = layout
     order = np.flatnonzero(keep)
     out_index: dict[int, dict] = {}
     for grp in groups:
@@ -403,6 +546,10 @@ def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False
         oas, obs = _rl(g["overlap_a"][sub]), _rl(g["overlap_b"][sub])
         coll, ids = g["collision"][sub].tolist(), g["id"][sub].tolist()
         table = None if grp.table is None else big(_scaled_poses(grp.table[take], scale))
+        security = {k: _nl(v[sub]) for k, v in sec.items()}
+        security["com_distance"] = _nl(sec["com_distance"][sub] * scale)
+        pa = _patches(g, sub, "a", grp.jaw_area_a, scale)
+        pb = _patches(g, sub, "b", grp.jaw_area_b, scale)
         for j, i in enumerate(sub.tolist()):
             q = qs[j]
             d = {"grasp_id": ids[j], **grp.base, "x": xs[j], "y": ys[j], "angle_deg": angs[j],
@@ -410,11 +557,36 @@ def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False
                  "pose": pose[j], "position": origin[j],
                  "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
                  "contact_a": ca_l[j], "contact_b": cb_l[j],
-                 "collision_free": None if coll[j] < 0 else coll[j] == 0, "units": units}
+                 "collision_free": None if coll[j] < 0 else coll[j] == 0,
+                 "security": security["security"][j], "security_slip": security["slip"][j],
+                 "security_twist": security["twist"][j], "com_distance": security["com_distance"][j],
+                 "patch_a": pa[j], "patch_b": pb[j], "units": units}
             if table is not None:
                 d["pose_table"] = table[j]
             out_index[i] = d
     return [out_index[i] for i in order.tolist()]
+
+
+def _patches(g: dict, rows: np.ndarray, side: str, jaw_area: float, scale: float) -> list:
+    """The ``patch_a``/``patch_b`` dicts of ``rows`` (None where not stored), in the
+    output units: the area from the overlap (percent of the jaw's area)."""
+    r = g[f"patch_r_{side}"][rows]
+    area = _rl(g[f"overlap_{side}"][rows] / 100.0 * jaw_area * scale ** 2)
+    cu, cv = _nl(g[f"patch_cu_{side}"][rows] * scale), _nl(g[f"patch_cv_{side}"][rows] * scale)
+    j, rr = _nl(g[f"patch_j_{side}"][rows] * scale ** 4), _nl(r * scale)
+    known = np.isfinite(g[f"patch_j_{side}"][rows]).tolist()
+    return [{"area": area[n], "centroid": [cu[n], cv[n]], "polar_moment": j[n], "mean_radius": rr[n]}
+            if known[n] else None for n in range(len(known))]
+
+
+def _nl(a: np.ndarray) -> list:
+    """Values as a list, NaN as None; not rounded to decimals as lengths are (a polar
+    moment in m⁴ is 1e-8)."""
+    a = np.asarray(a, dtype=np.float64) + 0.0
+    ok = np.isfinite(a)
+    if ok.all():
+        return a.tolist()
+    return [v if k else None for v, k in zip(a.tolist(), ok.tolist(), strict=True)]
 
 
 def _scaled_poses(poses: np.ndarray, scale: float) -> np.ndarray:

@@ -24,12 +24,19 @@ from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
 from .mesh import Part, check_path, file_hash, load_part, part_name, shown_path, stores_float32
-from .pipeline import analyse_part, body_collisions, compute_grasps, placement_check
+from .pipeline import (
+    analyse_part,
+    body_collisions,
+    compute_grasps,
+    moments_backend,
+    placement_check,
+)
 from .plugins import Registry, get_registry
 from .pool import fork_map
 from .poses import PoseWarning, down_in_part, stable_poses
 from .records import Answer, Grasp, RunInfo
 from .results import PartGeometry, RunResult
+from .security import DEFAULT_ACCEL, density_of, mass_properties
 from .settings import AnalysisSettings, IngestPlan, RunSettings
 from .store import grippers as stored_grippers
 from .store import reads, repo
@@ -84,6 +91,8 @@ class _Prepared:
     registry: Registry
     #: the resource limits in force (read and checked once, before any part)
     limits: Limits
+    #: the backend computing the candidates' contact patches (None: none can)
+    moments: object = None
 
 
 def _plan(gripper: str | None, plan: IngestPlan | None, options: dict) -> IngestPlan:
@@ -106,7 +115,7 @@ def prepare(store: Store, plan: IngestPlan, registry: Registry | None = None) ->
     reason = be.unavailable_reason()
     if reason:
         raise SettingsError(f"backend {plan.backend!r} is unavailable: {reason}", field="backend")
-    return _Prepared(plan, grip, be, reg, limits)
+    return _Prepared(plan, grip, be, reg, limits, moments_backend(be, reg))
 
 
 def ingest(store: Store, path: str, gripper: str | None = None, *, plan: IngestPlan | None = None,
@@ -396,6 +405,8 @@ class _Computed:
     t0: float
     #: when the computation ended (a write may wait for others: that is not its time)
     t_done: float = 0.0
+    #: the part's mass properties, stored form (gripdb.security.MassProperties.as_dict)
+    mass: dict | None = None
 
 
 def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: float,
@@ -430,6 +441,10 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     # read what is stored already; no lock is held while computing
     geom, poses, new_poses, shared = None, None, None, None
     grip = prep.gripper
+    mass = mass_properties(part.vertices, part.faces, part.closed)
+    if mass is None:
+        rep.warnings.append("the mesh is not closed: no mass or centre of mass, so its grasps "
+                            "get no security")
     with store.read() as s:
         prow = repo.find_part(s, part.content_hash, part.units)
         arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
@@ -456,7 +471,8 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
                  if grip.body is not None else None)
         result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
                                 progress=progress, jobs=jobs, downs=downs, limits=prep.limits,
-                                contact_tol=part_contact_tol(part))
+                                contact_tol=part_contact_tol(part), moments=prep.moments,
+                                center_mass=None if mass is None else np.array(mass.center_mass))
     if grip.body is not None:
         t = time.perf_counter()
         mask = body_collisions(PartSolid.from_part(part), geom, grip, result.candidates)
@@ -469,7 +485,8 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             f"no face pair within the opening of gripper {grip.name!r} "
             f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
             f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
-    return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter())
+    return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter(),
+                     mass={"closed": False} if mass is None else mass.as_dict())
 
 
 def part_contact_tol(part: Part) -> float:
@@ -488,10 +505,11 @@ def _known(store: Store, prep: _Prepared, path: str, digest: str, units: str, na
     with store.read() as s:
         repoint = repo.check_name(repo.name_target(s, name), name, digest, units, plan.replace)
         done = None if plan.force else _stored_run(s, path, digest, prep, units, name)
+        restate = done is not None and repo.material_changes(repo.find_part(s, digest, units), plan)
     if done is None:
         return None
     done.seconds = time.perf_counter() - t0
-    return _Repoint(done, name, digest, units, t0) if repoint else done
+    return _Repoint(done, name, digest, units, t0) if repoint or restate else done
 
 
 @dataclass
@@ -556,6 +574,7 @@ def _write_name(store: Store, prep: _Prepared, c: _Repoint) -> IngestReport:
         before = repo.name_target(s, c.name)
         if repo.point_name(s, c.name, prow, prep.plan.replace) and before is not None:
             rep.status, rep.replaced_version = "made current", before.content_hash
+        _set_material(prow, prep.plan, rep)
     rep.seconds = time.perf_counter() - c.t0
     return rep
 
@@ -563,7 +582,10 @@ def _write_name(store: Store, prep: _Prepared, c: _Repoint) -> IngestReport:
 def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> IngestReport:
     rep, plan, result = c.rep, prep.plan, c.result
     with store.write() as s:
-        prow = repo.find_part(s, c.part.content_hash, c.part.units) or repo.add_part(s, c.part)
+        prow = repo.find_part(s, c.part.content_hash, c.part.units) or repo.add_part(s, c.part, c.mass)
+        if prow.mass is None:  # a part stored before gripdb computed mass properties
+            prow.mass = c.mass
+        _set_material(prow, plan, rep)
         before = repo.name_target(s, c.part.name)
         if repo.point_name(s, c.part.name, prow, plan.replace) and before is not None:
             rep.replaced_version = before.content_hash
@@ -597,6 +619,18 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
             rep.reachable = int((result.candidates["collision"] == 0).sum())
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def _set_material(prow, plan: IngestPlan, rep: IngestReport) -> None:
+    """The part version takes the density or material the plan gives (a note when it
+    changes a stored one); without either it keeps what it has."""
+    if not repo.material_changes(prow, plan):
+        return
+    density, material = density_of(plan.material, plan.density)
+    if prow.density is not None:
+        rep.warnings.append(f"density changed from {prow.density:g} to {density:g} g/cm³"
+                            + (f" ({material})" if material else ""))
+    prow.density, prow.material = density, material
 
 
 def resolve_gripper(store: Store | None, name: str, registry: Registry | None = None) -> Gripper:
@@ -727,7 +761,8 @@ class MoveItOptions:
 def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, min_overlap: float = 100.0,
                   units: str = "mm", include_colliding: bool = False, select: dict | None = None,
                   moveit: MoveItOptions | None = None, limit: int | None = None,
-                  order: str = "best") -> tuple[str, Answer]:
+                  order: str = "best", min_security: float | None = None,
+                  accel: float = DEFAULT_ACCEL) -> tuple[str, Answer]:
     """A part's grasps for one gripper as the text of an export: ``json`` (the query's
     JSON), ``csv`` (the query's CSV) or ``moveit`` (a YAML list of ROS 2
     ``moveit_msgs/msg/Grasp``, in metres whatever ``units``, :mod:`gripdb.moveit`)."""
@@ -738,7 +773,7 @@ def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, m
                             hint="use one of " + ", ".join(EXPORT_FORMATS))
     answer = query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit, order=order,
                    include_colliding=include_colliding, units="mm" if fmt == "moveit" else units,
-                   **(select or {}))
+                   min_security=min_security, accel=accel, **(select or {}))
     if fmt == "json":
         import json
 

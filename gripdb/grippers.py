@@ -19,6 +19,13 @@ import numpy as np
 from .body import GripperBody
 from .errors import InputError, SettingsError
 from .geometry import orient, signed_area
+from .security import (
+    DEFAULT_FRICTION,
+    DEFAULT_GRIP_FORCE,
+    MAX_FRICTION,
+    MAX_GRIP_FORCE,
+    check_positive,
+)
 
 #: ``source`` of the grippers a user added to the database (``gripdb gripper add``)
 USER_SOURCE = "user"
@@ -59,6 +66,12 @@ class Gripper:
     extra: dict = field(default_factory=dict)
     finger_mesh: str | None = None
     body: GripperBody | None = None
+    #: the grip force each finger presses with (N) and the pads' friction coefficient on
+    #: the part, for grasp security (None: :data:`gripdb.security.DEFAULT_GRIP_FORCE`,
+    #: ``DEFAULT_FRICTION``).  Not part of the definition or its hash: they change no
+    #: stored value, only the security a query computes
+    grip_force: float | None = None
+    friction: float | None = None
 
     def __post_init__(self):
         self.jaw_a = _check_jaw(self.name, self.jaw_a)
@@ -82,6 +95,18 @@ class Gripper:
             self.finger_mesh = str(self.finger_mesh)
         if self.body is not None and not isinstance(self.body, GripperBody):
             raise SettingsError(f"gripper {self.name!r}: body must be a GripperBody")
+        if self.grip_force is not None:
+            self.grip_force = check_positive(self.grip_force, f"gripper {self.name!r}: the grip force",
+                                             MAX_GRIP_FORCE, " N", "grip_force")
+        if self.friction is not None:
+            self.friction = check_positive(self.friction, f"gripper {self.name!r}: the friction coefficient",
+                                           MAX_FRICTION, "", "friction")
+
+    @property
+    def force_and_friction(self) -> tuple[float, float]:
+        """The grip force (N) and friction in use: the stated ones or the defaults."""
+        return (DEFAULT_GRIP_FORCE if self.grip_force is None else self.grip_force,
+                DEFAULT_FRICTION if self.friction is None else self.friction)
 
     @property
     def finger_b(self) -> np.ndarray:
@@ -265,7 +290,7 @@ def parse_vector(text: str, what: str = "--normal") -> np.ndarray:
 # --- a gripper file (TOML) ------------------------------------------------------------
 
 TOML_KEYS = {"description", "opening", "opening_min", "opening_max", "jaw_a", "jaw_b", "finger_mesh",
-             "body"}
+             "body", "grip_force", "friction"}
 #: keys of a gripper file's ``[body]`` table
 BODY_KEYS = {"finger", "palm", "clearance", "finger_width", "palm_width", "palm_thickness", "tcp",
              "finger_a_mesh", "finger_b_mesh", "palm_mesh", "mesh_opening", "mesh_units"}
@@ -314,6 +339,8 @@ def gripper_from_toml(name: str, path: str) -> Gripper:
         jaw_a = [[-10, -15], [10, -15], [10, 15], [-10, 15]]   # or: jaw_a = {rect = [20, 30]}
         jaw_b = {polygon = [[0, 0], [20, 0], [20, 8], [8, 8], [8, 30], [0, 30]]}  # optional
         finger_mesh = "finger.stl"         # optional, relative to this file
+        grip_force = 120                   # optional: N per finger (grasp security)
+        friction = 0.4                     # optional: pad friction coefficient
 
         [body]                             # optional: fingers and palm, for collisions
         finger = [10, 40]                  # thickness outward of the pad x length back, mm
@@ -362,6 +389,7 @@ def gripper_from_toml(name: str, path: str) -> Gripper:
             name, _toml_jaw(doc["jaw_a"], "jaw_a", path),
             None if doc.get("jaw_b") is None else _toml_jaw(doc["jaw_b"], "jaw_b", path),
             lo, hi, description=str(desc), finger_mesh=finger, body=body,
+            grip_force=doc.get("grip_force"), friction=doc.get("friction"),
         )
     except SettingsError as exc:
         raise InputError(exc.message, path=path, hint=exc.hint) from None
@@ -535,13 +563,14 @@ def is_user_source(source: str | None) -> bool:
 
 def user_gripper(name, jaw_a, jaw_b=None, opening_min=0.0, opening_max=200.0,
                  description: str = "", finger_mesh: str | None = None,
-                 body: GripperBody | None = None) -> Gripper:
+                 body: GripperBody | None = None, grip_force: float | None = None,
+                 friction: float | None = None) -> Gripper:
     """A gripper a user adds, its jaws rounded as the database keeps them (so its
     definition hash is the same before and after a round trip)."""
     check_name(name)
     g = Gripper(name=name, jaw_a=jaw_a, jaw_b=jaw_b, opening_min=opening_min,
                 opening_max=opening_max, source=USER_SOURCE, description=description,
-                finger_mesh=finger_mesh, body=body)
+                finger_mesh=finger_mesh, body=body, grip_force=grip_force, friction=friction)
     g.jaw_a = _canonical(g.jaw_a)
     if g.jaw_b is not None:
         g.jaw_b = _canonical(g.jaw_b)
@@ -581,5 +610,7 @@ def describe(g: Gripper, origin: str) -> dict:
         "symmetric": g.symmetric, "plugin": origin, "source": g.source,
         "description": g.description, "finger_mesh": g.finger_mesh,
         "body": None if g.body is None else g.body.definition(),
+        "grip_force": g.force_and_friction[0], "friction": g.force_and_friction[1],
+        "grip_stated": g.grip_force is not None or g.friction is not None,
         "definition_hash": g.definition_hash, "pads_hash": g.pads_hash,
     }

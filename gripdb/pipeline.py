@@ -28,6 +28,7 @@ from .placement import count_placements, estimate_placements, orientations, pair
 from .pool import fork_map
 from .poses import topdown_angles
 from .results import PairOutcome, PartGeometry, RunResult
+from .security import patch_columns
 from .settings import AnalysisSettings, RunSettings
 from .tolerances import CONTACT_TOL_FLOOR_MM, DEFAULT, Tolerances, jaw_allowance
 
@@ -188,7 +189,8 @@ def topdown_placements(frame_a: Frame, grid_placements: np.ndarray, settings: Ru
 def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarray,
                   jaw_b: np.ndarray, backend: ClippingBackend, settings: RunSettings,
                   suitable_overlap: float, allowance: tuple[float, float],
-                  downs: np.ndarray | None = None) -> PairOutcome:
+                  downs: np.ndarray | None = None, moments: ClippingBackend | None = None,
+                  center_mass: np.ndarray | None = None) -> PairOutcome:
     """Clip every potential placement of one pair: overlap on face A, then — where A
     reaches the storage floor — on face B at the same placement (the paper's counterpart).
 
@@ -199,7 +201,10 @@ def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarr
 
     With ``downs`` (resting poses' down directions), the top-down placements of
     :func:`topdown_placements` are clipped too and kept as candidates; the paper's
-    potential and suitable counts stay those of the grid."""
+    potential and suitable counts stay those of the grid.
+
+    ``moments`` (a backend with ``patch_moments``) adds the kept candidates' contact patches
+    and, with the part's ``center_mass``, their twist levers (:func:`gripdb.security.patch_columns`)."""
     job = pair_job(geom, pair, rev, settings)
     n_pot = len(job.placements)
     if n_pot == 0:
@@ -234,13 +239,18 @@ def evaluate_pair(geom: PartGeometry, pair: FacePair, rev: bool, jaw_a: np.ndarr
             "x": kp[:, 0], "y": kp[:, 1], "angle": kp[:, 2],
             "overlap_a": ov_a[keep], "overlap_b": ov_b[keep], "width": fr["width"],
         }
+        if moments is not None:
+            cols.update(patch_columns(moments.patch_moments(job.region_a, jaw_a, kp),
+                                      moments.patch_moments(job.region_b, jaw_b, kp),
+                                      fr["origin"], fr["y"], center_mass))
     return PairOutcome(pair.index, rev, n_pot, n_suit, n_all + len(sel), clip_t, cols)
 
 
 def _evaluate_in_worker(w: dict, k: int) -> PairOutcome:
     pair, rev = w["todo"][k]
     return evaluate_pair(w["geom"], pair, rev, w["jaw_a"], w["jaw_b"], w["backend"],
-                         w["settings"], w["suitable"], w["allowance"], w["downs"])
+                         w["settings"], w["suitable"], w["allowance"], w["downs"],
+                         w["moments"], w["center_mass"])
 
 
 def compute_grasps(
@@ -256,6 +266,8 @@ def compute_grasps(
     parallel_min: int = 20_000,
     downs: np.ndarray | None = None,
     contact_tol: float | None = None,
+    moments: ClippingBackend | None = None,
+    center_mass: np.ndarray | None = None,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
     both overlaps ≥ the storage floor.
@@ -269,7 +281,11 @@ def compute_grasps(
     ``contact_tol`` (mm) is how far an edge may be from the jaw's and still count as full
     contact: ``settings.contact_tol`` when given, else this (what the input's precision
     allows, :func:`gripdb.tolerances.default_contact_tol`), else the 1 µm floor.  The
-    result keeps the tolerance used (``contact_tol``)."""
+    result keeps the tolerance used (``contact_tol``).
+
+    ``moments``: the backend whose ``patch_moments`` gives the candidates' contact patches
+    (:func:`moments_backend`; None: none stored); ``center_mass`` (mm, the part's frame)
+    their twist levers (None for an open part)."""
     limits = limits or current_limits()
     n_placements = count_placements(geom, gripper, settings)
     if n_placements > limits.max_placements:
@@ -289,7 +305,8 @@ def compute_grasps(
     outcomes: list[PairOutcome] = []
     if jobs > 1 and len(todo) > 1 and n_placements >= parallel_min:
         work = dict(geom=geom, todo=todo, jaw_a=jaw_a, jaw_b=jaw_b, backend=backend,
-                    settings=settings, suitable=suitable_overlap, allowance=allowance, downs=downs)
+                    settings=settings, suitable=suitable_overlap, allowance=allowance, downs=downs,
+                    moments=moments, center_mass=center_mass)
         # largest pairs first; put back in their order afterwards
         sizes = [geom.surfaces[p.b if rev else p.a].area for p, rev in todo]
         order = sorted(range(len(todo)), key=lambda k: -sizes[k])
@@ -306,7 +323,7 @@ def compute_grasps(
             if progress is not None:
                 progress(n_done, len(todo))
             outcomes.append(evaluate_pair(geom, pair, rev, jaw_a, jaw_b, backend, settings,
-                                          suitable_overlap, allowance, downs))
+                                          suitable_overlap, allowance, downs, moments, center_mass))
     if progress is not None:
         progress(len(todo), len(todo))
     res = RunResult.gather(outcomes)
@@ -345,3 +362,35 @@ def body_collisions(solid: PartSolid, geom: PartGeometry, gripper: Gripper,
         out[rows] = collision_mask(solid, frame_a, normal_b, offset_b, pl, gripper.jaw_a,
                                    gripper.finger_b, gripper.body, gripper.opening_max, tol=tol)
     return out
+
+
+def has_patch_moments(backend) -> bool:
+    """Whether ``backend`` computes contact-patch moments: it has ``patch_moments`` and a
+    call on a unit square gives its 7 moments (a backend without polygons, such as the
+    approximate OBB tree, says it has none)."""
+    fn = getattr(backend, "patch_moments", None)
+    if fn is None:
+        return False
+    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]])
+    region = Region(rings=[square])
+    region.triangles = np.array([[square[0], square[1], square[2]], [square[0], square[2], square[3]]])
+    try:
+        got = np.asarray(fn(region, square - 2.0, np.array([[2.0, 2.0, 0.0]])), dtype=np.float64)
+    except Exception:  # NotImplementedError, or a plugin's broken method: no patches
+        return False
+    return got.shape == (1, 7) and bool(np.isclose(got[0, 0], 16.0))
+
+
+def moments_backend(backend, registry):
+    """The backend that computes a run's contact patches: the run's own when it can
+    (:func:`has_patch_moments`), else the built-in ``fast`` one (exact: the same patches),
+    else None (no patches stored; the run's grasps then have no security)."""
+    if has_patch_moments(backend):
+        return backend
+    try:
+        fast = registry.get("backend", "fast")
+    except Exception:  # a registry without it: no patches rather than no run
+        return None
+    if fast.unavailable_reason() is None and has_patch_moments(fast):
+        return fast
+    return None

@@ -12,6 +12,12 @@ from dataclasses import dataclass, fields
 
 from .errors import SettingsError
 
+#: the contact patches' columns of a run's candidates (gripdb.security): centroid (u, v),
+#: polar second moment and mean radius about the closing axis on finger A's face and on
+#: finger B's, and the twist lever; NaN where not known (no moments, or an open part)
+PATCH_FIELDS = ("patch_cu_a", "patch_cv_a", "patch_j_a", "patch_r_a",
+                "patch_cu_b", "patch_cv_b", "patch_j_b", "patch_r_b", "twist_lever")
+
 #: output length units and their size in mm: CAD is mm, ROS is m
 OUTPUT_UNITS = {"mm": 1.0, "m": 1000.0}
 
@@ -65,6 +71,19 @@ class Grasp(Mapping):
     contact_a: list
     contact_b: list
     collision_free: bool | None
+    #: grasp security (gripdb.security): the smaller of the slip and twist capacity/load
+    #: ratios (>= 1 holds), each of them, and the distance (in ``units``) from the part's
+    #: centre of mass to the closing axis; None for an open part or a grasp stored before
+    #: gripdb kept contact patches
+    security: float | None = None
+    security_slip: float | None = None
+    security_twist: float | None = None
+    com_distance: float | None = None
+    #: the contact patch on finger A's face and on finger B's: ``area``, ``centroid``
+    #: ``[u, v]`` (along the grasp frame's x and z from the closing axis), ``polar_moment``
+    #: (second moment about the closing axis) and ``mean_radius`` (mean distance to it)
+    patch_a: dict | None = None
+    patch_b: dict | None = None
     units: str = "mm"
     pose_table: list | None = None
 
@@ -108,11 +127,17 @@ class RunInfo:
     settings: dict
     backend: str
     created_at: str
+    #: what the run's grasp security rests on: ``mass_kg``, ``density`` (g/cm³),
+    #: ``material``, ``center_mass`` (part frame, the answer's units), ``grip_force`` (N),
+    #: ``friction``, ``accel`` (g) and ``resting_pose``; or ``{"reason": ...}`` when the run
+    #: has none (an open part, grasps stored before gripdb kept contact patches)
+    security: dict | None = None
 
     def to_dict(self) -> dict:
         return {"run_id": self.run_id, "part": self.part, "part_hash": self.part_hash,
                 "part_units": self.part_units, "gripper": self.gripper,
-                "settings": self.settings, "backend": self.backend, "created_at": self.created_at}
+                "settings": self.settings, "backend": self.backend, "created_at": self.created_at,
+                "security": self.security}
 
     def describe(self) -> str:
         return (f"run {self.run_id}: part {self.part} ({self.part_hash[:12]}) with {self.gripper}, "
@@ -137,7 +162,13 @@ class Answer(list):
 #: the CSV columns of a grasp record
 CSV_COLUMNS = ["grasp_id", "run_id", "part", "part_hash", "gripper", "pair", "face_a", "face_b", "x", "y",
                "angle_deg", "overlap_a", "overlap_b", "width", "px", "py", "pz", "qx", "qy", "qz", "qw",
-               "collision_free", "units"]
+               "collision_free", "security", "security_slip", "security_twist", "com_distance",
+               "patch_area_a", "patch_mean_radius_a", "patch_area_b", "patch_mean_radius_b", "units"]
+
+
+def _patch_csv(patch: dict | None) -> tuple:
+    return ("", "") if patch is None else (patch["area"], "" if patch["mean_radius"] is None
+                                           else patch["mean_radius"])
 
 
 def grasps_csv(grasps) -> str:
@@ -160,6 +191,9 @@ def csv_chunks(blocks) -> Iterator[tuple[str, int]]:
                         g["face_a"], g["face_b"], g["x"], g["y"], g["angle_deg"], g["overlap_a"],
                         g["overlap_b"], g["width"], px, py, pz, o["x"], o["y"], o["z"], o["w"],
                         "" if g.get("collision_free") is None else str(g["collision_free"]).lower(),
+                        *("" if g.get(k) is None else g[k]
+                          for k in ("security", "security_slip", "security_twist", "com_distance")),
+                        *_patch_csv(g.get("patch_a")), *_patch_csv(g.get("patch_b")),
                         g["units"]])
             n += 1
         yield buf.getvalue(), n

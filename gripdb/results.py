@@ -12,6 +12,7 @@ from .contours import Frame
 from .faces import PlanarFace, Surface
 from .geometry import Region
 from .pairs import FacePair
+from .records import PATCH_FIELDS
 
 #: the columns of a run's candidates, one entry per stored grasp
 CANDIDATE_FIELDS = ("pair", "reversed", "x", "y", "angle", "overlap_a", "overlap_b", "width")
@@ -65,7 +66,7 @@ class RunResult:
     def gather(cls, outcomes: list[PairOutcome]) -> RunResult:
         """The run's result from its pairs' outcomes, in their order."""
         res = cls(candidates={}, pairs_used=[])
-        cols: dict[str, list] = {k: [] for k in CANDIDATE_FIELDS}
+        cols: dict[str, list] = {k: [] for k in CANDIDATE_FIELDS + PATCH_FIELDS}
         for o in outcomes:
             if o.pair not in res.pairs_used:
                 res.pairs_used.append(o.pair)
@@ -76,7 +77,10 @@ class RunResult:
             res.per_pair.append({"pair": o.pair, "reversed": o.reversed, "potential": o.potential,
                                  "suitable": o.suitable})
             if o.columns is not None:
+                n = len(o.columns["x"])
                 for k in CANDIDATE_FIELDS:
                     cols[k].append(o.columns[k])
+                for k in PATCH_FIELDS:
+                    cols[k].append(o.columns.get(k, np.full(n, np.nan)))
         res.candidates = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()}
         return res

@@ -15,6 +15,7 @@ import math
 from dataclasses import asdict, dataclass, field
 
 from .errors import SettingsError
+from .security import density_of
 from .tolerances import DEFAULT, Tolerances
 
 #: length units a mesh file may be in, and their size in mm
@@ -126,6 +127,10 @@ class IngestPlan:
     chord_tol: float = 0.01
     #: STEP: one part for the whole file, not one per solid
     merge: bool = False
+    #: the part's density in g/cm³, or a material of :data:`gripdb.security.MATERIALS`
+    #: (for grasp security); None: keep what is stored (the default material if nothing)
+    density: float | None = None
+    material: str | None = None
 
     def validate(self) -> None:
         """Raise :class:`~gripdb.errors.SettingsError` (naming its field) for anything off."""
@@ -145,3 +150,5 @@ class IngestPlan:
                                 field="chord_tol")
         if not (isinstance(self.jobs, int) and self.jobs >= 1):
             raise SettingsError(f"the number of processes must be >= 1, got {self.jobs}", field="jobs")
+        if self.density is not None or self.material is not None:
+            density_of(self.material, self.density)

@@ -26,6 +26,7 @@ from .output import (
     note,
     print_grippers,
     run_options,
+    security_options,
     tol_text,
     write_grasps,
 )
@@ -134,10 +135,15 @@ def make_cli() -> click.Group:
                        "(a LocalCluster of --jobs processes unless --scheduler).")
     @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
                   help="An existing Dask scheduler to compute the parts on (implies --executor dask).")
+    @click.option("--density", type=float, default=None, metavar="G_PER_CM3",
+                  help="The parts' density, for grasp security [default: kept; steel, 7.85, if none].")
+    @click.option("--material", default=None,
+                  help="The parts' material instead of a density (see 'gripdb materials').")
     @format_option("table", "json")
     @click.pass_obj
     def ingest(obj: Context, parts, gripper, distance, rotations, store_min_overlap, contact_tol, backend, units,
-               chord_tol, merge, force, name, replace, jobs, manifest, executor, scheduler, fmt):
+               chord_tol, merge, force, name, replace, jobs, manifest, executor, scheduler, density, material,
+               fmt):
         """Compute and store the grasp sets of PARTS (files, folders, patterns) or of a
         catalogue (--manifest), on this machine or on Dask workers (--executor dask).
 
@@ -162,7 +168,7 @@ def make_cli() -> click.Group:
             err(one_line(exc))
         plan = IngestPlan(gripper=gripper or "", backend=backend, units=units, force=force, jobs=jobs,
                           name=name, replace=replace,
-                          chord_tol=chord_tol, merge=merge,
+                          chord_tol=chord_tol, merge=merge, density=density, material=material,
                           run=RunSettings(distance=distance, rotations=rotations,
                                           store_min_overlap=store_min_overlap, contact_tol=contact_tol))
         reports, failed = {}, []
@@ -244,9 +250,12 @@ def make_cli() -> click.Group:
     @click.option("--spacing", type=float, default=None, callback=positive_length, help="Minimum distance between grasp centres of one pair (mm).")
     @click.option("--rotations-per-point", type=int, default=None, callback=positive_count, help="At most N grasps at one centre.")
     @click.option("--max-points", type=int, default=None, callback=positive_count, help="At most N grasps per face pair.")
-    @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
-                  help="Sort the kept grasps: best overlap first, by face pair and position, or narrowest first.")
+    @click.option("--order", type=click.Choice(["best", "pair", "width", "security"]), default="best",
+                  show_default=True,
+                  help="Sort the kept grasps: best overlap first, by face pair and position, narrowest "
+                       "first, or most secure first (ties: twist margin, then overlap).")
     @click.option("--limit", type=int, default=None, callback=positive_count, help="At most N grasps in all.")
+    @security_options
     @run_options
     @click.option("--units", type=click.Choice(["mm", "m"]), default="mm", show_default=True,
                   help="Units of positions, contacts and widths in the output.")
@@ -259,7 +268,8 @@ def make_cli() -> click.Group:
     @format_option("table", "json", "jsonl", "csv")
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
-              limit, run, distance, rotations, units, include_colliding, resting_pose, approach_cone, fmt):
+              limit, min_security, accel, run, distance, rotations, units, include_colliding, resting_pose,
+              approach_cone, fmt):
         """Grasps from the database, best first (no geometry is recomputed).
 
         By default the newest run of each part's current version answers; --run or
@@ -273,12 +283,13 @@ def make_cli() -> click.Group:
                      "max-points": max_points},
             order=order, include_colliding=include_colliding, resting_pose=resting_pose,
             approach_cone=approach_cone, run=run, distance=distance, rotations=rotations, units=units,
+            min_security=min_security, accel=accel,
         )
         if fmt == "table":
             grasps = query(obj.reader, **options)
             click.echo(render_table(grasps, ["grasp_id", "part", "gripper", "pair", "face_a", "face_b", "x",
                                              "y", "angle_deg", "overlap_a", "overlap_b", "width",
-                                             "collision_free"]))
+                                             "collision_free", "security"]))
             count = len(grasps)
         else:
             # json, jsonl and csv are written as the records come, a chunk at a time
@@ -286,6 +297,17 @@ def make_cli() -> click.Group:
                 count = write_grasps(fmt, grasps, lambda text: click.echo(text, nl=False))
         if not obj.quiet and fmt != "json":
             note(answered_by(grasps, count))
+
+    @cli.command()
+    @format_option("table", "json", "csv")
+    def materials(fmt):
+        """The materials --material names, with their densities (g/cm³): typical handbook
+        values; the default (steel) is the heaviest common one, so security errs low."""
+        from ..security import DEFAULT_MATERIAL, MATERIALS
+
+        rows = [{"material": k, "density": d, "what": w + (" (default)" if k == DEFAULT_MATERIAL else "")}
+                for k, (d, w) in sorted(MATERIALS.items()) if k != "aluminum"]
+        emit(fmt, {"materials": rows, "default": DEFAULT_MATERIAL}, rows, ["material", "density", "what"])
 
     @cli.command()
     @click.argument("part")

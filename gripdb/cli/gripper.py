@@ -54,6 +54,10 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--palm-mesh", type=click.Path(dir_okay=False), default=None, help="Body: the palm as a mesh.")
     @click.option("--mesh-opening", type=float, default=None, help="The opening at which the finger meshes are given, mm.")
     @click.option("--description", default=None, help="A line about the gripper.")
+    @click.option("--grip-force", type=float, default=None, metavar="N",
+                  help="Grip force per finger in N, for grasp security [default: 100].")
+    @click.option("--friction", type=float, default=None, metavar="MU",
+                  help="Pad friction coefficient on the part, for grasp security [default: 0.3].")
     @click.option("--replace", is_flag=True, help="Replace a user gripper of this name with a different definition.")
     @click.option("--cascade", is_flag=True,
                   help="With --replace: also delete the stored runs (and grasps) of the old definition.")
@@ -61,7 +65,8 @@ def add_commands(cli: click.Group) -> None:
     @click.pass_obj
     def add(obj, name, rect, polygon, polygon_b, from_file, from_mesh, normal, units, opening,
             finger_mesh, finger, palm, clearance, finger_width, palm_width, finger_mesh_a,
-            finger_mesh_b, palm_mesh, mesh_opening, description, replace, cascade, fmt):
+            finger_mesh_b, palm_mesh, mesh_opening, description, grip_force, friction, replace,
+            cascade, fmt):
         """Store gripper NAME in the database (source "user").
 
         Give the jaw as --rect, --polygon, --from (TOML) or --from-mesh.  Re-adding the same
@@ -110,7 +115,9 @@ def add_commands(cli: click.Group) -> None:
             g = G.user_gripper(name, g.jaw_a, g.jaw_b, lo, hi,
                                description=g.description if description is None else description,
                                finger_mesh=g.finger_mesh if finger_mesh is None else os.path.abspath(finger_mesh),
-                               body=g.body if body is None else body)
+                               body=g.body if body is None else body,
+                               grip_force=g.grip_force if grip_force is None else grip_force,
+                               friction=g.friction if friction is None else friction)
         else:
             if from_mesh is not None:
                 jm = G.jaw_from_mesh(from_mesh, None if normal is None else G.parse_vector(normal),
@@ -126,7 +133,7 @@ def add_commands(cli: click.Group) -> None:
             lo, hi = (0.0, 200.0) if opening is None else G.parse_opening(opening)
             g = G.user_gripper(name, jaw_a, jaw_b, lo, hi, description=description or "",
                                finger_mesh=None if finger_mesh is None else os.path.abspath(finger_mesh),
-                               body=body)
+                               body=body, grip_force=grip_force, friction=friction)
         if not obj.quiet:
             for n in notes:
                 note(f"note: {n}")
@@ -139,6 +146,7 @@ def add_commands(cli: click.Group) -> None:
             click.echo(f"{status}: gripper {name!r}, jaw area {d['jaw_a_area']:g} mm²"
                        + ("" if g.symmetric else f" / {d['jaw_b_area']:g} mm² (finger B)")
                        + f", opening {g.opening_min:g}..{g.opening_max:g} mm"
+                       + f", grip {d['grip_force']:g} N, friction {d['friction']:g}"
                        + ("" if g.body is None else
                           f", body: fingers {g.body.finger_thickness:g} x {g.body.finger_length:g} mm, "
                           f"palm {g.body.palm_depth:g} mm, clearance {g.body.clearance:g} mm"))
@@ -156,8 +164,12 @@ def add_commands(cli: click.Group) -> None:
             echo_json(d)
             return
         for k in ("name", "plugin", "source", "description", "opening_min", "opening_max",
-                  "symmetric", "jaw_a_area", "jaw_b_area", "finger_mesh", "definition_hash", "runs"):
-            click.echo(f"{k:16} {'' if d[k] is None else d[k]}")
+                  "symmetric", "jaw_a_area", "jaw_b_area", "finger_mesh", "grip_force", "friction",
+                  "definition_hash", "runs"):
+            v = d[k]
+            if k in ("grip_force", "friction") and not d["grip_stated"]:
+                v = f"{v:g} (default)"
+            click.echo(f"{k:16} {'' if v is None else v}")
         click.echo(f"{'jaw_a':16} " + " ".join(f"{u:g},{v:g}" for u, v in d["jaw_a"]))
         if d["jaw_b"] is not None:
             click.echo(f"{'jaw_b':16} " + " ".join(f"{u:g},{v:g}" for u, v in d["jaw_b"]))

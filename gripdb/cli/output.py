@@ -14,7 +14,7 @@ from ..records import csv_chunks, grasps_csv
 from ..tables import printable, render_table
 
 __all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers", "answered_by",
-           "run_options", "write_grasps", "Progress", "err", "note", "flag_for", "tol_text"]
+           "run_options", "security_options", "write_grasps", "Progress", "err", "note", "flag_for", "tol_text"]
 
 
 def format_option(*choices: str):
@@ -31,6 +31,14 @@ def run_options(f):
                      help="Answer from the newest run with this grid step (mm).")(f)
     return click.option("--run", type=click.IntRange(min=1), default=None, metavar="ID",
                         help="Answer from this run ('gripdb runs' lists them).")(f)
+
+
+def security_options(f):
+    """``--min-security`` and ``--accel``: grasp security (docs/design.md, "Grasp security")."""
+    f = click.option("--accel", type=float, default=2.0, show_default=True, metavar="G",
+                     help="Security against the part's weight times this (robot motion).")(f)
+    return click.option("--min-security", type=float, default=None, metavar="S",
+                        help="Only grasps whose security is at least S (1 holds, with no margin).")(f)
 
 
 def echo_json(obj) -> None:

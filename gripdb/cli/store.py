@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from .checks import positive_count
-from .output import answered_by, emit, format_option, note, run_options, tol_text
+from .output import answered_by, emit, format_option, note, run_options, security_options, tol_text
 
 
 def add_commands(cli: click.Group) -> None:
@@ -13,9 +13,10 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--part", "-p", required=True, help="Part name (or content hash).")
     @click.option("--gripper", "-g", required=True, help="Gripper name.")
     @click.option("--min-overlap", type=float, default=100.0, show_default=True)
-    @click.option("--order", type=click.Choice(["best", "pair", "width"]), default="best", show_default=True,
-                  help="Sort as query does.")
+    @click.option("--order", type=click.Choice(["best", "pair", "width", "security"]), default="best",
+                  show_default=True, help="Sort as query does.")
     @click.option("--limit", type=int, default=None, callback=positive_count, help="The first N grasps only.")
+    @security_options
     @click.option("--include-colliding", is_flag=True,
                   help="For a gripper with a body: also the grasps where the body meets the part.")
     @run_options
@@ -39,7 +40,8 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--retreat", type=click.FloatRange(min=0), default=100.0, show_default=True,
                   help="moveit: post-grasp retreat distance (mm); the minimum is half of it.")
     @click.pass_obj
-    def export(obj, part, gripper, min_overlap, order, limit, include_colliding, run, distance, rotations, units, fmt,
+    def export(obj, part, gripper, min_overlap, order, limit, min_security, accel, include_colliding, run, distance,
+               rotations, units, fmt,
                output, part_frame, flange_frame, joints, joint_scale, joint_offset, approach, retreat):
         """Write a part's grasps for one gripper to a file: the query's JSON or CSV, or
         MoveIt grasps (a YAML list of ROS 2 moveit_msgs/msg/Grasp, metres)."""
@@ -60,7 +62,7 @@ def add_commands(cli: click.Group) -> None:
                                retreat=retreat)
         text, grasps = api.export_grasps(
             obj.reader, part, gripper, fmt, min_overlap=min_overlap, units=units, limit=limit, order=order,
-            include_colliding=include_colliding,
+            include_colliding=include_colliding, min_security=min_security, accel=accel,
             select={"run": run, "distance": distance, "rotations": rotations}, moveit=mo)
         if output == "-":
             click.echo(text, nl=False)

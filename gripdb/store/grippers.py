@@ -27,7 +27,8 @@ def gripper_from_row(row) -> Gripper:
                 opening_min=row.opening_min, opening_max=row.opening_max,
                 source=USER_SOURCE if is_user_source(row.source) else row.source,
                 description=extra.get("description", ""), finger_mesh=extra.get("finger_mesh"),
-                body=None if row.body is None else GripperBody.from_definition(row.body))
+                body=None if row.body is None else GripperBody.from_definition(row.body),
+                grip_force=row.grip_force, friction=row.friction)
     return g
 
 
@@ -54,7 +55,8 @@ def resolve(store, name: str, registry=None) -> Gripper:
 
 def add_user_gripper(store, g: Gripper, replace: bool = False, cascade: bool = False,
                      registry=None) -> str:
-    """Store user gripper ``g``; returns ``added``, ``unchanged`` or ``replaced``.
+    """Store user gripper ``g``; returns ``added``, ``unchanged``, ``updated`` (the same
+    definition with a new grip force or friction) or ``replaced``.
 
     Refused: a name a built-in or plugin gripper has; a name a non-user row has (a
     plugin's gripper that was used in a run); a definition another gripper already has
@@ -80,8 +82,11 @@ def add_user_gripper(store, g: Gripper, replace: bool = False, cascade: bool = F
         if foreign:
             raise SettingsError(f"a gripper named {g.name!r} from {foreign[0].source!r} is stored with runs",
                                 hint="pick another name")
-        if same is not None:
-            return "unchanged"  # the very definition under this name: nothing to do
+        if same is not None:  # the very definition under this name: at most new grip values
+            if (same.grip_force, same.friction) == (g.grip_force, g.friction):
+                return "unchanged"
+            same.grip_force, same.friction = g.grip_force, g.friction
+            return "updated"
         if others and not replace:
             raise SettingsError(f"user gripper {g.name!r} exists with a different definition",
                                 hint="ask to replace it", field="replace")
@@ -135,6 +140,7 @@ def _describe_row(row) -> dict:
         return {"name": row.name, "opening_min": None, "opening_max": None, "jaw_a": None,
                 "jaw_b": None, "jaw_a_area": None, "jaw_b_area": None, "symmetric": None,
                 "plugin": "database", "source": USER_SOURCE, "finger_mesh": None, "body": None,
+                "grip_force": None, "friction": None, "grip_stated": None,
                 "description": f"unusable: {why} (remove it: 'gripdb gripper remove {row.name}')",
                 "definition_hash": row.definition_hash, "pads_hash": None}
 

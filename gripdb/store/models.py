@@ -36,7 +36,7 @@ def _now() -> dt.datetime:
 #: the alembic revision these models are (``tests/test_store.py`` holds it to the newest
 #: migration): a read compares the database's ``alembic_version`` with it in one select,
 #: without loading alembic
-SCHEMA_REVISION = "0008"
+SCHEMA_REVISION = "0009"
 
 
 class Base(DeclarativeBase):
@@ -57,6 +57,12 @@ class PartRow(Base):
     bounds: Mapped[list] = mapped_column(JSON)
     #: the cleaned mesh in mm (numpy .npz: vertices, faces), so stored faces can be reused
     mesh: Mapped[bytes] = mapped_column(LargeBinary)
+    #: volume, centre of mass and inertia per unit density (gripdb.security.MassProperties
+    #: .as_dict); ``{"closed": false}`` for an open mesh; NULL: not computed yet
+    mass: Mapped[dict | None] = mapped_column(JSON(none_as_null=True), nullable=True)
+    #: g/cm³ and the material named at ingest; NULL: the default material
+    density: Mapped[float | None] = mapped_column(Float, nullable=True)
+    material: Mapped[str | None] = mapped_column(String(32), nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
 
 
@@ -149,6 +155,10 @@ class GripperRow(Base):
     body: Mapped[dict | None] = mapped_column(JSON(none_as_null=True), nullable=True)
     #: the hash of the pads and openings alone: grippers that share it share overlaps
     pads_hash: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
+    #: grip force (N) and pad friction coefficient, as the gripper's definition states
+    #: them now (not part of its hash: they change no stored value); NULL: the defaults
+    grip_force: Mapped[float | None] = mapped_column(Float, nullable=True)
+    friction: Mapped[float | None] = mapped_column(Float, nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=_now)
 
 
@@ -214,6 +224,20 @@ class GraspRow(Base):
     #: for a gripper with a body: 0 when the body meets nothing, else which volumes meet
     #: the part (1 finger A, 2 finger B, 4 palm); NULL for a gripper without a body
     collision: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    #: the contact patch on finger A's face and on finger B's (gripdb.security): centroid
+    #: (u, v) in the jaw frame (mm), polar second moment about the closing axis (mm⁴) and
+    #: mean distance to it (mm); NULL for grasps stored before migration 0009
+    patch_cu_a: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_cv_a: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_j_a: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_r_a: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_cu_b: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_cv_b: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_j_b: Mapped[float | None] = mapped_column(Float, nullable=True)
+    patch_r_b: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: (r̄_A + r̄_B) / (distance from the centre of mass to the closing axis): security is
+    #: μF/(m·a) × min(2, twist_lever); NULL for an open part (no centre of mass)
+    twist_lever: Mapped[float | None] = mapped_column(Float, nullable=True)
 
 
 #: a query's best-first order as it is (ORDER BY ... LIMIT reads only the rows it returns)

@@ -18,7 +18,8 @@ from sqlalchemy.orm import Session
 from ..contours import Frame
 from ..errors import NotFoundError, SettingsError
 from ..filters import MinOverlap, OverlapThreshold
-from ..records import settings_text
+from ..geometry import signed_area
+from ..records import PATCH_FIELDS, settings_text
 from ..tolerances import DEFAULT, jaw_allowance
 from .models import (
     AnalysisRow,
@@ -253,7 +254,7 @@ def min_overlap_clause(runs: list[Answering], min_overlap: float):
 
 #: the grasp columns a query reads, in this order
 GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overlap_a",
-                 "overlap_b", "min_overlap", "width", "collision")
+                 "overlap_b", "min_overlap", "width", "collision", *PATCH_FIELDS)
 
 
 #: the dtype of each of :data:`GRASP_COLUMNS` (the others are float64)
@@ -263,8 +264,10 @@ _INT_COLUMNS = {"id": np.int64, "run": np.int64, "pair": np.int64, "reversed": b
 
 def _grasp_select(run_ids: list[int], where=()):
     g = GraspRow
+    # a patch column's NULL (not known) reads as NaN
     return (sa.select(g.id, g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a,
-                      g.overlap_b, g.min_overlap, g.width, sa.func.coalesce(g.collision, -1))
+                      g.overlap_b, g.min_overlap, g.width, sa.func.coalesce(g.collision, -1),
+                      *(getattr(g, k) for k in PATCH_FIELDS))
             .where(g.run_id.in_(run_ids), *where))
 
 
@@ -275,6 +278,7 @@ def _best_first():
 
 def _as_columns(rows) -> dict[str, np.ndarray]:
     # tuples: numpy probing each Row for the array protocol is slow
+    # (None, a NULL patch column, becomes NaN)
     a = np.array(list(map(tuple, rows)), dtype=np.float64).reshape(-1, len(GRASP_COLUMNS))
     return {k: a[:, i].astype(_INT_COLUMNS.get(k, np.float64)) for i, k in enumerate(GRASP_COLUMNS)}
 
@@ -348,6 +352,14 @@ class RunGeometry:
 
     def frame(self, surface: int) -> Frame:
         return Frame.from_dict(self.surfaces[surface].frame)
+
+    @property
+    def jaw_area_a(self) -> float:
+        return float(signed_area(self.jaw_a))
+
+    @property
+    def jaw_area_b(self) -> float:
+        return float(signed_area(self.jaw_b))
 
 
 def run_geometry(s: Session, a: Answering) -> RunGeometry:

@@ -18,6 +18,7 @@ from ..geometry import Region
 from ..grippers import USER_SOURCE, Gripper, is_user_source
 from ..mesh import Part
 from ..pairs import FacePair
+from ..records import PATCH_FIELDS
 from ..results import PartGeometry, RunResult
 from ..settings import AnalysisSettings, RunSettings
 from .models import (
@@ -56,7 +57,9 @@ def find_part(s: Session, content_hash: str, units: str) -> PartRow | None:
     return s.scalar(sa.select(PartRow).where(PartRow.content_hash == content_hash, PartRow.units == units))
 
 
-def add_part(s: Session, part: Part) -> PartRow:
+def add_part(s: Session, part: Part, mass: dict | None = None) -> PartRow:
+    """A new part version; ``mass`` its mass properties' stored form
+    (:meth:`gripdb.security.MassProperties.as_dict`, ``{"closed": False}`` when open)."""
     row = PartRow(
         content_hash=part.content_hash,
         units=part.units,
@@ -65,10 +68,21 @@ def add_part(s: Session, part: Part) -> PartRow:
         triangle_count=len(part.faces),
         bounds=part.bounds.tolist(),
         mesh=_mesh_blob(part),
+        mass=mass,
     )
     s.add(row)
     s.flush()
     return row
+
+
+def material_changes(prow: PartRow | None, plan) -> bool:
+    """Whether an ingest plan's density or material differs from the part version's."""
+    if prow is None or (plan.density is None and plan.material is None):
+        return False
+    from ..security import density_of
+
+    density, material = density_of(plan.material, plan.density)
+    return (prow.density, prow.material) != (density, material)
 
 
 def name_target(s: Session, name: str) -> PartRow | None:
@@ -233,10 +247,15 @@ def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartG
 
 
 def gripper_row(s: Session, g: Gripper) -> GripperRow:
+    """The gripper's row (added when new); its grip force and friction are brought to what
+    the definition states now (they are not part of its hash)."""
     row = s.scalar(sa.select(GripperRow).where(GripperRow.definition_hash == g.definition_hash))
     if row is None:
         row = _gripper_row(g, g.source)
         s.add(row)
+        s.flush()
+    elif (row.grip_force, row.friction) != (g.grip_force, g.friction):
+        row.grip_force, row.friction = g.grip_force, g.friction
         s.flush()
     return row
 
@@ -246,7 +265,7 @@ def _gripper_row(g: Gripper, source: str) -> GripperRow:
     return GripperRow(
         name=g.name, definition_hash=g.definition_hash, jaw_a=d["jaw_a"], jaw_b=d["jaw_b"],
         opening_min=g.opening_min, opening_max=g.opening_max, source=source,
-        body=d.get("body"), pads_hash=g.pads_hash,
+        body=d.get("body"), pads_hash=g.pads_hash, grip_force=g.grip_force, friction=g.friction,
     )
 
 
@@ -287,6 +306,9 @@ def add_run(
             "collision": ([None] * n if "collision" not in c
                           else c["collision"].astype(int).tolist()),
         }
+        for k in PATCH_FIELDS:  # NaN (not known) is stored as NULL
+            v = np.asarray(c.get(k, np.full(n, np.nan)), dtype=np.float64)
+            cols[k] = np.where(np.isfinite(v), v, None).tolist()
         _bulk_insert(s, GraspRow.__tablename__, list(cols), list(zip(*cols.values(), strict=True)))
     return row
 
@@ -367,12 +389,15 @@ def run_candidates(s: Session, run: RunRow) -> RunResult:
     gave them (the columns of :data:`gripdb.results.CANDIDATE_FIELDS`)."""
     g = GraspRow.__table__.c
     rows = s.execute(
-        sa.select(g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a, g.overlap_b, g.width)
+        sa.select(g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a, g.overlap_b, g.width,
+                  *(g[k] for k in PATCH_FIELDS))
         .where(g.run_id == run.id).order_by(g.id)).all()
-    arr = np.array(rows, dtype=np.float64).reshape(-1, 8)
+    # NULL (a patch not known) reads as NaN
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 8 + len(PATCH_FIELDS))
     cand = {"pair": arr[:, 0].astype(np.int64), "reversed": arr[:, 1].astype(bool),
             "x": arr[:, 2], "y": arr[:, 3], "angle": np.radians(arr[:, 4]),
-            "overlap_a": arr[:, 5], "overlap_b": arr[:, 6], "width": arr[:, 7]}
+            "overlap_a": arr[:, 5], "overlap_b": arr[:, 6], "width": arr[:, 7],
+            **{k: arr[:, 8 + i] for i, k in enumerate(PATCH_FIELDS)}}
     used = sorted({int(p) for p in cand["pair"].tolist()})
     return RunResult(candidates=cand, pairs_used=used, potential=run.potential,
                      suitable=run.suitable, contact_tol=run.contact_tol)

@@ -32,6 +32,17 @@ BODIES = {
     "franka-hand": (12.0, 45.0, 60.0),
 }
 
+#: name -> the grip force (N) for grasp security: the datasheet's maximum continuous grip
+#: force as recalled (Robotiq 2F-85 20-235 N, 2F-140 10-125 N, OnRobot RG2 up to 40 N,
+#: Franka Hand 70 N continuous / 140 N peak).  Pad friction is on no datasheet: gripdb's
+#: default (0.3) applies; give your pads' value with a gripper of your own
+GRIP_FORCE = {
+    "robotiq-2f-85": 235.0,
+    "robotiq-2f-140": 125.0,
+    "onrobot-rg2": 40.0,
+    "franka-hand": 70.0,
+}
+
 #: name, stroke (mm), pad width x length (mm), datasheet, what it is
 CATALOG = [
     ("robotiq-2f-85", 85.0, (22.0, 38.0),
@@ -61,6 +72,7 @@ def catalog() -> list[Gripper]:
             source=f"{datasheet} ({CHECK})",
             description=what,
             body=GripperBody(*BODIES[name]),
+            grip_force=GRIP_FORCE[name],
         )
         for name, stroke, pad, datasheet, what in CATALOG
     ]
