@@ -10,16 +10,26 @@ imports what it needs and then makes one tiny real call (a square with a hole, t
 placements with known areas), once per process.  An installed library whose API moved
 under us (manifold3d 4.0 dropped ``FillRule``) is then reported as unavailable with the
 package, its version and the error, instead of failing mid-ingest.
+
+*Contact-patch moments* (:meth:`ClippingBackend.patch_moments`, issue 15) are optional:
+the exact polygon backends give them, the ``obbtree`` reference and a plugin's backend
+need not (the :class:`gripdb.stages.ClippingBackend` protocol does not ask for them).  A
+caller asks :func:`has_patch_moments` and, for a backend without them, takes the moments
+from the ``fast`` backend instead (they are a property of the geometry, not of the
+method that clipped it).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
 from importlib import metadata
 
 import numpy as np
 
+from ..errors import SettingsError
 from ..geometry import Region
+from ..moments import polygon_moments
 
 #: the probe: a 10 × 10 square with a 2 × 2 hole at its centre, a 4 × 4 jaw, and the
 #: exact overlap areas at three placements (over the hole, on a corner, far away)
@@ -41,6 +51,30 @@ def versions(packages: tuple[str, ...]) -> str:
         except metadata.PackageNotFoundError:
             out.append(f"{p} missing")
     return ", ".join(out)
+
+
+class MomentsUnavailable(SettingsError, NotImplementedError):
+    """The backend cannot give contact-patch moments (it has no intersection polygon)."""
+
+
+def has_patch_moments(backend: object) -> bool:
+    """Whether ``backend`` gives contact-patch moments: a subclass of
+    :class:`ClippingBackend` that implements them (:attr:`ClippingBackend.gives_moments`),
+    or any other object with a callable ``patch_moments``.  When it is False the caller
+    takes the moments from the ``fast`` backend."""
+    if isinstance(backend, ClippingBackend):
+        return backend.gives_moments
+    return callable(getattr(backend, "patch_moments", None))
+
+
+def to_jaw_frame(points: np.ndarray, placement) -> np.ndarray:
+    """Region-frame points ``(..., 2)`` in the frame of a jaw at ``placement``
+    ``(x, y, angle)``: ``R(-angle) · (p - (x, y))`` (the inverse of :func:`~gripdb.geometry.place`)."""
+    x, y, a = (float(t) for t in placement)
+    c, s = np.cos(a), np.sin(a)
+    p = np.asarray(points, dtype=np.float64)
+    dx, dy = p[..., 0] - x, p[..., 1] - y
+    return np.stack([c * dx + s * dy, c * dy - s * dx], axis=-1)
 
 
 class ClippingBackend(ABC):
@@ -96,6 +130,72 @@ class ClippingBackend(ABC):
         if self.exact and not np.allclose(got, _PROBE_AREAS, rtol=0, atol=1e-9):
             return f"its check call gave areas {got.round(6).tolist()}, not {_PROBE_AREAS.tolist()}{which}"
         return None
+
+    @property
+    def gives_moments(self) -> bool:
+        """True when :meth:`patch_moments` works: the backend overrides it, or gives the
+        intersection polygons (overrides :meth:`intersection_rings` or ``_patch_rings``)."""
+        cls = type(self)
+        return any(getattr(cls, k) is not getattr(ClippingBackend, k)
+                   for k in ("patch_moments", "intersection_rings", "_patch_rings"))
+
+    def _no_moments(self) -> MomentsUnavailable:
+        return MomentsUnavailable(
+            f"the {self.name or type(self).__name__!r} clipping backend gives no contact-patch "
+            "moments (it has no intersection polygon)",
+            hint="take them from an exact backend such as fast")
+
+    def patch_moments(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
+        """The contact patch's moments at each placement (issue 15).
+
+        Parameters
+        ----------
+        region, jaw, placements
+            As for :meth:`overlap_areas`.
+
+        Returns
+        -------
+        moments : (k, 7) float64
+            For each placement ``(x, y, angle_rad)``, the integrals over the patch
+            ``P = region ∩ placed jaw`` of ``(1, u, v, u², v², u·v, sqrt(u² + v²)) dA``
+            (:data:`gripdb.moments.MOMENT_FIELDS`) in the jaw's own ``(u, v)`` frame, its
+            origin at the jaw's reference point (the closing axis): a region point ``p``
+            lands at ``R(-angle) · (p - (x, y))``.  Column 0 equals :meth:`overlap_areas`
+            at the same placements (up to rounding).
+
+        This default brings the backend's intersection rings (:meth:`intersection_rings`,
+        or the batched ``_patch_rings``) into the jaw frame and sums
+        :func:`gripdb.moments.polygon_moments` over them.  A backend that gives no
+        intersection polygon (``obbtree``, which is not exact) raises
+        :class:`MomentsUnavailable`; the caller then takes the moments from the ``fast``
+        backend (see :func:`has_patch_moments`).
+        """
+        if not self.gives_moments:
+            raise self._no_moments()
+        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+        out = np.zeros((len(placements), 7))
+        for k, rings in enumerate(self._patch_rings(region, jaw, placements)):
+            if rings:
+                out[k] = polygon_moments([to_jaw_frame(r, placements[k]) for r in rings])
+        return out
+
+    def intersection_rings(self, region: Region, jaw: np.ndarray, placement) -> list[np.ndarray]:
+        """The rings of ``region ∩ jaw placed at placement`` ``(x, y, angle_rad)``, in the
+        *region's* frame, under the non-zero rule (outer rings counter-clockwise, holes
+        clockwise), each ``(n, 2)`` without a repeated closing vertex; ``[]`` when they do
+        not overlap.  Backends implement this or the batched ``_patch_rings``."""
+        if type(self)._patch_rings is ClippingBackend._patch_rings:
+            raise self._no_moments()
+        return next(iter(self._patch_rings(region, jaw, np.asarray(placement, dtype=np.float64).reshape(1, 3))))
+
+    def _patch_rings(self, region: Region, jaw: np.ndarray,
+                     placements: np.ndarray) -> Iterator[list[np.ndarray]]:
+        """:meth:`intersection_rings` at each placement in turn.  Backends override this to
+        prepare the region once for a batch; the default calls :meth:`intersection_rings`."""
+        if type(self).intersection_rings is ClippingBackend.intersection_rings:
+            raise self._no_moments()
+        for pl in placements:
+            yield self.intersection_rings(region, jaw, pl)
 
     @abstractmethod
     def overlap_areas(

@@ -3,15 +3,18 @@
 pyclipper (Clipper 6, Vatti's algorithm) works on integers; these helpers scale a region's
 coordinates onto about 2**40 units (exact far inside Clipper's 2**62 range).  The analysis
 uses them to unite coplanar faces and to drop pairs whose faces do not overlap, the plots to
-draw jaw ∩ face, and the ``vatti`` backend to clip.
+draw jaw ∩ face, and the ``vatti`` backend to clip (:func:`jaw_intersections`, whose
+solutions give both its areas and its contact-patch rings).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pyclipper
 
-from ..geometry import Region
+from ..geometry import Region, place_many
 
 #: integer coordinates reach about 2**40: far inside Clipper's exact range (2**62), with
 #: a resolution ~1e-12 of the region's extent
@@ -31,6 +34,50 @@ def clipper_scale(region: Region, jaw: np.ndarray) -> float:
 
 def to_int_paths(rings, scale: float) -> list:
     return [np.round(np.asarray(r) * scale).astype(np.int64).tolist() for r in rings]
+
+
+def jaw_intersections(region: Region, jaw: np.ndarray,
+                      placements: np.ndarray) -> Iterator[tuple[list, float]]:
+    """Clipper's solution of ``region ∩ placed jaw`` at each placement in turn.
+
+    Yields ``(paths, scale)``: the integer paths (outer rings of positive orientation,
+    holes negative, as Clipper returns them for the non-zero rule) and the factor that
+    maps them back (``coordinate = integer / scale``).  Nothing when there are no
+    placements or no rings.
+
+    Exactness: the region and the placed jaw are rounded onto the integer grid of
+    :func:`clipper_scale` (a step of about ``2**-40`` × the reach of region and jaw, i.e.
+    ~1e-12 relative), and Clipper rounds each intersection point to that grid; within it
+    the clipping is exact.  A ring's vertices are therefore within about one grid step of
+    the true ones: an area or a moment is off by at most ~ (grid step) × (patch
+    perimeter) × (patch reach)**degree, about 1e-12 relative to the patch size -- far
+    below the 1e-6 of a jaw's area that the tests ask of every exact backend.
+    """
+    placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+    if len(placements) == 0 or not region.rings:
+        return
+    scale = clipper_scale(region, jaw)
+    subject = to_int_paths(region.rings, scale)
+    jaws = np.round(place_many(jaw, placements) * scale).astype(np.int64)
+    pc = pyclipper.Pyclipper()
+    for k in range(len(placements)):
+        pc.Clear()
+        pc.AddPaths(subject, pyclipper.PT_SUBJECT, True)
+        pc.AddPath(jaws[k].tolist(), pyclipper.PT_CLIP, True)
+        yield pc.Execute(pyclipper.CT_INTERSECTION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO), scale
+
+
+def jaw_intersection_rings(region: Region, jaw: np.ndarray,
+                           placements: np.ndarray) -> Iterator[list[np.ndarray]]:
+    """The rings of ``region ∩ placed jaw`` at each placement (float, region frame,
+    non-zero rule, outer rings counter-clockwise); see :func:`jaw_intersections` for how
+    exact they are."""
+    placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+    if len(placements) == 0 or not region.rings:
+        yield from ([] for _ in range(len(placements)))
+        return
+    for sol, scale in jaw_intersections(region, jaw, placements):
+        yield [np.asarray(p, dtype=np.float64) / scale for p in sol if len(p) >= 3]
 
 
 def region_intersection_area(a: Region, b: Region) -> float:

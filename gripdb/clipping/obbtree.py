@@ -177,7 +177,13 @@ def _chain_area(segments: np.ndarray, tol: float) -> float:
 
 class ObbTreeBackend(ClippingBackend):
     """VTK ``vtkCollisionDetectionFilter`` (two ``vtkOBBTree``) between the face mesh and a
-    jaw pad; the area of the contact lines chained and closed.  See the module docstring."""
+    jaw pad; the area of the contact lines chained and closed.  See the module docstring.
+
+    It gives no contact-patch moments: its closed contact lines are not the patch, so it
+    keeps the base class's :meth:`~gripdb.clipping.base.ClippingBackend.patch_moments`,
+    which raises :class:`~gripdb.clipping.base.MomentsUnavailable`
+    (:func:`~gripdb.clipping.base.has_patch_moments` is False); a run with this backend
+    takes its moments from the ``fast`` backend."""
 
     name = "obbtree"
     description = ("the paper's 3-D OBBTree reference (VTK collision filter, contact lines "

@@ -4,7 +4,9 @@ jaw's triangles, summing the areas of the coplanar triangle-pair intersections.
 Each jaw triangle is convex, so a face triangle ∩ jaw triangle is computed by clipping the
 face triangle against the jaw triangle's three half-planes (Sutherland–Hodgman), done in
 numpy for all face triangles near the jaw at once.  The face's triangles tile it without
-overlap, so the pair areas add up to the jaw ∩ face area.
+overlap, so the pair areas add up to the jaw ∩ face area -- and, the moments being
+integrals too, the pair polygons' moments add up to the contact patch's
+(:meth:`TrianglesBackend.patch_moments`; no rings of the union are formed).
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import Region, place, signed_area
-from .base import ClippingBackend
+from ..moments import padded_moments
+from .base import ClippingBackend, to_jaw_frame
 
 
 def _triangulate(jaw: np.ndarray) -> np.ndarray:
@@ -85,11 +88,11 @@ class TrianglesBackend(ClippingBackend):
     description = "the paper's triangle-triangle reference: face triangles against jaw triangles"
     slow = True
 
-    def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
-        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
-        out = np.zeros(len(placements))
+    def _clipped(self, region: Region, jaw: np.ndarray, placements: np.ndarray):
+        """``(k, polys, counts)`` for each placement ``k`` and jaw triangle that has face
+        triangles near it: those face triangles clipped by it (region frame, CCW)."""
         if region.triangles is None or len(region.triangles) == 0 or len(placements) == 0:
-            return out
+            return
         tris = np.asarray(region.triangles, dtype=np.float64)
         # wind every face triangle counter-clockwise (its area then counts positively)
         sa = 0.5 * ((tris[:, 1, 0] - tris[:, 0, 0]) * (tris[:, 2, 1] - tris[:, 0, 1])
@@ -99,13 +102,27 @@ class TrianglesBackend(ClippingBackend):
         jaw_tris = _triangulate(jaw)
         for k, pl in enumerate(placements):
             placed = np.array([place(t, pl) for t in jaw_tris])
-            total = 0.0
             for jt in placed:
                 jlo, jhi = jt.min(axis=0), jt.max(axis=0)
                 near = np.flatnonzero(((lo <= jhi) & (hi >= jlo)).all(axis=1))
                 if len(near) == 0:
                     continue
                 polys, counts = clip_convex(tris[near], np.full(len(near), 3), jt)
-                total += float(padded_area(polys, counts).sum())
-            out[k] = total
+                yield k, polys, counts
+
+    def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
+        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+        out = np.zeros(len(placements))
+        for k, polys, counts in self._clipped(region, jaw, placements):
+            out[k] += float(padded_area(polys, counts).sum())
+        return out
+
+    def patch_moments(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
+        """The moments of the contact patch as the sum of those of the clipped triangle
+        pairs (moved into the jaw frame), which tile it; see
+        :meth:`gripdb.clipping.base.ClippingBackend.patch_moments`."""
+        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+        out = np.zeros((len(placements), 7))
+        for k, polys, counts in self._clipped(region, jaw, placements):
+            out[k] += padded_moments(to_jaw_frame(polys, placements[k]), counts).sum(axis=0)
         return out

@@ -1,16 +1,20 @@
 """The paper's method: Vatti clipping through pyclipper (Clipper 6), one placement a call.
 
-The integer scaling and the region-level helpers it shares with other stages live in
-:mod:`gripdb.clipping.clipper`."""
+The integer scaling, the clipping loop and the region-level helpers it shares with other
+stages live in :mod:`gripdb.clipping.clipper`; the same Clipper solutions give the areas and
+the contact-patch rings (moments exact up to Clipper's integer grid, ~1e-12 relative: see
+:func:`~gripdb.clipping.clipper.jaw_intersections`)."""
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 import numpy as np
 import pyclipper
 
-from ..geometry import Region, place_many
+from ..geometry import Region
 from .base import ClippingBackend
-from .clipper import clipper_scale, to_int_paths
+from .clipper import jaw_intersection_rings, jaw_intersections
 
 
 class VattiBackend(ClippingBackend):
@@ -21,17 +25,11 @@ class VattiBackend(ClippingBackend):
     def overlap_areas(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
         placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
         out = np.zeros(len(placements))
-        if len(placements) == 0 or not region.rings:
-            return out
-        scale = clipper_scale(region, jaw)
-        subject = to_int_paths(region.rings, scale)
-        jaws = np.round(place_many(jaw, placements) * scale).astype(np.int64)
-        inv = 1.0 / (scale * scale)
-        pc = pyclipper.Pyclipper()
-        for k in range(len(placements)):
-            pc.Clear()
-            pc.AddPaths(subject, pyclipper.PT_SUBJECT, True)
-            pc.AddPath(jaws[k].tolist(), pyclipper.PT_CLIP, True)
-            sol = pc.Execute(pyclipper.CT_INTERSECTION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
-            out[k] = sum(pyclipper.Area(p) for p in sol) * inv
+        area = pyclipper.Area
+        for k, (sol, scale) in enumerate(jaw_intersections(region, jaw, placements)):
+            out[k] = sum(area(p) for p in sol) / (scale * scale)
         return out
+
+    def _patch_rings(self, region: Region, jaw: np.ndarray,
+                     placements: np.ndarray) -> Iterator[list[np.ndarray]]:
+        return jaw_intersection_rings(region, jaw, placements)

@@ -984,25 +984,24 @@ class WeilerAthertonBackend(ClippingBackend):
         region.cache[self._CACHE_KEY] = (sig, A)
         return A
 
-    def overlap_areas(
-        self, region: Region, jaw: np.ndarray, placements: np.ndarray
-    ) -> np.ndarray:
-        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
-        k = len(placements)
-        areas = np.zeros(k, dtype=np.float64)
+    def _placed_overlays(self, region: Region, jaw: np.ndarray, placements: np.ndarray):
+        """The placements whose jaw meets the region, each once, in order: ``(i, None,
+        jaw_i)`` when the jaw lies wholly inside the region (its bounding box touches no
+        region edge and a vertex is inside), ``(i, overlay, jaw_i)`` when its box touches
+        a region edge (``overlay.run`` gives the intersection); ``jaw_i`` is the placed
+        jaw ring.  Placements whose jaw misses the region are left out."""
         A = self._prepare(region)
         jaw_rings = _clean_rings([jaw])
-        if k == 0 or len(A.V) == 0 or not jaw_rings:
-            return areas
+        if len(placements) == 0 or len(A.V) == 0 or not jaw_rings:
+            return
         jaw0 = jaw_rings[0]
         if signed_area(jaw0) < 0:
             jaw0 = jaw0[::-1].copy()
         template = _Poly([jaw0], normalize=False)
         placed = place_many(jaw0, placements) + 0.0  # (k, m, 2)
-        jaw_area = abs(signed_area(jaw0))
         ax0, ay0, ax1, ay1 = A.bbox
         chunk = max(1, min(_CHUNK, _CHUNK_CELLS // len(A.V)))  # bounds the (chunk, n) mask
-        for lo in range(0, k, chunk):
+        for lo in range(0, len(placements), chunk):
             J = placed[lo:lo + chunk]
             jx0, jy0 = J[:, :, 0].min(axis=1), J[:, :, 1].min(axis=1)
             jx1, jy1 = J[:, :, 0].max(axis=1), J[:, :, 1].max(axis=1)
@@ -1018,10 +1017,33 @@ class WeilerAthertonBackend(ClippingBackend):
             free = np.nonzero(near & ~any_touch)[0]
             if len(free):
                 inside = A.contains_points(J[free, 0, :])
-                areas[lo + free[inside]] = jaw_area
+                for i in free[inside].tolist():
+                    yield lo + i, None, J[i]
             for i in np.nonzero(any_touch)[0].tolist():
                 B = _Poly.single_ring(template, J[i], A.origin)
-                ea = np.nonzero(touch[i])[0]
-                total, _ = _Overlay(A, B, ea, None).run(want_rings=False)
-                areas[lo + i] = max(0.5 * total, 0.0)
+                yield lo + i, _Overlay(A, B, np.nonzero(touch[i])[0], None), J[i]
+
+    def overlap_areas(
+        self, region: Region, jaw: np.ndarray, placements: np.ndarray
+    ) -> np.ndarray:
+        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+        areas = np.zeros(len(placements), dtype=np.float64)
+        jaw_rings = _clean_rings([jaw])
+        jaw_area = abs(signed_area(jaw_rings[0])) if jaw_rings else 0.0
+        for i, overlay, _ in self._placed_overlays(region, jaw, placements):
+            if overlay is None:
+                areas[i] = jaw_area
+            else:
+                total, _ = overlay.run(want_rings=False)
+                areas[i] = max(0.5 * total, 0.0)
         return areas
+
+    def _patch_rings(self, region: Region, jaw: np.ndarray, placements: np.ndarray):
+        """The intersection rings the overlay traces (``run(want_rings=True)``: the same
+        walk that gives the areas, cleaned at 1e-10 × the input size, see the module
+        docstring), or the placed jaw when it lies wholly inside."""
+        placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
+        out: list[list[np.ndarray]] = [[] for _ in range(len(placements))]
+        for i, overlay, placed in self._placed_overlays(region, jaw, placements):
+            out[i] = [placed] if overlay is None else overlay.run(want_rings=True)[1]
+        return iter(out)
