@@ -572,8 +572,8 @@ def _patches(g: dict, rows: np.ndarray, side: str, jaw_area: float, scale: float
     output units: the area from the overlap (percent of the jaw's area)."""
     r = g[f"patch_r_{side}"][rows]
     area = _rl(g[f"overlap_{side}"][rows] / 100.0 * jaw_area * scale ** 2)
-    cu, cv = _nl(g[f"patch_cu_{side}"][rows] * scale), _nl(g[f"patch_cv_{side}"][rows] * scale)
-    j, rr = _nl(g[f"patch_j_{side}"][rows] * scale ** 4), _nl(r * scale)
+    cu, cv = _nl(_ra(g[f"patch_cu_{side}"][rows] * scale)), _nl(_ra(g[f"patch_cv_{side}"][rows] * scale))
+    j, rr = _nl(g[f"patch_j_{side}"][rows] * scale ** 4), _nl(_ra(r * scale))
     known = np.isfinite(g[f"patch_j_{side}"][rows]).tolist()
     return [{"area": area[n], "centroid": [cu[n], cv[n]], "polar_moment": j[n], "mean_radius": rr[n]}
             if known[n] else None for n in range(len(known))]
