@@ -15,7 +15,7 @@ from .clipping.base import ClippingBackend
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
 from .contours import Frame, region_for, simplify_ring
-from .errors import InputError, WorkerLost
+from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
 from .geometry import Region, signed_area, unique_ids
@@ -381,16 +381,23 @@ def has_patch_moments(backend) -> bool:
     return got.shape == (1, 7) and bool(np.isclose(got[0, 0], 16.0))
 
 
+#: the built-in exact backends that compute a run's contact patches when its own cannot,
+#: in order of preference (fast first: the same exact patches, in one compiled pass)
+MOMENTS_FALLBACK = ("fast", "vatti", "manifold")
+
+
 def moments_backend(backend, registry):
     """The backend that computes a run's contact patches: the run's own when it can
-    (:func:`has_patch_moments`), else the built-in ``fast`` one (exact: the same patches),
-    else None (no patches stored; the run's grasps then have no security)."""
+    (:func:`has_patch_moments`), else the first usable of :data:`MOMENTS_FALLBACK` (exact:
+    the same patches), else None (no patches stored; the run's grasps then have no
+    security)."""
     if has_patch_moments(backend):
         return backend
-    try:
-        fast = registry.get("backend", "fast")
-    except Exception:  # a registry without it: no patches rather than no run
-        return None
-    if fast.unavailable_reason() is None and has_patch_moments(fast):
-        return fast
+    for name in MOMENTS_FALLBACK:
+        try:
+            other = registry.get("backend", name)
+        except GripdbError:  # not registered in this registry
+            continue
+        if other.unavailable_reason() is None and has_patch_moments(other):
+            return other
     return None

@@ -1,0 +1,275 @@
+"""Grasp security (issue 15): mass properties, contact patches, slip and twist against the
+part's weight, ``--order security`` and ``--min-security``.  The expected values are
+computed here from first principles (the box's mass from its size, a rectangle's and a
+regular polygon's mean radius in closed form, trimesh's centre of mass), not read back
+from gripdb's own formulas."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from click.testing import CliRunner
+from conftest import SAMPLES, box_mesh, plate_with_hole, write_mesh
+
+from gripdb import api
+from gripdb.cli import cli
+from gripdb.grippers import user_gripper
+from gripdb.security import G0, SECURITY_CAP
+from gripdb.settings import RunSettings
+from gripdb.store.grippers import add_user_gripper
+
+STEEL = 7.85  # g/cm³, the default material
+F, MU = 100.0, 0.3  # the default grip force and friction
+
+
+def run(args, code=0):
+    res = CliRunner().invoke(cli, args, catch_exceptions=False)
+    assert res.exit_code == code, (res.stdout, res.stderr)
+    return res
+
+
+def rect_mean_radius(w: float, h: float) -> float:
+    """Mean distance from the centre of a w × h rectangle (closed form)."""
+    a, b = w / 2, h / 2
+    d = math.hypot(a, b)
+    return (d + a * a / (2 * b) * math.log((b + d) / a) + b * b / (2 * a) * math.log((a + d) / b)) / 3
+
+
+def ngon_mean_radius(r: float, n: int) -> float:
+    """Mean distance from the centre of a regular n-gon of circumradius r: each edge's
+    triangle integrated in polar form, over the polygon's area."""
+    h, s = r * math.cos(math.pi / n), r * math.sin(math.pi / n)
+    return (s * r + h * h * math.asinh(s / h)) / (3 * s)
+
+
+def ngon(r: float, n: int) -> np.ndarray:
+    t = 2 * np.pi * np.arange(n) / n
+    return np.column_stack([r * np.cos(t), r * np.sin(t)])
+
+
+def weight(volume_mm3: float, density=STEEL, accel=2.0) -> float:
+    return volume_mm3 * density * 1e-6 * accel * G0
+
+
+@pytest.fixture
+def box(tmp_path, store):
+    path = write_mesh(box_mesh((40.0, 60.0, 80.0)), tmp_path / "box.stl")
+    api.ingest(store, path, "jaw-20x30")
+    return store
+
+
+def test_a_box_gripped_through_its_centre_of_mass_is_limited_by_slip(box):
+    ans = api.query(box, part="box", gripper="jaw-20x30", order="security")
+    first = ans[0]
+    w = weight(40 * 60 * 80)
+    assert first["com_distance"] == pytest.approx(0.0, abs=1e-9)
+    assert first["security"] == pytest.approx(2 * MU * F / w, rel=1e-9)
+    assert first["security_slip"] == pytest.approx(2 * MU * F / w, rel=1e-9)
+    assert first["security_twist"] == SECURITY_CAP  # no torque: no twist load
+    info = ans.runs[0].security
+    assert info["mass_kg"] == pytest.approx(40 * 60 * 80 * STEEL * 1e-6, rel=1e-9)
+    assert info["material"] == "steel (default)"
+    assert (info["grip_force"], info["friction"], info["accel"]) == (F, MU, 2.0)
+
+
+def test_a_box_gripped_at_an_offset_twists_with_the_weight_times_the_offset(box):
+    ans = api.query(box, part="box", gripper="jaw-20x30", order="security")
+    w, r = weight(40 * 60 * 80), rect_mean_radius(20.0, 30.0)
+    checked = 0
+    for g in ans:
+        d = g["com_distance"]
+        if d < 1.0:
+            continue
+        assert g["patch_a"]["mean_radius"] == pytest.approx(r, rel=1e-9)
+        assert g["patch_a"]["area"] == pytest.approx(600.0)
+        assert g["patch_a"]["polar_moment"] == pytest.approx(600.0 * (20 ** 2 + 30 ** 2) / 12, rel=1e-9)
+        assert g["patch_a"]["centroid"] == pytest.approx([0.0, 0.0], abs=1e-9)
+        twist = MU * F * 2 * r / (w * d)
+        assert g["security_twist"] == pytest.approx(twist, rel=1e-9)
+        assert g["security"] == pytest.approx(min(2 * MU * F / w, twist), rel=1e-9)
+        # the distance is the centre of mass's from the closing axis (the pose's y)
+        pose = np.array(g["pose"])
+        rvec = -pose[:3, 3]
+        assert d == pytest.approx(np.linalg.norm(rvec - (rvec @ pose[:3, 1]) * pose[:3, 1]), abs=1e-9)
+        checked += 1
+    assert checked > 20
+
+
+def test_order_security_is_sorted_with_twist_then_overlap_breaking_ties(box):
+    ans = api.query(box, part="box", gripper="jaw-20x30", order="security", min_overlap=50)
+    keys = [(g["security"], g["security_twist"], min(g["overlap_a"], g["overlap_b"])) for g in ans]
+    assert keys == sorted(keys, reverse=True)
+    # the same grasps as the best-first answer, in another order
+    best = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50)
+    assert sorted(g["grasp_id"] for g in ans) == sorted(g["grasp_id"] for g in best)
+
+
+def test_min_security_keeps_exactly_the_grasps_at_least_that_secure(box):
+    every = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50)
+    s = float(np.median([g["security"] for g in every]))
+    kept = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50, min_security=s)
+    assert {g["grasp_id"] for g in kept} == {g["grasp_id"] for g in every if g["security"] >= s}
+    assert 0 < len(kept) < len(every)
+    # a limit over SQL's order matches the head of the whole answer
+    head = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50, order="security", limit=7)
+    whole = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50, order="security")
+    assert [g["grasp_id"] for g in head] == [g["grasp_id"] for g in whole[:7]]
+    # a filter numpy runs (spacing) orders the same way
+    spaced = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50, order="security",
+                       filters={"spacing": 1.0})
+    keys = [(g["security"], g["security_twist"]) for g in spaced]
+    assert keys == sorted(keys, reverse=True)
+
+
+def test_accel_density_and_grip_force_scale_the_security_without_recomputing(tmp_path, store):
+    path = write_mesh(box_mesh((40.0, 60.0, 80.0)), tmp_path / "box.stl")
+    api.ingest(store, path, "jaw-20x30")
+    base = api.query(store, part="box", gripper="jaw-20x30", order="security", limit=3)
+    slow = api.query(store, part="box", gripper="jaw-20x30", order="security", limit=3, accel=1.0)
+    assert slow[0]["security"] == pytest.approx(2 * base[0]["security"], rel=1e-12)
+    rep = api.ingest(store, path, "jaw-20x30", material="aluminium")
+    assert rep.status == "already stored"  # a new density recomputes nothing
+    alu = api.query(store, part="box", gripper="jaw-20x30", order="security", limit=3)
+    assert alu[0]["security"] == pytest.approx(base[0]["security"] * STEEL / 2.70, rel=1e-12)
+    assert alu.runs[0].security["material"] == "aluminium"
+    assert [g["grasp_id"] for g in alu] == [g["grasp_id"] for g in base]
+
+
+def test_a_catalogue_grippers_datasheet_force_is_used(tmp_path, store, monkeypatch):
+    pytest.importorskip("gripdb_grippers_catalog")
+    from gripdb import plugins
+
+    monkeypatch.setenv("GRIPDB_LOAD_PLUGINS", "gripdb-grippers-catalog")
+    plugins.reset_registry()
+    path = write_mesh(box_mesh((40.0, 60.0, 80.0)), tmp_path / "box.stl")
+    api.ingest(store, path, "robotiq-2f-85")
+    ans = api.query(store, part="box", gripper="robotiq-2f-85", order="security", limit=1)
+    assert ans.runs[0].security["grip_force"] == 235.0
+    assert ans[0]["security_slip"] == pytest.approx(2 * MU * 235.0 / weight(40 * 60 * 80), rel=1e-9)
+
+
+def test_a_circular_patch_resists_two_thirds_mu_f_r_each(tmp_path, store):
+    r, n = 8.0, 256
+    add_user_gripper(store, user_gripper("disc", ngon(r, n), opening_min=0, opening_max=200,
+                                         grip_force=50.0, friction=0.5))
+    path = write_mesh(box_mesh((60.0, 60.0, 40.0)), tmp_path / "cube.stl")
+    api.ingest(store, path, "disc", run=RunSettings(rotations=1))
+    ans = api.query(store, part="cube", gripper="disc")
+    w = weight(60 * 60 * 40)
+    mean = ngon_mean_radius(r, n)
+    assert mean == pytest.approx(2 * r / 3, rel=2e-4)
+    offset = [g for g in ans if g["com_distance"] > 1.0]
+    assert offset
+    for g in offset:
+        assert g["patch_a"]["mean_radius"] == pytest.approx(mean, rel=1e-9)
+        assert g["patch_b"]["mean_radius"] == pytest.approx(mean, rel=1e-9)
+        # torsional capacity 2 × μ F r̄ (≈ ⅔ μ F R per patch) against W d
+        assert g["security_twist"] == pytest.approx(2 * 0.5 * 50.0 * mean / (w * g["com_distance"]), rel=1e-9)
+
+
+def test_a_patch_with_a_hole(tmp_path, store):
+    r_jaw, r_hole, n = 20.0, 5.0, 256
+    add_user_gripper(store, user_gripper("disc20", ngon(r_jaw, n), opening_min=0, opening_max=200))
+    path = write_mesh(plate_with_hole(hole_radius=r_hole, segments=n), tmp_path / "holed.stl")
+    api.ingest(store, path, "disc20", run=RunSettings(rotations=1))
+    ans = api.query(store, part="holed", gripper="disc20", min_overlap=50)
+    a_jaw = 0.5 * n * r_jaw ** 2 * math.sin(2 * math.pi / n)
+    a_hole = 0.5 * n * r_hole ** 2 * math.sin(2 * math.pi / n)
+    # the jaw wholly on the plate's face with the hole wholly under it: the patch is the
+    # jaw minus the hole, whose centre (on the centre of mass's axis) is com_distance away
+    over = [g for g in ans if abs(g["width"] - 10.0) < 1e-9 and r_hole + 0.5 < g["com_distance"] < r_jaw - r_hole - 0.5
+            and g["overlap_a"] == pytest.approx(100 * (a_jaw - a_hole) / a_jaw, rel=1e-9)]
+    assert len(over) >= 4
+    # ∫ r over the hole (a circle, offset δ from the jaw centre) by Gauss-Legendre in polar
+    # coordinates about its own centre: smooth there, the jaw centre lies outside it
+    x, wx = np.polynomial.legendre.leggauss(48)
+    rho, w_rho = (x + 1) * r_hole / 2, wx * r_hole / 2
+    theta, w_theta = (x + 1) * np.pi, wx * np.pi
+    for g in over:
+        delta = g["com_distance"]
+        px = delta + rho[:, None] * np.cos(theta)[None, :]
+        py = rho[:, None] * np.sin(theta)[None, :]
+        hole_r = float(np.sum(np.hypot(px, py) * rho[:, None] * w_rho[:, None] * w_theta[None, :]))
+        mean = (ngon_mean_radius(r_jaw, n) * a_jaw - hole_r) / (a_jaw - a_hole)
+        assert g["patch_a"]["area"] == pytest.approx(a_jaw - a_hole, rel=1e-9)
+        assert g["patch_a"]["mean_radius"] == pytest.approx(mean, rel=1e-5)
+        # the centroid moves away from the hole: −δ A_hole / (A_jaw − A_hole) from the axis
+        # (to the float32 rounding of the STL file's coordinates)
+        assert np.hypot(*g["patch_a"]["centroid"]) == pytest.approx(delta * a_hole / (a_jaw - a_hole), rel=1e-6)
+
+
+def test_object_1_most_secure_grasps_pass_near_the_centre_of_mass(tmp_path, store):
+    path = str(SAMPLES / "object_1.stl")
+    api.ingest(store, path, "jaw-20x30")
+    ans = api.query(store, part="object_1", gripper="jaw-20x30", order="security", min_overlap=100)
+    com = trimesh.load(path).center_mass
+
+    def axis_distance(g):
+        pose = np.array(g["pose"])
+        r = com - pose[:3, 3]
+        return float(np.linalg.norm(r - (r @ pose[:3, 1]) * pose[:3, 1]))
+
+    dist = [axis_distance(g) for g in ans]
+    assert dist[0] < np.median(dist)
+    assert dist[0] == pytest.approx(ans[0]["com_distance"], abs=1e-6)
+    assert dist[0] == pytest.approx(min(dist), abs=1e-6)
+
+
+def test_open_mesh_warns_and_has_no_security(tmp_path, store):
+    mesh = box_mesh()
+    mesh.update_faces(np.arange(len(mesh.faces)) != 0)  # one triangle gone: open
+    path = write_mesh(mesh, tmp_path / "open.stl")
+    rep = api.ingest(store, path, "jaw-20x30")
+    assert any("not closed" in w for w in rep.warnings)
+    ans = api.query(store, part="open", gripper="jaw-20x30", min_overlap=50, order="security")
+    assert len(ans)
+    assert all(g["security"] is None and g["com_distance"] is None for g in ans)
+    assert all(g["patch_a"] is not None for g in ans)  # the patches are geometry: known
+    assert "not closed" in ans.runs[0].security["reason"]
+    assert not len(api.query(store, part="open", gripper="jaw-20x30", min_overlap=50, min_security=0))
+
+
+def test_resting_pose_security_uses_that_gravity(box):
+    poses = api.poses(box, "box")
+    ans = api.query(box, part="box", gripper="jaw-20x30", resting_pose=0, order="security", min_overlap=50)
+    down = np.linalg.inv(np.array(poses[0]["transform"]))[:3, :3] @ np.array([0.0, 0.0, -1.0])
+    w = weight(40 * 60 * 80)
+    for g in ans[:50]:
+        pose = np.array(g["pose"])
+        n, o = pose[:3, 1], pose[:3, 3]
+        tangential = np.linalg.norm(down - (down @ n) * n)
+        torque = abs(n @ np.cross(-o, down))
+        slip = SECURITY_CAP if tangential < 1e-12 else min(SECURITY_CAP, 2 * MU * F / (w * tangential))
+        radii = g["patch_a"]["mean_radius"] + g["patch_b"]["mean_radius"]
+        twist = SECURITY_CAP if torque < 1e-6 else min(SECURITY_CAP, MU * F * radii / (w * torque))
+        assert g["security_slip"] == pytest.approx(slip, rel=1e-9)
+        assert g["security_twist"] == pytest.approx(twist, rel=1e-9)
+    keys = [(g["security"], g["security_twist"]) for g in ans]
+    assert keys == sorted(keys, reverse=True)
+
+
+def test_cli_security_options_and_errors(tmp_path, in_tmp):
+    path = write_mesh(box_mesh(), tmp_path / "box.stl")
+    run(["ingest", path, "-g", "jaw-20x30", "--material", "abs"])
+    res = run(["query", "-p", "box", "-g", "jaw-20x30", "--order", "security", "--limit", "3",
+               "--format", "json", "--accel", "1"])
+    doc = json.loads(res.stdout)
+    assert doc["runs"][0]["security"]["density"] == 1.05
+    secs = [g["security"] for g in doc["grasps"]]
+    assert secs == sorted(secs, reverse=True) and len(secs) == 3
+    res = run(["query", "-p", "box", "-g", "jaw-20x30", "--format", "csv", "--limit", "2"])
+    header = res.stdout.splitlines()[0].split(",")
+    assert {"security", "security_slip", "security_twist", "com_distance"} <= set(header)
+    bad = run(["ingest", path, "-g", "jaw-20x30", "--material", "unobtainium"], code=2)
+    assert bad.stderr.count("\n") == 1 and "unknown material" in bad.stderr
+    bad = run(["ingest", path, "-g", "jaw-20x30", "--density", "nan"], code=2)
+    assert "density" in bad.stderr and "Traceback" not in bad.stderr
+    bad = run(["query", "-p", "box", "-g", "jaw-20x30", "--min-security", "-1"], code=2)
+    assert "minimum security" in bad.stderr
+    bad = run(["query", "-p", "box", "-g", "jaw-20x30", "--accel", "0"], code=2)
+    assert "acceleration" in bad.stderr
+    res = run(["materials", "--format", "json"])
+    assert {"material": "steel", "density": 7.85, "what": "carbon and low-alloy steel (default)"} in \
+        json.loads(res.stdout)["materials"]
