@@ -27,16 +27,11 @@ from .poses import RestingPose, above_table, approach_angle_deg, pose_in_table
 from .records import Answer, Grasp, RunInfo, output_scale
 from .security import (
     DEFAULT_ACCEL,
-    DEFAULT_FRICTION,
-    DEFAULT_GRIP_FORCE,
-    DEFAULT_MATERIAL,
-    MATERIALS,
     MAX_ACCEL,
-    MassProperties,
     check_positive,
     in_pose,
     lever_arm,
-    load_factor,
+    run_basis,
     worst_case,
 )
 from .store import reads
@@ -181,24 +176,8 @@ def check_min_security(value) -> float:
 
 
 def security_basis(a: reads.Answering, accel: float, resting_pose: int | None) -> dict:
-    """What a run's grasp security rests on (``RunInfo.security``), with ``k`` =
-    μF/(m·a) (:func:`gripdb.security.load_factor`); or ``{"reason": ...}``."""
-    mass = MassProperties.from_dict(a.part.mass)
-    if mass is None:
-        why = ("the part's mesh is not closed: it has no mass or centre of mass"
-               if a.part.mass else "the part was stored before gripdb computed mass properties: "
-               "ingest it again")
-        return {"reason": why}
-    if a.part.density is None:
-        density, material = MATERIALS[DEFAULT_MATERIAL][0], DEFAULT_MATERIAL + " (default)"
-    else:
-        density, material = a.part.density, a.part.material
-    force = DEFAULT_GRIP_FORCE if a.gripper.grip_force is None else a.gripper.grip_force
-    mu = DEFAULT_FRICTION if a.gripper.friction is None else a.gripper.friction
-    m = mass.mass_kg(density)
-    return {"mass_kg": m, "density": density, "material": material,
-            "center_mass": list(mass.center_mass), "grip_force": force, "friction": mu,
-            "accel": accel, "resting_pose": resting_pose, "k": load_factor(m, force, mu, accel)}
+    """:func:`gripdb.security.run_basis` of an answering run."""
+    return run_basis(a.part, a.gripper, accel, resting_pose)
 
 
 def _security_sql(basis: dict[int, dict]):

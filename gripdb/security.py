@@ -204,6 +204,28 @@ def _capped(slip: np.ndarray, twist: np.ndarray) -> dict[str, np.ndarray]:
     return {"security": np.minimum(slip, twist), "slip": slip, "twist": twist}
 
 
+def run_basis(part, gripper, accel: float, resting_pose: int | None = None) -> dict:
+    """What a run's grasp security rests on (``RunInfo.security``), from its part
+    version's row (``mass``, ``density``, ``material``) and its gripper's (``grip_force``,
+    ``friction``), with ``k`` = μF/(m·a) (:func:`load_factor`); or ``{"reason": ...}``."""
+    mass = MassProperties.from_dict(part.mass)
+    if mass is None:
+        why = ("the part's mesh is not closed: it has no mass or centre of mass"
+               if part.mass else "the part was stored before gripdb computed mass properties: "
+               "ingest it again with --force")
+        return {"reason": why}
+    if part.density is None:
+        density, material = MATERIALS[DEFAULT_MATERIAL][0], DEFAULT_MATERIAL + " (default)"
+    else:
+        density, material = part.density, part.material
+    force = DEFAULT_GRIP_FORCE if gripper.grip_force is None else gripper.grip_force
+    mu = DEFAULT_FRICTION if gripper.friction is None else gripper.friction
+    m = mass.mass_kg(density)
+    return {"mass_kg": m, "density": density, "material": material,
+            "center_mass": list(mass.center_mass), "grip_force": force, "friction": mu,
+            "accel": accel, "resting_pose": resting_pose, "k": load_factor(m, force, mu, accel)}
+
+
 def patch_columns(moments_a: np.ndarray, moments_b: np.ndarray, origins: np.ndarray,
                   axes: np.ndarray, center_mass: np.ndarray | None) -> dict[str, np.ndarray]:
     """The stored patch columns (:data:`gripdb.results.PATCH_FIELDS`) of candidates from

@@ -30,6 +30,7 @@ from .errors import GripdbError, NotFoundError, SettingsError
 from .files import write_atomic
 from .geometry import Region, place, signed_area
 from .placement import project_region
+from .security import DEFAULT_ACCEL, run_basis, worst_case
 from .store import reads, repo
 
 #: colours (RGB 0..1); the tests look for INTERSECTION_RGB in the pictures
@@ -70,6 +71,21 @@ class Panel:
     #: per placement: 0 the body meets nothing, else its collision bits; -1 without a body
     collision: np.ndarray | None = None
     drawn: list[int] = field(default_factory=list)  # indices into placements
+    #: per placement: the grasp's security (worst case; NaN unknown); None: not asked for
+    security: np.ndarray | None = None
+    #: the part's centre of mass in face A's frame (x, y), when security is drawn
+    com: np.ndarray | None = None
+
+    def centre_security(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres ``(n, 2)`` with a collision-free grasp of known security, and the best
+        security among those grasps at each."""
+        centres, inverse = np.unique(np.round(self.placements[:, :2], 9), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        sec = np.where(self.free & np.isfinite(self.security), self.security, -np.inf)
+        best = np.full(len(centres), -np.inf)
+        np.maximum.at(best, inverse, sec)
+        known = np.isfinite(best)
+        return centres[known], best[known]
 
     @property
     def count(self) -> int:
@@ -118,6 +134,8 @@ class PlotData:
     #: the run that answered and its part version
     run_id: int | None = None
     part_hash: str = ""
+    #: what the security drawn rests on (gripdb.security.run_basis), None: not drawn
+    security: dict | None = None
 
     @property
     def bodied(self) -> bool:
@@ -125,12 +143,14 @@ class PlotData:
 
 
 def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
-                   select: dict | None = None) -> PlotData:
+                   select: dict | None = None, security: bool = False,
+                   accel: float = DEFAULT_ACCEL) -> PlotData:
     """Every (pair, way round) of the run that answers for ``part`` × ``gripper``
     (:func:`gripdb.store.reads.answering_runs`) that has grasps at ``min_overlap``, most
     grasps first (for a gripper with a body: most collision-free grasps first, colliding
     ones kept, with their ``collision`` bits); from the database only.  ``select`` (``run``,
-    ``distance``, ``rotations``) chooses another run, as for a query."""
+    ``distance``, ``rotations``) chooses another run, as for a query.  ``security``: each
+    grasp's worst-case security for the part's weight times ``accel`` (g) too."""
     with store.read() as s:
         answering = reads.answering_runs(s, part, gripper, **(select or {}))
         reads.check_threshold(answering, min_overlap)
@@ -141,6 +161,9 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
     keys = list(zip(cols["pair"].tolist(), cols["reversed"].tolist(), strict=True))
     for k, key in enumerate(keys):
         groups.setdefault((int(key[0]), bool(key[1])), []).append(k)
+    basis = run_basis(a.part, a.gripper, accel) if security else None
+    if basis is not None and "k" not in basis:
+        raise NotFoundError(f"no grasp security for part {a.name!r}: {basis['reason']}")
     panels = []
     for (pidx, rev), rows in groups.items():
         ia, ib = geo.faces(pidx, rev)
@@ -154,11 +177,14 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
         panels.append(Panel(pidx, rev, ia, ib, float(geo.pairs[pidx].separation), reg_a, reg_b,
                             geo.jaw_a, geo.jaw_b, placements, cols["overlap_a"][rows],
                             cols["overlap_b"][rows], np.asarray(cols["collision"][rows], dtype=np.int64)))
+        if basis is not None:
+            panels[-1].security = worst_case(basis["k"], cols["twist_lever"][rows])["security"]
+            panels[-1].com = fa.to_2d(np.asarray(basis["center_mass"])[None, :])[0]
     panels.sort(key=lambda x: (-x.reachable, -x.count, x.pair, x.reversed))
     bodied = a.gripper.body is not None
     reachable = int((np.asarray(cols["collision"]) == 0).sum()) if bodied else None
     return PlotData(a.name, a.gripper.name, float(min_overlap), panels, len(keys), reachable,
-                    a.run.id, a.part.content_hash)
+                    a.run.id, a.part.content_hash, basis)
 
 
 def spread_out(points: np.ndarray, k: int, min_distance: float = 0.0) -> list[int]:
@@ -263,7 +289,13 @@ def draw_panel(ax, p: Panel, max_footprints: int) -> None:
     ax.add_patch(PathPatch(_path(p.region_b.rings), facecolor="none", edgecolor=FACE_B_EDGE,
                            lw=1.2, ls=(0, (5, 3)), zorder=2, label="face B (projected)"))
     jaw_size = float(min(np.ptp(p.jaw_a, axis=0)))
-    if p.bodied:
+    if p.security is not None:
+        _draw_security(ax, p)
+        free = np.flatnonzero(p.free)
+        p.drawn = ([int(free[i]) for i in pick_footprints(p.placements[free], max_footprints,
+                                                          min_distance=jaw_size)]
+                   if len(free) else [])
+    elif p.bodied:
         every, some, none = p.centre_split()
         if len(every):
             ax.plot(*every.T, "o", ms=2.6, mfc=REACHABLE_RGB, mec=REACHABLE_RGB, mew=0.5,
@@ -321,19 +353,50 @@ def draw_panel(ax, p: Panel, max_footprints: int) -> None:
     ax.set_title(_panel_title(p, len(p.drawn)), fontsize=9)
 
 
+#: security drawn on a log scale from this to its inverse, 1 (holds, no margin) in the middle
+SECURITY_SPAN = 10.0
+
+
+def _draw_security(ax, p: Panel) -> None:
+    """Grasp centres coloured by the best security of their collision-free grasps (red
+    below 1: slips or twists out; green above), grey crosses where none is collision-free,
+    a star at the centre of mass seen in face A, and a colour bar."""
+    from matplotlib.colors import LogNorm
+
+    centres, best = p.centre_security()
+    if p.bodied:
+        _, _, none = p.centre_split()
+        if len(none):
+            ax.plot(*none.T, "x", ms=2.8, color=COLLIDING_RGB, mew=0.7, zorder=5.4,
+                    label="colliding at every angle")
+    if len(centres):
+        norm = LogNorm(vmin=1 / SECURITY_SPAN, vmax=SECURITY_SPAN, clip=True)
+        sc = ax.scatter(centres[:, 0], centres[:, 1], c=best, cmap="RdYlGn", norm=norm, s=9,
+                        edgecolors="none", zorder=5.5, label="grasp centres (colour: security)")
+        cax = ax.inset_axes([1.02, 0.05, 0.03, 0.9])
+        bar = ax.figure.colorbar(sc, cax=cax)
+        bar.set_label("security (best at the centre; ≥ 1 holds)", fontsize=7)
+        bar.ax.tick_params(labelsize=7)
+    if p.com is not None:
+        ax.plot([p.com[0]], [p.com[1]], "*", ms=9, mfc="white", mec="black", mew=0.8, zorder=8,
+                label="centre of mass (seen in face A)")
+
+
 def plot_grasps(
     store, part: str, gripper: str, out: str, pair: int | None = None, all_pairs: bool = False,
     min_overlap: float = 100.0, max_footprints: int = 12, dpi: int = 130, select: dict | None = None,
+    security: bool = False, accel: float = DEFAULT_ACCEL,
 ) -> PlotData:
     """Draw a part's stored grasps for one gripper to ``out`` (.png, .svg, .pdf, …).
 
     One face pair (``pair``; by default the one with the most grasps at ``min_overlap``) or,
-    with ``all_pairs``, one panel per pair that has grasps at the threshold.
+    with ``all_pairs``, one panel per pair that has grasps at the threshold.  ``security``
+    colours the grasp centres by security (for the part's weight times ``accel``).
     """
     if max_footprints < 0:
         raise SettingsError(f"the footprints to draw must be >= 0, got {max_footprints}",
                             field="max_footprints")
-    data = load_plot_data(store, part, gripper, min_overlap, select)
+    data = load_plot_data(store, part, gripper, min_overlap, select, security, accel)
     if not data.panels:
         raise NotFoundError(f"no grasps of part {part!r} with gripper {gripper!r} at "
                             f"{min_overlap:g} % overlap", hint="try a lower overlap threshold")
@@ -367,6 +430,8 @@ def plot_grasps(
     legend_in, title_in = 0.8, 0.6  # inches kept for the legend and the title
     if data.bodied:  # a third line in each panel's title, a third row of legend entries
         h, legend_in = h + 0.15, 1.0
+    if security:  # a colour bar beside each panel, a third line in the title
+        w, title_in = w + 0.8, title_in + 0.2
     fig, axes = plt.subplots(nrows, ncols, figsize=(max(w * ncols, 7.0), h * nrows + legend_in + title_in),
                              squeeze=False)
     try:
@@ -383,11 +448,20 @@ def plot_grasps(
                 line += f" · the part: {data.reachable} of {data.total}"
         else:
             line = f"{what}: {shown} of the part's {data.total} grasps at this threshold"
+        if security:
+            sec = np.concatenate([p.security[p.free] for p in panels])
+            sec = sec[np.isfinite(sec)]
+            if len(sec):
+                line += f" · security best {sec.max():.3g}, median {np.median(sec):.3g}"
+            b = data.security
+            what = b["material"] or f"{b['density']:g} g/cm³"
+            line += (f"\n{b['mass_kg']:.3g} kg ({what}), {b['accel']:g} g, grip {b['grip_force']:g} N, "
+                     f"friction {b['friction']:g}")
         run = f" · run {data.run_id} ({data.part_hash[:12]})" if data.run_id is not None else ""
         fig.suptitle(
             f"{data.part} · gripper {data.gripper} · ≥ {min_overlap:g} % overlap on both faces{run}\n"
             f"{line}", fontsize=11)
-        if data.bodied:
+        if data.bodied or security:
             handles, labels = _legend_entries(axes.ravel()[:n])
         else:
             handles, labels = axes.ravel()[0].get_legend_handles_labels()
@@ -408,7 +482,8 @@ def plot_grasps(
 
 #: the order of the legend's entries for a gripper with a body
 _LEGEND_ORDER = ("face A", "face B (projected)", "reachable at every angle", "reachable at some angles",
-                 "colliding at every angle", "jaw ∩ face A", "jaw ∩ face B", "jaw footprint (tick: approach)")
+                 "grasp centres (colour: security)", "colliding at every angle", "centre of mass (seen in face A)",
+                 "jaw ∩ face A", "jaw ∩ face B", "jaw footprint (tick: approach)")
 
 
 def _legend_entries(axes) -> tuple[list, list]:

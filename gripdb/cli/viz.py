@@ -25,18 +25,25 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--dpi", type=int, default=130, show_default=True, help="Resolution of raster output.")
     @click.option("--output", "-o", required=True, metavar="FILE",
                   help="Picture file: .png, .svg or .pdf.")
+    @click.option("--security", is_flag=True,
+                  help="Colour the grasp centres by grasp security (red < 1 <= green), mark the centre of mass.")
+    @click.option("--accel", type=float, default=2.0, show_default=True, metavar="G",
+                  help="With --security: the part's weight times this.")
     @run_options
     @click.pass_obj
-    def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output, run, distance,
-             rotations):
+    def plot(obj, part, gripper, pair, all_pairs, min_overlap, max_footprints, dpi, output, security, accel,
+             run, distance, rotations):
         """Draw PART's stored grasps for one gripper, face pair by face pair (like the
         paper's Fig. 6): faces, grasp centres, jaw footprints, jaw-face intersections (red).
 
         For a gripper with a body, centres are marked by whether the body meets the part:
         green dots (every angle collision-free), green rings (some angles), grey crosses
-        (none); footprints are drawn for collision-free grasps only."""
+        (none); footprints are drawn for collision-free grasps only.  With --security the
+        centres are coloured by the best security of their grasps instead, and a star marks
+        the part's centre of mass seen in face A."""
         from .. import api
         from ..errors import SettingsError
+        from ..security import MAX_ACCEL, check_positive
 
         if pair is not None and all_pairs:
             raise SettingsError("--pair and --all-pairs exclude each other")
@@ -45,7 +52,9 @@ def add_commands(cli: click.Group) -> None:
             raise SettingsError(f"the resolution must be > 0 dpi, got {dpi}", field="dpi")
         data = api.plot(obj.reader, part, gripper, output, pair=pair, all_pairs=all_pairs,
                            min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi,
-                           select={"run": run, "distance": distance, "rotations": rotations})
+                           select={"run": run, "distance": distance, "rotations": rotations},
+                           security=security, accel=check_positive(accel, "the acceleration factor",
+                                                                   MAX_ACCEL, " g", "accel"))
         if not obj.quiet:
             pairs = ", ".join(str(p.pair) for p in data.panels)
             n = sum(p.count for p in data.panels)
