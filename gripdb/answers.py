@@ -40,7 +40,7 @@ from .store.db import Store
 ORDERS = ("best", "pair", "width", "security")
 
 #: rows laid out (and records made) at a time by a stream
-CHUNK = 10_000
+CHUNK = 5_000
 
 
 def query(store: Store, part: str | None = None, gripper: str | None = None,
@@ -250,8 +250,8 @@ class GraspStream:
         elif self._order == "width":
             sel = sel[np.argsort(cols["width"][sel], kind="stable")]
         elif self._order == "security" and self._resting is None:
-            sec = self._worst(cols)
-            sel = sel[_by_security(sec["security"][sel], sec["twist"][sel])]
+            sec, twist = self._worst_keys(cols)
+            sel = sel[_by_security(sec[sel], twist[sel])]
         cols = {k: v[sel] for k, v in cols.items()}
         if self._resting is not None:
             # which rows keep the gripper above the table (and their security in the pose):
@@ -283,16 +283,17 @@ class GraspStream:
     def _run_ids(self) -> list[int]:
         return [a.run.id for a in self._answering]
 
-    def _worst(self, cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Worst-case security of rows (NaN where unknown), run by run."""
-        out = {k: np.full(len(cols["id"]), np.nan) for k in ("security", "slip", "twist")}
+    def _worst_keys(self, cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """The worst-case security and twist security of rows as SQL orders them
+        (:func:`_security_sql`: ``k·min(2, L)`` and ``k·L``, not capped), NaN where unknown."""
+        sec, twist = np.full(len(cols["id"]), np.nan), np.full(len(cols["id"]), np.nan)
         for rid, b in self._basis.items():
             rows = np.flatnonzero(cols["run"] == rid)
             if "k" in b and len(rows):
-                got = worst_case(b["k"], cols["twist_lever"][rows])
-                for k, v in got.items():
-                    out[k][rows] = v
-        return out
+                lever = cols["twist_lever"][rows]
+                sec[rows] = b["k"] * np.minimum(lever, 2.0)
+                twist[rows] = b["k"] * lever
+        return sec, twist
 
     @property
     def count(self) -> int:
