@@ -181,3 +181,268 @@ def test_summaries():
     assert many["j"][2] == pytest.approx(2 * s["j"])
     for k in SUMMARY_FIELDS:
         assert many[k][0] == pytest.approx(s[k])
+
+
+# --------------------------------------------------------------------------------------
+# the backends' patch_moments against an independent oracle
+# --------------------------------------------------------------------------------------
+
+import shapely  # noqa: E402
+from geometries import L_JAW, RECT_JAW, placements, region_from_shapely, regions, shapely_of  # noqa: E402
+from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from gripdb.clipping.base import (  # noqa: E402
+    ClippingBackend,
+    MomentsUnavailable,
+    has_patch_moments,
+    to_jaw_frame,
+)
+from gripdb.clipping.clipper import clipper_scale  # noqa: E402
+from gripdb.geometry import orient, place  # noqa: E402
+from gripdb.plugins import get_registry  # noqa: E402
+
+#: each field's degree in (u, v): its error scales with the jaw's reach to that power
+DEGREE = np.array([0, 1, 1, 2, 2, 2, 1])
+#: the oracle and the floating-point backends: relative to jaw area × reach**degree
+REL_TOL = 1e-9
+
+
+def moment_backends():
+    reg = get_registry()
+    return [e.obj for e in reg.all("backend")
+            if e.obj.exact and has_patch_moments(e.obj) and e.obj.unavailable_reason() is None]
+
+
+BACKENDS = moment_backends()
+
+# Gauss–Legendre on [0, 1], on sub-intervals graded geometrically toward 0 (ratio 1/5,
+# down to 5**-20 ≈ 1e-14): |p + t (q - p)| is smooth except near its minimum, where the
+# intervals are split (see _radial_integral)
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+_BREAKS = np.concatenate([[0.0], 0.2 ** np.arange(20, -1, -1)])
+_NODES = ((_BREAKS[:-1, None] + _BREAKS[1:, None]) / 2
+          + (_BREAKS[1:, None] - _BREAKS[:-1, None]) / 2 * _GL_X[None]).ravel()
+_WEIGHTS = ((_BREAKS[1:, None] - _BREAKS[:-1, None]) / 2 * _GL_W[None]).ravel()
+
+
+def _radial_integral(p, q):
+    """∫_0^1 |p + t (q - p)| dt for many segments by quadrature, split at the point of the
+    segment nearest the origin and graded toward it (the integrand's only kink)."""
+    d = q - p
+    dd = np.einsum("ij,ij->i", d, d)
+    t0 = np.clip(-np.einsum("ij,ij->i", p, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    total = np.zeros(len(p))
+    for side, length in ((-1.0, t0), (1.0, 1.0 - t0)):
+        t = t0[:, None] + side * length[:, None] * _NODES[None]
+        pts = p[:, None, :] + t[..., None] * d[:, None, :]
+        total += length * (np.hypot(pts[..., 0], pts[..., 1]) * _WEIGHTS[None]).sum(axis=1)
+    return total
+
+
+def oracle_triangle_moments(tris: np.ndarray) -> np.ndarray:
+    """The seven integrals over counter-clockwise triangles ``(n, 3, 2)``, summed.
+
+    Polynomials by the exact per-triangle formulas (``∫x² = A/12 (Σxᵢ² + (Σxᵢ)²)``, ...);
+    ``∫∫ r dA`` by splitting each triangle at the origin into three signed triangles
+    ``(0, a, b)`` and integrating those in Duffy coordinates ``s (a + t (b - a))``, where
+    the ``s`` integral is exact (1/3) and the ``t`` integral is :func:`_radial_integral`."""
+    if len(tris) == 0:
+        return np.zeros(7)
+    x, y = tris[..., 0], tris[..., 1]
+    area = 0.5 * ((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0]))
+    sx, sy = x.sum(axis=1), y.sum(axis=1)
+    out = np.zeros(7)
+    out[0] = area.sum()
+    out[1] = (area * sx / 3).sum()
+    out[2] = (area * sy / 3).sum()
+    out[3] = (area / 12 * ((x * x).sum(axis=1) + sx * sx)).sum()
+    out[4] = (area / 12 * ((y * y).sum(axis=1) + sy * sy)).sum()
+    out[5] = (area / 12 * ((x * y).sum(axis=1) + sx * sy)).sum()
+    a = tris.reshape(-1, 2)
+    b = np.roll(tris, -1, axis=1).reshape(-1, 2)
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    out[6] = (cross / 3 * _radial_integral(a, b)).sum()
+    return out
+
+
+def oracle_moments(region, jaw, pls) -> np.ndarray:
+    """shapely's region ∩ placed jaw, triangulated (constrained Delaunay), in the jaw frame."""
+    poly = shapely_of(region)
+    out = np.zeros((len(pls), 7))
+    for k, pl in enumerate(pls):
+        inter = shapely.intersection(poly, shapely.Polygon(place(jaw, pl)))
+        parts = [g for g in shapely.get_parts(inter) if isinstance(g, shapely.Polygon) and g.area > 0]
+        if not parts:
+            continue
+        tris = [np.asarray(t.exterior.coords)[:3]
+                for p in parts for t in shapely.get_parts(shapely.constrained_delaunay_triangles(p))]
+        tris = to_jaw_frame(np.array(tris).reshape(-1, 3, 2), pl)
+        x, y = tris[..., 0], tris[..., 1]
+        cw = ((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])) < 0
+        tris[cw] = tris[cw][:, ::-1]
+        out[k] = oracle_triangle_moments(tris)
+    return out
+
+
+def test_the_oracle_against_closed_forms():
+    for box in [(1, 2, 4, 7), (-3, 0.5, 2, 1.5), (-9, -8, -2, -1)]:
+        r = rect(*box)
+        tris = np.array([r[[0, 1, 2]], r[[0, 2, 3]]])
+        assert oracle_triangle_moments(tris) == pytest.approx(rect_moments(*box), rel=1e-12)
+    # the origin on an edge and at a vertex of the triangles
+    tris = np.array([rect(-1, -1, 1, 1)[[0, 1, 2]], rect(-1, -1, 1, 1)[[0, 2, 3]]])
+    assert oracle_triangle_moments(tris)[6] / 4 == pytest.approx(SQUARE_MEAN_R * 2, rel=1e-12)
+
+
+def tolerance(jaw, scale_tol):
+    """Per field: ``scale_tol`` × jaw area × reach**degree."""
+    reach = float(np.hypot(jaw[:, 0], jaw[:, 1]).max())
+    return scale_tol * shapely.Polygon(jaw).area * reach ** DEGREE
+
+
+def backend_tolerance(backend, region, jaw):
+    """The bound a backend is held to: :data:`REL_TOL`, and for pyclipper's integer grid
+    (vatti) a few grid steps along the jaw's outline on top (clipper.jaw_intersections)."""
+    tol = tolerance(jaw, REL_TOL)
+    if backend.name == "vatti":
+        step = 1.0 / clipper_scale(region, jaw)
+        perimeter = shapely.Polygon(jaw).length
+        reach = float(np.hypot(jaw[:, 0], jaw[:, 1]).max())
+        tol = tol + 4 * step * perimeter * reach ** DEGREE * np.array([1, 2, 2, 3, 3, 3, 2])
+    return tol
+
+
+@st.composite
+def jaws(draw):
+    """A simple counter-clockwise jaw, often non-convex: the rectangle, the L, or a star
+    polygon around the origin, its vertices often snapped to the 5 mm grid of the regions
+    (so that jaw edges lie exactly on region edges)."""
+    kind = draw(st.sampled_from(["rect", "L", "star", "star-snapped"]))
+    if kind == "rect":
+        return RECT_JAW
+    if kind == "L":
+        return L_JAW
+    n = draw(st.integers(3, 9))
+    steps = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=n, max_size=n)))
+    ang = 2 * np.pi * np.cumsum(steps) / steps.sum()
+    rad = np.array(draw(st.lists(st.floats(4.0, 20.0), min_size=n, max_size=n)))
+    pts = np.c_[rad * np.cos(ang), rad * np.sin(ang)]
+    if kind == "star-snapped":
+        pts = np.round(pts / 5.0) * 5.0
+        keep = np.r_[True, np.any(pts[1:] != pts[:-1], axis=1)]
+        pts = pts[keep]
+        if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
+            pts = pts[:-1]
+    poly = shapely.Polygon(pts) if len(pts) >= 3 else shapely.Polygon()
+    assume(poly.is_valid and poly.area > 10)
+    return orient(pts, ccw=True)
+
+
+@pytest.mark.skipif(not BACKENDS, reason="no exact backend with patch moments is available")
+@settings(max_examples=30, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(region=regions(), jaw=jaws(), pl=placements(k_max=6))
+def test_patch_moments_match_the_oracle_and_each_other(region, jaw, pl):
+    want = oracle_moments(region, jaw, pl)
+    got = {}
+    for be in BACKENDS:
+        m = be.patch_moments(region, jaw, pl)
+        assert m.shape == (len(pl), 7) and m.dtype == np.float64, be.name
+        tol = backend_tolerance(be, region, jaw)
+        err = np.abs(m - want)
+        assert (err <= tol).all(), (be.name, np.argwhere(err > tol).tolist(), m, want)
+        areas = be.overlap_areas(region, jaw, pl)
+        assert np.abs(m[:, 0] - areas).max() <= tol[0], (be.name, m[:, 0], areas)
+        got[be.name] = (m, tol)
+    names = sorted(got)
+    for a in names:
+        for b in names:
+            if a < b:
+                ma, ta = got[a]
+                mb, tb = got[b]
+                assert (np.abs(ma - mb) <= ta + tb).all(), (a, b, ma, mb)
+
+
+@pytest.mark.parametrize("be", BACKENDS, ids=lambda b: b.name)
+def test_jaw_on_the_outline_on_a_hole_and_off(be):
+    """Edges exactly shared: the region is the jaw's footprint (the patch is the jaw), a
+    hole of that shape (nothing), and a jaw far away (zeros)."""
+    for jaw in (RECT_JAW, L_JAW):
+        for pl in ([10.0, 5.0, 0.0], [0.0, 0.0, np.pi / 2], [-5.0, 20.0, np.pi]):
+            fp = shapely.Polygon(place(jaw, pl))
+            pls = np.array([pl, [500.0, 500.0, 0.3]])
+            m = be.patch_moments(region_from_shapely(fp), jaw, pls)
+            assert m[0] == pytest.approx(polygon_moments([jaw]), rel=1e-12, abs=1e-9), be.name
+            assert not m[1].any(), be.name
+            holed = region_from_shapely(fp.buffer(20, join_style="mitre").difference(fp))
+            assert np.abs(be.patch_moments(holed, jaw, pls[:1])).max() <= 1e-9, be.name
+
+
+@pytest.mark.parametrize("be", BACKENDS, ids=lambda b: b.name)
+def test_intersection_rings_are_in_the_region_frame(be):
+    if type(be).intersection_rings is ClippingBackend.intersection_rings and \
+            type(be)._patch_rings is ClippingBackend._patch_rings:
+        pytest.skip(f"{be.name} sums its moments without forming rings")
+    plate = region_from_shapely(shapely.box(0, 0, 100, 60).difference(shapely.box(60, 20, 80, 40)))
+    rings = be.intersection_rings(plate, RECT_JAW, np.array([60.0, 30.0, 0.0]))
+    got = shapely.union_all([shapely.Polygon(r) for r in rings if polygon_moments([r])[0] > 0])
+    got = got.difference(shapely.union_all([shapely.Polygon(r) for r in rings if polygon_moments([r])[0] < 0]))
+    want = shapely.box(50, 15, 70, 45).difference(shapely.box(60, 20, 80, 40))
+    assert got.symmetric_difference(want).area <= 1e-9
+    assert be.intersection_rings(plate, RECT_JAW, np.array([500.0, 0.0, 0.0])) == []
+    assert be.patch_moments(plate, RECT_JAW, np.zeros((0, 3))).shape == (0, 7)
+
+
+def test_a_backend_without_moments():
+    """patch_moments is optional: a plugin backend without it registers and clips; the
+    base class's default says which backend it is; obbtree is one of them."""
+    from gripdb import stages
+    from gripdb.clipping.obbtree import ObbTreeBackend
+
+    class AreasOnly(ClippingBackend):
+        name = "areas-only"
+
+        def overlap_areas(self, region, jaw, placements):
+            return np.zeros(len(placements))
+
+    class Duck:  # the protocol's surface, no base class, no patch_moments
+        name, description, exact, slow, requires = "duck", "", True, False, ()
+
+        def unavailable_reason(self):
+            return None
+
+        def overlap_areas(self, region, jaw, placements):
+            return np.zeros(len(placements))
+
+    for be in (AreasOnly(), Duck(), ObbTreeBackend()):
+        assert stages.missing_members(be, stages.PROTOCOLS["backend"]) == []
+        assert not has_patch_moments(be)
+    plate = region_from_shapely(shapely.box(0, 0, 10, 10))
+    for be in (AreasOnly(), ObbTreeBackend()):
+        with pytest.raises(MomentsUnavailable, match=repr(be.name)) as info:
+            be.patch_moments(plate, RECT_JAW, np.zeros((1, 3)))
+        assert isinstance(info.value, NotImplementedError)
+        assert be.name in info.value.one_line() and "fast" in info.value.one_line()
+        with pytest.raises(MomentsUnavailable):
+            be.intersection_rings(plate, RECT_JAW, np.zeros(3))
+
+
+def test_a_plugin_backend_with_only_intersection_rings_gets_moments():
+    class Rings(ClippingBackend):
+        name = "rings"
+
+        def overlap_areas(self, region, jaw, placements):
+            return np.array([shapely.intersection(shapely_of(region), shapely.Polygon(place(jaw, p))).area
+                             for p in placements])
+
+        def intersection_rings(self, region, jaw, placement):
+            inter = shapely.intersection(shapely_of(region), shapely.Polygon(place(jaw, placement)))
+            return [orient(np.asarray(p.exterior.coords)[:-1]) for p in shapely.get_parts(inter)
+                    if isinstance(p, shapely.Polygon) and not p.is_empty]
+
+    be = Rings()
+    assert has_patch_moments(be)
+    region = region_from_shapely(shapely.box(0, 0, 100, 60))
+    pl = np.array([[0.0, 0.0, 0.4], [50.0, 30.0, 1.0]])
+    assert be.patch_moments(region, L_JAW, pl) == pytest.approx(oracle_moments(region, L_JAW, pl), rel=1e-9)
