@@ -123,6 +123,41 @@ def polygon_moments(rings) -> np.ndarray:
     return edge_moments(np.concatenate(starts), np.concatenate(ends)).sum(axis=0)
 
 
+def grouped_moments(vertices: np.ndarray, lengths, groups, n: int) -> np.ndarray:
+    """The moments of many polygons at once, rings given back to back.
+
+    Parameters
+    ----------
+    vertices : (N, 2) float
+        The vertices of all rings, one ring after the other (no repeated closing vertex).
+    lengths : (r,) int
+        How many vertices each ring has (rings under 3 vertices add nothing).
+    groups : (r,) int
+        The polygon, ``0 <= groups[i] < n``, ring ``i`` belongs to.
+    n : int
+        How many polygons.
+
+    Returns
+    -------
+    moments : (n, 7) float64
+        Row ``g`` is :func:`polygon_moments` of the rings of group ``g`` (zeros for none).
+    """
+    lengths = np.asarray(lengths, dtype=np.int64).reshape(-1)
+    out = np.zeros((n, 7))
+    if len(lengths) == 0 or lengths.sum() == 0:
+        return out
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 2)
+    starts = np.cumsum(lengths) - lengths
+    nxt = np.arange(len(vertices)) + 1
+    nxt[starts + lengths - 1] = starts
+    per_edge = edge_moments(vertices, vertices[nxt])
+    owner = np.repeat(np.asarray(groups, dtype=np.int64).reshape(-1), lengths)
+    keep = np.repeat(lengths >= 3, lengths)
+    for j in range(7):
+        out[:, j] = np.bincount(owner[keep], weights=per_edge[keep, j], minlength=n)
+    return out
+
+
 def padded_moments(polys: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """:func:`polygon_moments` of many single-ring polygons at once.
 

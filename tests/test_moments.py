@@ -10,6 +10,7 @@ from gripdb.moments import (
     MOMENT_FIELDS,
     SUMMARY_FIELDS,
     edge_moments,
+    grouped_moments,
     padded_moments,
     patch_summaries,
     patch_summary,
@@ -161,6 +162,18 @@ def test_edge_and_padded_forms_agree():
     assert not edge_moments(np.array([1.0, 1.0]), np.array([3.0, 3.0])).any()
     assert np.isfinite(edge_moments(np.array([1.0, 1e-300]), np.array([2.0, 2e-300]))).all()
     assert not edge_moments(np.array([1.0, 2.0]), np.array([1.0, 2.0])).any()  # zero length
+
+
+def test_grouped_moments():
+    rings = [rect(-2, -1, 5, 3), ngon(6, 1.0, centre=(1, 1))[::-1], np.array([[0.0, 0.0], [1.0, 1.0]]),
+             ngon(5, 2.0, centre=(-3, 4))]
+    groups = [2, 2, 0, 3]
+    got = grouped_moments(np.concatenate(rings), [len(r) for r in rings], groups, 5)
+    assert got.shape == (5, 7)
+    assert not got[[0, 1, 4]].any()  # a two-vertex ring, and no rings
+    assert got[2] == pytest.approx(polygon_moments(rings[:2]), rel=1e-14, abs=1e-14)
+    assert got[3] == pytest.approx(polygon_moments(rings[3:]), rel=1e-14, abs=1e-14)
+    assert not grouped_moments(np.zeros((0, 2)), [], [], 3).any()
 
 
 def test_summaries():

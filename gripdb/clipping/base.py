@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..geometry import Region
-from ..moments import polygon_moments
+from ..moments import grouped_moments
 
 #: the probe: a 10 × 10 square with a 2 × 2 hole at its centre, a 4 × 4 jaw, and the
 #: exact overlap areas at three placements (over the hole, on a corner, far away)
@@ -69,11 +69,12 @@ def has_patch_moments(backend: object) -> bool:
 
 def to_jaw_frame(points: np.ndarray, placement) -> np.ndarray:
     """Region-frame points ``(..., 2)`` in the frame of a jaw at ``placement``
-    ``(x, y, angle)``: ``R(-angle) · (p - (x, y))`` (the inverse of :func:`~gripdb.geometry.place`)."""
-    x, y, a = (float(t) for t in placement)
-    c, s = np.cos(a), np.sin(a)
+    ``(x, y, angle)`` (or ``(..., 3)`` placements, one per point, broadcast):
+    ``R(-angle) · (p - (x, y))``, the inverse of :func:`~gripdb.geometry.place`."""
+    pl = np.asarray(placement, dtype=np.float64)
+    c, s = np.cos(pl[..., 2]), np.sin(pl[..., 2])
     p = np.asarray(points, dtype=np.float64)
-    dx, dy = p[..., 0] - x, p[..., 1] - y
+    dx, dy = p[..., 0] - pl[..., 0], p[..., 1] - pl[..., 1]
     return np.stack([c * dx + s * dy, c * dy - s * dx], axis=-1)
 
 
@@ -173,11 +174,18 @@ class ClippingBackend(ABC):
         if not self.gives_moments:
             raise self._no_moments()
         placements = np.asarray(placements, dtype=np.float64).reshape(-1, 3)
-        out = np.zeros((len(placements), 7))
+        verts, groups = [], []
         for k, rings in enumerate(self._patch_rings(region, jaw, placements)):
-            if rings:
-                out[k] = polygon_moments([to_jaw_frame(r, placements[k]) for r in rings])
-        return out
+            for r in rings:
+                verts.append(np.asarray(r, dtype=np.float64).reshape(-1, 2))
+                groups.append(k)
+        if not verts:
+            return np.zeros((len(placements), 7))
+        lengths = np.array([len(v) for v in verts], dtype=np.int64)
+        per_vertex = placements[np.repeat(np.array(groups, dtype=np.int64), lengths)]
+        # all rings of the batch moved into their jaw frames and integrated at once
+        uv = to_jaw_frame(np.concatenate(verts), per_vertex)
+        return grouped_moments(uv, lengths, groups, len(placements))
 
     def intersection_rings(self, region: Region, jaw: np.ndarray, placement) -> list[np.ndarray]:
         """The rings of ``region ∩ jaw placed at placement`` ``(x, y, angle_rad)``, in the
