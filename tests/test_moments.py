@@ -212,7 +212,7 @@ from gripdb.clipping.base import (  # noqa: E402
     to_jaw_frame,
 )
 from gripdb.clipping.clipper import clipper_scale  # noqa: E402
-from gripdb.geometry import orient, place  # noqa: E402
+from gripdb.geometry import Region, orient, place  # noqa: E402
 from gripdb.plugins import get_registry  # noqa: E402
 
 #: each field's degree in (u, v): its error scales with the jaw's reach to that power
@@ -355,8 +355,12 @@ def jaws(draw):
 @pytest.mark.skipif(not BACKENDS, reason="no exact backend with patch moments is available")
 @settings(max_examples=30, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(region=regions(), jaw=jaws(), pl=placements(k_max=6))
-def test_patch_moments_match_the_oracle_and_each_other(region, jaw, pl):
+@given(region=regions(), jaw=jaws(), pl=placements(k_max=6),
+       far=st.sampled_from([(0.0, 0.0), (0.0, 0.0), (1000.0, -2500.0)]))
+def test_patch_moments_match_the_oracle_and_each_other(region, jaw, pl, far):
+    if far != (0.0, 0.0):  # the same case far from the region frame's origin
+        region = Region([r + far for r in region.rings], triangles=region.triangles + far)
+        pl = pl + (*far, 0.0)
     want = oracle_moments(region, jaw, pl)
     got = {}
     for be in BACKENDS:
@@ -392,11 +396,13 @@ def test_jaw_on_the_outline_on_a_hole_and_off(be):
             assert np.abs(be.patch_moments(holed, jaw, pls[:1])).max() <= 1e-9, be.name
 
 
-@pytest.mark.parametrize("be", BACKENDS, ids=lambda b: b.name)
+#: the backends that form the intersection rings (triangles sums per triangle instead)
+RING_BACKENDS = [b for b in BACKENDS if any(
+    getattr(type(b), k) is not getattr(ClippingBackend, k) for k in ("intersection_rings", "_patch_rings"))]
+
+
+@pytest.mark.parametrize("be", RING_BACKENDS, ids=lambda b: b.name)
 def test_intersection_rings_are_in_the_region_frame(be):
-    if type(be).intersection_rings is ClippingBackend.intersection_rings and \
-            type(be)._patch_rings is ClippingBackend._patch_rings:
-        pytest.skip(f"{be.name} sums its moments without forming rings")
     plate = region_from_shapely(shapely.box(0, 0, 100, 60).difference(shapely.box(60, 20, 80, 40)))
     rings = be.intersection_rings(plate, RECT_JAW, np.array([60.0, 30.0, 0.0]))
     got = shapely.union_all([shapely.Polygon(r) for r in rings if polygon_moments([r])[0] > 0])
