@@ -1,5 +1,5 @@
-"""Clipping backends: jaw ∩ face areas for a batch of placements."""
+"""Clipping backends: jaw ∩ face areas (and contact-patch moments) for a batch of placements."""
 
-from .base import ClippingBackend
+from .base import ClippingBackend, MomentsUnavailable, has_patch_moments
 
-__all__ = ["ClippingBackend"]
+__all__ = ["ClippingBackend", "MomentsUnavailable", "has_patch_moments"]
