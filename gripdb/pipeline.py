@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .clipping.base import ClippingBackend
+from .clipping.base import ClippingBackend, has_patch_moments
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
 from .contours import Frame, region_for, simplify_ring
@@ -362,23 +362,6 @@ def body_collisions(solid: PartSolid, geom: PartGeometry, gripper: Gripper,
         out[rows] = collision_mask(solid, frame_a, normal_b, offset_b, pl, gripper.jaw_a,
                                    gripper.finger_b, gripper.body, gripper.opening_max, tol=tol)
     return out
-
-
-def has_patch_moments(backend) -> bool:
-    """Whether ``backend`` computes contact-patch moments: it has ``patch_moments`` and a
-    call on a unit square gives its 7 moments (a backend without polygons, such as the
-    approximate OBB tree, says it has none)."""
-    fn = getattr(backend, "patch_moments", None)
-    if fn is None:
-        return False
-    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]])
-    region = Region(rings=[square])
-    region.triangles = np.array([[square[0], square[1], square[2]], [square[0], square[2], square[3]]])
-    try:
-        got = np.asarray(fn(region, square - 2.0, np.array([[2.0, 2.0, 0.0]])), dtype=np.float64)
-    except Exception:  # NotImplementedError, or a plugin's broken method: no patches
-        return False
-    return got.shape == (1, 7) and bool(np.isclose(got[0, 0], 16.0))
 
 
 #: the built-in exact backends that compute a run's contact patches when its own cannot,
