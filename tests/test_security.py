@@ -273,3 +273,27 @@ def test_cli_security_options_and_errors(tmp_path, in_tmp):
     res = run(["materials", "--format", "json"])
     assert {"material": "steel", "density": 7.85, "what": "carbon and low-alloy steel (default)"} in \
         json.loads(res.stdout)["materials"]
+
+
+def test_plot_colours_by_security(tmp_path, in_tmp):
+    path = write_mesh(box_mesh(), tmp_path / "box.stl")
+    run(["ingest", path, "-g", "jaw-20x30"])
+    out = tmp_path / "sec.png"
+    res = run(["plot", "box", "-g", "jaw-20x30", "--all-pairs", "--security", "-o", str(out)])
+    assert out.stat().st_size > 10_000 and "wrote" in res.stderr
+    from gripdb import viz
+    from gripdb.store import open_store
+
+    with open_store(f"sqlite:///{in_tmp / 'gripdb.sqlite'}") as store:
+        data = viz.load_plot_data(store, "box", "jaw-20x30", security=True)
+    p = data.panels[0]
+    centres, best = p.centre_security()
+    assert len(centres) == len(p.centres) and np.all(best > 0)
+    # the best security at the centre nearest the centre of mass is the panel's best
+    near = int(np.argmin(np.linalg.norm(centres - p.com, axis=1)))
+    assert best[near] == pytest.approx(best.max())
+    mesh = box_mesh()
+    mesh.update_faces(np.arange(len(mesh.faces)) != 0)
+    run(["ingest", write_mesh(mesh, tmp_path / "open.stl"), "-g", "jaw-20x30"])
+    bad = run(["plot", "open", "-g", "jaw-20x30", "--min-overlap", "50", "--security", "-o", str(out)], code=4)
+    assert "no grasp security" in bad.stderr and bad.stderr.count("\n") == 1
