@@ -297,3 +297,27 @@ def test_plot_colours_by_security(tmp_path, in_tmp):
     run(["ingest", write_mesh(mesh, tmp_path / "open.stl"), "-g", "jaw-20x30"])
     bad = run(["plot", "open", "-g", "jaw-20x30", "--min-overlap", "50", "--security", "-o", str(out)], code=4)
     assert "no grasp security" in bad.stderr and bad.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("sample", ["object_1", "object_2", "object_3"])
+def test_each_sample_answers_most_secure_first_near_its_centre_of_mass(sample, tmp_path, in_tmp):
+    """The issue's 'done when': ``query --order security --format json`` on each sample
+    returns records with security, sorted, whose first grasp's closing axis passes closer to
+    the centre of mass (trimesh's) than the median one's."""
+    path = str(SAMPLES / f"{sample}.stl")
+    run(["ingest", path, "-g", "jaw-20x30"])
+    doc = json.loads(run(["query", "-p", sample, "-g", "jaw-20x30", "--order", "security",
+                          "--format", "json"]).stdout)
+    grasps = doc["grasps"]
+    assert len(grasps) >= 3 and all(g["security"] is not None for g in grasps)
+    secs = [g["security"] for g in grasps]
+    assert secs == sorted(secs, reverse=True)
+    com = trimesh.load(path).center_mass
+
+    def axis_distance(g):
+        pose = np.array(g["pose"])
+        r = com - pose[:3, 3]
+        return float(np.linalg.norm(r - (r @ pose[:3, 1]) * pose[:3, 1]))
+
+    dist = [axis_distance(g) for g in grasps]
+    assert dist[0] < np.median(dist)
