@@ -13,7 +13,7 @@ version, and no fast-math option is used, so nothing is reordered.  Memory: one 
 pieces at a time, in buffers grown as needed and freed on every path.
 """
 
-from libc.math cimport INFINITY, cos, sin
+from libc.math cimport INFINITY, asinh, cos, fabs, sin, sqrt
 from libc.stdlib cimport free, malloc, qsort
 
 ctypedef long long i64
@@ -174,6 +174,158 @@ cdef double _area_below(double v, const Trap* tr, int nt) noexcept nogil:
         w1 = t.xr1 - t.xl1
         acc += (tt - t.y0) * (w0 + 0.5 * (w1 - w0) * (tt - t.y0) / (t.y1 - t.y0))
     return acc
+
+
+# ---- moments: the same integrals with f = (1, u, v, u², v², uv, r) --------------------
+# ``∫_e φ_f dy`` with ``φ_f(x, y) = ∫_{-∞}^{x} 1_J(s, y) f(s, y) ds``: on one trapezoid and
+# the part of an edge within its heights, ``clamp(x(y), x_l(y), x_r(y))`` is linear between
+# at most two breakpoints, so the integral is ``f`` over the polygon left of that path and
+# right of ``x_l`` -- a polygon moment, exact by Green's theorem (the polynomial ones) and
+# the fan formula (∫∫ r dA).  Column 0 of every moment vector is the area code's own
+# formula, so it equals ``overlap_areas`` bit for bit.  Hand-written: no library has polygon
+# moments with ∫∫ r dA, and these run per (placement, piece) inside the nogil loops.
+
+cdef struct Sums:
+    # raw Green sums of one polygon (cross products times the edge polynomials) and ∫∫ r dA
+    double u, v, uu, vv, uv, r
+
+
+cdef inline void _zero_sums(Sums* s) noexcept nogil:
+    s.u = 0.0; s.v = 0.0; s.uu = 0.0; s.vv = 0.0; s.uv = 0.0; s.r = 0.0
+
+
+cdef inline double _fan(double x1, double y1, double x2, double y2) noexcept nogil:
+    """∫∫ r dA over the triangle (0, p1, p2), signed: (h/6) [t ρ + h² asinh(t/|h|)] from t1
+    to t2 (h the signed distance of the edge's line from the origin, t along it).  0 for a
+    point edge and for |h| < 1e-154 (there h³ log(1/h) is below the rounding of anything
+    else)."""
+    cdef double dx = x2 - x1, dy = y2 - y1, L, h, h2, ah, t1, t2
+    L = dx * dx + dy * dy
+    if L == 0.0:
+        return 0.0
+    L = sqrt(L)
+    h = (x1 * y2 - x2 * y1) / L
+    h2 = h * h
+    if h2 == 0.0:
+        return 0.0
+    ah = fabs(h)
+    t1 = (x1 * dx + y1 * dy) / L
+    t2 = (x2 * dx + y2 * dy) / L
+    return h / 6.0 * (t2 * sqrt(h2 + t2 * t2) - t1 * sqrt(h2 + t1 * t1)
+                      + h2 * (asinh(t2 / ah) - asinh(t1 / ah)))
+
+
+cdef inline void _edge_sums(Sums* s, double x0, double y0, double x1, double y1) noexcept nogil:
+    """One polygon edge's terms of the moment sums."""
+    cdef double cr = x0 * y1 - x1 * y0
+    s.u += cr * (x0 + x1)
+    s.v += cr * (y0 + y1)
+    s.uu += cr * (x0 * x0 + x0 * x1 + x1 * x1)
+    s.vv += cr * (y0 * y0 + y0 * y1 + y1 * y1)
+    s.uv += cr * (x0 * y1 + 2.0 * x0 * y0 + 2.0 * x1 * y1 + x1 * y0)
+    s.r += _fan(x0, y0, x1, y1)
+
+
+cdef inline void _add_sums(double* m, const Sums* s, double sign) noexcept nogil:
+    """m[1:7] += sign × the moments of the sums (m[0], the area, is the caller's)."""
+    m[1] += sign * s.u / 6.0
+    m[2] += sign * s.v / 6.0
+    m[3] += sign * s.uu / 12.0
+    m[4] += sign * s.vv / 12.0
+    m[5] += sign * s.uv / 24.0
+    m[6] += sign * s.r
+
+
+cdef inline void _polygon_sums(Sums* s, const double* x, const double* y, int n) noexcept nogil:
+    cdef int i
+    for i in range(n - 1):
+        _edge_sums(s, x[i], y[i], x[i + 1], y[i + 1])
+    _edge_sums(s, x[n - 1], y[n - 1], x[0], y[0])
+
+
+cdef void _edge_moments(double* m, double x0, double y0, double y1, double slope,
+                        const Trap* tr, int nt) noexcept nogil:
+    """m[1:7] += ∫_e φ_f dy for the segment of ``_edge_integral`` (same clamping): per
+    trapezoid, the polygon between its left side and the clamped edge."""
+    cdef double ya, yb, h, xa, xb, dla, dlb, dra, drb, lam, t, yy
+    cdef double px[6]
+    cdef double py[6]
+    cdef double br[2]
+    cdef int i, j, n, nb
+    cdef const Trap* tp
+    cdef Sums s
+    _zero_sums(&s)
+    for i in range(nt):
+        tp = &tr[i]
+        ya = _clamp(y0, tp.y0, tp.y1)
+        yb = _clamp(y1, tp.y0, tp.y1)
+        h = yb - ya
+        if h == 0.0:
+            continue
+        xa = x0 + slope * (ya - y0)
+        xb = x0 + slope * (yb - y0)
+        dla = xa - _xl(tp, ya)
+        dlb = xb - _xl(tp, yb)
+        if dla <= 0.0 and dlb <= 0.0:
+            continue  # the edge is left of this trapezoid: φ_f = 0 on it
+        dra = xa - _xr(tp, ya)
+        drb = xb - _xr(tp, yb)
+        # the breakpoints: where the edge crosses the left and the right side
+        nb = 0
+        if (dla < 0.0 < dlb) or (dlb < 0.0 < dla):
+            br[nb] = dla / (dla - dlb)
+            nb += 1
+        if (dra < 0.0 < drb) or (drb < 0.0 < dra):
+            br[nb] = dra / (dra - drb)
+            nb += 1
+        if nb == 2 and br[1] < br[0]:
+            t = br[0]
+            br[0] = br[1]
+            br[1] = t
+        px[0] = _xl(tp, ya)
+        py[0] = ya
+        px[1] = _clamp(xa, px[0], _xr(tp, ya))
+        py[1] = ya
+        n = 2
+        for j in range(nb):
+            lam = br[j]
+            yy = ya + lam * h
+            px[n] = _clamp(xa + lam * (xb - xa), _xl(tp, yy), _xr(tp, yy))
+            py[n] = yy
+            n += 1
+        px[n] = _clamp(xb, _xl(tp, yb), _xr(tp, yb))
+        py[n] = yb
+        px[n + 1] = _xl(tp, yb)
+        py[n + 1] = yb
+        _polygon_sums(&s, px, py, n + 2)
+    _add_sums(m, &s, 1.0)
+
+
+cdef void _below_moments(double* m, double sign, double v, const Trap* tr,
+                         int nt) noexcept nogil:
+    """m[1:7] += sign × the jaw's moments below height v (each trapezoid cut at v)."""
+    cdef double tt
+    cdef double px[4]
+    cdef double py[4]
+    cdef int i
+    cdef const Trap* tp
+    cdef Sums s
+    _zero_sums(&s)
+    for i in range(nt):
+        tp = &tr[i]
+        if v <= tp.y0:
+            continue
+        tt = v if v < tp.y1 else tp.y1
+        px[0] = tp.xl0
+        py[0] = tp.y0
+        px[1] = tp.xr0
+        py[1] = tp.y0
+        px[2] = _xr(tp, tt)
+        py[2] = tt
+        px[3] = _xl(tp, tt)
+        py[3] = tt
+        _polygon_sums(&s, px, py, 4)
+    _add_sums(m, &s, sign)
 
 
 cdef bint _box_in_jaw(double x0, double y0, double x1, double y1, const Trap* tr,
@@ -720,29 +872,72 @@ cdef inline void _window(const Angle* g, const Placement* p, double c, double s,
     w.r_hi = w.r_hi if w.r_hi < g.nrow - 1 else g.nrow - 1
 
 
-# Each of the three term functions adds its terms to ``acc`` one by one and returns it: the
-# sum of a placement is accumulated in one fixed order (never as partial sums added).
+# What a placement accumulates: its area, or its 7 moments.  The traversal below is written
+# once for both (a fused type: Cython compiles one copy per member, and ``Acc is Area``
+# is decided at compile time, so the area copy is the area code alone).
+cdef struct Area:
+    double a
 
-cdef inline double _far_right_terms(double acc, const Angle* g, const Window* w,
-                                    const Trap* tr, int nt, double jaw_area) noexcept nogil:
+
+cdef struct Moments:
+    double m[7]
+
+
+ctypedef fused Acc:
+    Area
+    Moments
+
+
+cdef struct Jaw:
+    # the jaw as the placement terms read it: trapezoids, area, moments (7, for Moments)
+    const Trap* tr
+    int nt
+    double area
+    const double* mom
+
+
+# Each of the three term functions adds its terms to ``acc`` one by one: the sum of a
+# placement is accumulated in one fixed order (never as partial sums added), and the area
+# (``a``, or ``m[0]``) the same way in both copies.
+
+cdef inline void _far_right_terms(Acc* acc, const Angle* g, const Window* w,
+                                  const Jaw* jaw) noexcept nogil:
     """The pieces right of column gc, telescoped to their chain ends on its line: ends
     above the jaw add ± its area (a running sum), ends within its height range ± the jaw
-    area below them, ends below it 0."""
+    area below them, ends below it 0 (and the same for each moment)."""
     cdef i64 a0, b0, i0, i1, k
+    cdef int j
     if 0 <= w.gc < g.ncol:
         a0 = g.estart[w.gc]
         b0 = g.estart[w.gc + 1]
         if b0 > a0:
             i0 = _first_above(g.ev, a0, b0, w.ylo, True)
             i1 = _first_above(g.ev, i0, b0, w.yhi, False)
-            acc += jaw_area * (g.eP[b0] - g.eP[i1])
-            for k in range(i0, i1):
-                acc += g.ev[k].s * _area_below(g.ev[k].y - w.ty, tr, nt)
-    return acc
+            if Acc is Area:
+                acc.a += jaw.area * (g.eP[b0] - g.eP[i1])
+                for k in range(i0, i1):
+                    acc.a += g.ev[k].s * _area_below(g.ev[k].y - w.ty, jaw.tr, jaw.nt)
+            else:
+                acc.m[0] += jaw.area * (g.eP[b0] - g.eP[i1])
+                for j in range(1, 7):
+                    acc.m[j] += jaw.mom[j] * (g.eP[b0] - g.eP[i1])
+                for k in range(i0, i1):
+                    acc.m[0] += g.ev[k].s * _area_below(g.ev[k].y - w.ty, jaw.tr, jaw.nt)
+                    _below_moments(acc.m, g.ev[k].s, g.ev[k].y - w.ty, jaw.tr, jaw.nt)
 
 
-cdef inline double _near_piece_terms(double acc, const Angle* g, const Window* w,
-                                     const Trap* tr, int nt) noexcept nogil:
+cdef inline void _edge_terms(Acc* acc, double x0, double y0, double y1, double slope,
+                             const Jaw* jaw) noexcept nogil:
+    """One segment's ∫_e φ dy (and ∫_e φ_f dy for the moments)."""
+    if Acc is Area:
+        acc.a += _edge_integral(x0, y0, y1, slope, jaw.tr, jaw.nt)
+    else:
+        acc.m[0] += _edge_integral(x0, y0, y1, slope, jaw.tr, jaw.nt)
+        _edge_moments(acc.m, x0, y0, y1, slope, jaw.tr, jaw.nt)
+
+
+cdef inline void _near_piece_terms(Acc* acc, const Angle* g, const Window* w,
+                                   const Jaw* jaw) noexcept nogil:
     """The other pieces that can touch the jaw: those of a window of cells, each by its
     edge integral (exactly-zero ones skipped: left of the jaw, or above / below it)."""
     cdef i64 c_lo, r_lo, cc, base, q
@@ -761,15 +956,27 @@ cdef inline double _near_piece_terms(double acc, const Angle* g, const Window* w
                 y1 = g.py1[q]
                 if (y0 >= w.yhi and y1 >= w.yhi) or (y0 <= w.ylo and y1 <= w.ylo):
                     continue
-                acc += _edge_integral(g.px0[q] - w.tx, y0 - w.ty, y1 - w.ty, g.pslope[q], tr, nt)
-    return acc
+                _edge_terms(acc, g.px0[q] - w.tx, y0 - w.ty, y1 - w.ty, g.pslope[q], jaw)
 
 
-cdef inline double _small_ring_terms(double acc, const Angle* g, const Window* w,
-                                     const Trap* tr, int nt) noexcept nogil:
+cdef inline void _ring_moments(double* m, const Angle* g, const Ring* ring, double tx,
+                               double ty) noexcept nogil:
+    """m[1:7] += a whole ring's own moments in the jaw frame (it lies in one trapezoid,
+    where φ_f = Φ_f(x, y) - Φ_f(x_l(y), y) and the second term integrates to 0 around it)."""
+    cdef i64 k, j
+    cdef Sums s
+    _zero_sums(&s)
+    for k in range(ring.start, ring.start + ring.n):
+        j = g.nxt[k]
+        _edge_sums(&s, g.rx[k] - tx, g.ry[k] - ty, g.rx[j] - tx, g.ry[j] - ty)
+    _add_sums(m, &s, 1.0)
+
+
+cdef inline void _small_ring_terms(Acc* acc, const Angle* g, const Window* w,
+                                   const Jaw* jaw) noexcept nogil:
     """The small rings of a window of cells: 0 when apart from the jaw's box (a closed ring
-    right of the jaw telescopes to 0 too), their signed area when inside the jaw, else
-    edge by edge."""
+    right of the jaw telescopes to 0 too), their signed area (own moments) when inside
+    the jaw, else edge by edge."""
     cdef i64 c_lo, r_lo, cc, base, q, k
     cdef const Ring* ring
     c_lo = _cell(w.xlo, g.ox, g.cw) - g.sxr
@@ -785,29 +992,43 @@ cdef inline double _small_ring_terms(double acc, const Angle* g, const Window* w
                         or ring.ymin >= w.yhi):
                     continue
                 if _box_in_jaw(ring.xmin - w.tx, ring.ymin - w.ty, ring.xmax - w.tx,
-                               ring.ymax - w.ty, tr, nt):
-                    acc += ring.area
+                               ring.ymax - w.ty, jaw.tr, jaw.nt):
+                    if Acc is Area:
+                        acc.a += ring.area
+                    else:
+                        acc.m[0] += ring.area
+                        _ring_moments(acc.m, g, ring, w.tx, w.ty)
                     continue
                 for k in range(ring.start, ring.start + ring.n):
-                    acc += _edge_integral(g.rx[k] - w.tx, g.ry[k] - w.ty, g.ry[g.nxt[k]] - w.ty,
-                                          g.rslope[k], tr, nt)
-    return acc
+                    _edge_terms(acc, g.rx[k] - w.tx, g.ry[k] - w.ty, g.ry[g.nxt[k]] - w.ty,
+                                g.rslope[k], jaw)
 
 
-cdef void _placements(const Angle* g, const Placement* pl, const i64* order, i64 g0, i64 g1,
-                      double c, double s, const Trap* tr, int nt, const Box* jbox,
-                      double jaw_area, double* out) noexcept nogil:
-    """``out[i]`` for the placements ``order[g0:g1]`` (all at g's angle)."""
+cdef void _placements(Acc* tag, const Angle* g, const Placement* pl, const i64* order,
+                      i64 g0, i64 g1, double c, double s, const Jaw* jaw, const Box* jbox,
+                      double* out) noexcept nogil:
+    """For the placements ``order[g0:g1]`` (all at g's angle): ``out[i]`` (Area) or
+    ``out[7 i:7 i + 7]`` (Moments); ``tag`` only picks the copy."""
     cdef i64 n, i
-    cdef double acc
+    cdef int j
+    cdef Acc acc
     cdef Window w
     for n in range(g0, g1):
         i = order[n]
         _window(g, &pl[i], c, s, jbox, &w)
-        acc = _far_right_terms(0.0, g, &w, tr, nt, jaw_area)
-        acc = _near_piece_terms(acc, g, &w, tr, nt)
-        acc = _small_ring_terms(acc, g, &w, tr, nt)
-        out[i] = acc
+        if Acc is Area:
+            acc.a = 0.0
+        else:
+            for j in range(7):
+                acc.m[j] = 0.0
+        _far_right_terms(&acc, g, &w, jaw)
+        _near_piece_terms(&acc, g, &w, jaw)
+        _small_ring_terms(&acc, g, &w, jaw)
+        if Acc is Area:
+            out[i] = acc.a
+        else:
+            for j in range(7):
+                out[7 * i + j] = acc.m[j]
 
 
 cdef void _link_rings(const int* sizes, i64 n_rings, i64* nxt) noexcept nogil:
@@ -820,16 +1041,13 @@ cdef void _link_rings(const int* sizes, i64 n_rings, i64* nxt) noexcept nogil:
         start += sizes[r]
 
 
-def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:, ::1] pl,
-                  const double[:, ::1] traps, const double[::1] jbox, double jaw_area,
-                  double cw, double ch, double rw, double rh, double[::1] out):
-    """``out[i]`` = area of the jaw at placement ``pl[i] = (x, y, angle)`` ∩ the region
-    whose rings are the rows of ``pts`` split by ``sizes`` (non-zero rule, outer rings
-    counter-clockwise, holes clockwise); ``traps`` from ``fast.jaw_trapezoids``, ``jbox``
-    the jaw's ``(xmin, ymin, xmax, ymax)``, ``cw, ch`` the grid cell size; rings whose
-    box (at an angle) is within ``rw × rh`` are kept whole instead of cut into pieces."""
+cdef object _run(Acc* tag, const double[:, ::1] pts, const int[::1] sizes,
+                 const double[:, ::1] pl, const double[:, ::1] traps, const double[::1] jbox,
+                 const Jaw* jaw, double cw, double ch, double rw, double rh, double* out):
+    """The shared body of ``overlap_areas`` and ``patch_moments`` (shapes checked by them):
+    placements grouped by angle, one build per angle, then its placements."""
     cdef i64 n_e = pts.shape[0], n = pl.shape[0], r, g0, g1
-    cdef int nt = traps.shape[0], failed = 0
+    cdef int failed = 0
     cdef double c, s
     cdef Angle g
     cdef i64* nxt
@@ -837,15 +1055,8 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
     cdef i64* order
     cdef i64* gstart
     cdef double* gangle
-    cdef const Point* points
-    cdef const Placement* places
-    if n == 0 or n_e == 0:
-        return
-    if (pl.shape[1] != PLACEMENT_COLS or pts.shape[1] != POINT_COLS
-            or traps.shape[1] != TRAP_COLS or jbox.shape[0] != BOX_COLS or out.shape[0] != n):
-        raise ValueError("overlap_areas: array shapes do not match")
-    points = <const Point*>&pts[0, 0]
-    places = <const Placement*>&pl[0, 0]
+    cdef const Point* points = <const Point*>&pts[0, 0]
+    cdef const Placement* places = <const Placement*>&pl[0, 0]
     _null_angle(&g)
     nxt = <i64*>malloc(n_e * sizeof(i64))
     order = <i64*>malloc(n * sizeof(i64))
@@ -866,8 +1077,8 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
                           rw, rh) != 0:
                     failed = 1
                     break
-                _placements(&g, places, order, g0, g1, c, s, <const Trap*>&traps[0, 0], nt,
-                            <const Box*>&jbox[0], jaw_area, &out[0])
+                _placements(tag, &g, places, order, g0, g1, c, s, jaw, <const Box*>&jbox[0],
+                            out)
         if failed:
             raise MemoryError()
     finally:
@@ -876,6 +1087,78 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
         free(order)
         free(gstart)
         free(gangle)
+
+
+def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:, ::1] pl,
+                  const double[:, ::1] traps, const double[::1] jbox, double jaw_area,
+                  double cw, double ch, double rw, double rh, double[::1] out):
+    """``out[i]`` = area of the jaw at placement ``pl[i] = (x, y, angle)`` ∩ the region
+    whose rings are the rows of ``pts`` split by ``sizes`` (non-zero rule, outer rings
+    counter-clockwise, holes clockwise); ``traps`` from ``fast.jaw_trapezoids``, ``jbox``
+    the jaw's ``(xmin, ymin, xmax, ymax)``, ``cw, ch`` the grid cell size; rings whose
+    box (at an angle) is within ``rw × rh`` are kept whole instead of cut into pieces."""
+    cdef Jaw jaw
+    if pl.shape[0] == 0 or pts.shape[0] == 0:
+        return
+    if (pl.shape[1] != PLACEMENT_COLS or pts.shape[1] != POINT_COLS
+            or traps.shape[1] != TRAP_COLS or jbox.shape[0] != BOX_COLS
+            or out.shape[0] != pl.shape[0]):
+        raise ValueError("overlap_areas: array shapes do not match")
+    jaw.tr = <const Trap*>&traps[0, 0]
+    jaw.nt = traps.shape[0]
+    jaw.area = jaw_area
+    jaw.mom = NULL
+    _run(<Area*>NULL, pts, sizes, pl, traps, jbox, &jaw, cw, ch, rw, rh, &out[0])
+
+
+def patch_moments(const double[:, ::1] pts, const int[::1] sizes, const double[:, ::1] pl,
+                  const double[:, ::1] traps, const double[::1] jbox, double jaw_area,
+                  double cw, double ch, double rw, double rh, double[:, ::1] out):
+    """``out[i]`` = the 7 moments (1, u, v, u², v², uv, r) over the jaw at ``pl[i]`` ∩ the
+    region, in the jaw's frame about its origin; arguments as ``overlap_areas`` (same
+    traversal), ``out`` ``(k, 7)``.  Column 0 is ``overlap_areas``' value bit for bit."""
+    cdef Jaw jaw
+    cdef double mom[7]
+    cdef int j
+    if pl.shape[0] == 0 or pts.shape[0] == 0:
+        return
+    if (pl.shape[1] != PLACEMENT_COLS or pts.shape[1] != POINT_COLS
+            or traps.shape[1] != TRAP_COLS or jbox.shape[0] != BOX_COLS
+            or out.shape[0] != pl.shape[0] or out.shape[1] != 7):
+        raise ValueError("patch_moments: array shapes do not match")
+    jaw.tr = <const Trap*>&traps[0, 0]
+    jaw.nt = traps.shape[0]
+    jaw.area = jaw_area
+    for j in range(7):
+        mom[j] = 0.0
+    _below_moments(mom, 1.0, INFINITY, jaw.tr, jaw.nt)
+    mom[0] = jaw_area
+    jaw.mom = mom
+    _run(<Moments*>NULL, pts, sizes, pl, traps, jbox, &jaw, cw, ch, rw, rh, &out[0, 0])
+
+
+def jaw_moments(const double[:, ::1] traps):
+    """The jaw's own 7 moments from its trapezoids (the kernel's formulas; for tests)."""
+    cdef double mom[7]
+    cdef int j
+    for j in range(7):
+        mom[j] = 0.0
+    if traps.shape[0]:
+        mom[0] = _area_below(INFINITY, <const Trap*>&traps[0, 0], traps.shape[0])
+        _below_moments(mom, 1.0, INFINITY, <const Trap*>&traps[0, 0], traps.shape[0])
+    return [mom[j] for j in range(7)]
+
+
+def edge_moments(double x0, double y0, double y1, double slope, const double[:, ::1] traps):
+    """``∫_e φ_f dy`` for one segment, the 7 of them (the kernel's formulas; for tests)."""
+    cdef double mom[7]
+    cdef int j
+    for j in range(7):
+        mom[j] = 0.0
+    if traps.shape[0]:
+        mom[0] = _edge_integral(x0, y0, y1, slope, <const Trap*>&traps[0, 0], traps.shape[0])
+        _edge_moments(mom, x0, y0, y1, slope, <const Trap*>&traps[0, 0], traps.shape[0])
+    return [mom[j] for j in range(7)]
 
 
 def area_below(double v, const double[:, ::1] traps):

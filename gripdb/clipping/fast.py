@@ -56,6 +56,18 @@ two binary searches and a window of a few cells; per (placement, nearby piece) p
 ~60 flops.  Output-sensitive: a placement far from every edge costs the same as one on a
 four-edge face.  Memory is O(pieces of one angle); nothing grows with the grid.
 
+*Moments.*  ``patch_moments`` runs the same traversal with ``φ_f(x, y) = ∫_{-∞}^{x}
+1_J(s, y) f(s, y) ds`` for ``f = 1, u, v, u², v², uv, r`` (Green's theorem holds for any
+integrand).  On a trapezoid, ``∫_e φ_f dy`` over an edge's part within its heights is the
+integral of ``f`` over the polygon between the trapezoid's left side and
+``clamp(x(y), x_l(y), x_r(y))`` -- a path with at most two breakpoints (where the edge
+crosses a side) -- so it is a polygon moment, exact in closed form: Green's theorem for
+the polynomials, the fan formula for ``∫∫ r dA``.  No case is classified here either.  A
+far-right chain end adds ``±`` the jaw's moments below its height (``G(t)``), one above
+the jaw ``±`` all of them; a small ring inside a trapezoid adds its own moments.  The
+area column is the area code's own arithmetic in the same order, so it equals
+``overlap_areas`` bit for bit.
+
 *Implementation.*  The loops are compiled (Cython, built when gripdb is installed;
 ``_fastkernel.pyx`` says why).
 """
@@ -142,6 +154,21 @@ def area_below(t, traps: np.ndarray) -> np.ndarray:
     return np.array([k.area_below(float(v), traps) for v in np.ravel(t)])
 
 
+def jaw_moments(traps: np.ndarray) -> np.ndarray:
+    """The jaw's 7 moments (``gripdb.moments.MOMENT_FIELDS``) from its trapezoids, about
+    its origin (the kernel's own formulas)."""
+    return np.array(_kernel().jaw_moments(np.ascontiguousarray(traps, dtype=np.float64)))
+
+
+def edge_moments(x0, y0, y1, slope, traps: np.ndarray) -> np.ndarray:
+    """``∫_e φ_f dy`` for the 7 integrands, one row per segment (as :func:`edge_integrals`;
+    column 0 is its value)."""
+    k = _kernel()
+    return np.array([k.edge_moments(float(a), float(b), float(c), float(d), traps)
+                     for a, b, c, d in zip(np.ravel(x0), np.ravel(y0), np.ravel(y1),
+                                           np.ravel(slope), strict=True)]).reshape(-1, 7)
+
+
 def edge_integrals(x0, y0, y1, slope, traps: np.ndarray) -> np.ndarray:
     """``∫_e φ dy`` for segments from ``(x0, y0)`` to height ``y1`` in the jaw frame, with
     ``slope = dx/dy`` (the kernel's own formula, one segment at a time)."""
@@ -205,4 +232,18 @@ class FastBackend(ClippingBackend):
         _kernel().overlap_areas(np.ascontiguousarray(pts, dtype=np.float64),
                                 np.ascontiguousarray(sizes, dtype=np.int32), pl, traps, box, area,
                                 cw, ch, rw, rh, out)
+        return out
+
+    def patch_moments(self, region: Region, jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
+        """``(k, 7)``: the moments of each contact patch ``region ∩ jaw placed`` (fields
+        ``gripdb.moments.MOMENT_FIELDS``: ∫∫ 1, u, v, u², v², uv, r dA) in the jaw's own
+        frame about its origin, computed by the kernel's traversal (module docstring,
+        *Moments*).  Column 0 equals :meth:`overlap_areas` at the same placements."""
+        pl = np.ascontiguousarray(placements, dtype=np.float64).reshape(-1, 3)
+        out = np.zeros((len(pl), 7))
+        pts, sizes = ring_arrays(region)
+        if len(pl) == 0 or not len(sizes):
+            return out
+        traps, box, area, (cw, ch, rw, rh) = self._jaw(np.asarray(jaw, dtype=np.float64))
+        _kernel().patch_moments(pts, sizes, pl, traps, box, area, cw, ch, rw, rh, out)
         return out
