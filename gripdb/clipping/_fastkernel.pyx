@@ -13,7 +13,7 @@ version, and no fast-math option is used, so nothing is reordered.  Memory: one 
 pieces at a time, in buffers grown as needed and freed on every path.
 """
 
-from libc.math cimport INFINITY, asinh, cos, fabs, sin, sqrt
+from libc.math cimport INFINITY, asinh, cos, fabs, log, sin, sqrt
 from libc.stdlib cimport free, malloc, qsort
 
 ctypedef long long i64
@@ -194,36 +194,52 @@ cdef inline void _zero_sums(Sums* s) noexcept nogil:
     s.u = 0.0; s.v = 0.0; s.uu = 0.0; s.vv = 0.0; s.uv = 0.0; s.r = 0.0
 
 
-cdef inline double _fan(double x1, double y1, double x2, double y2) noexcept nogil:
+cdef inline double _asinh_diff(double t1, double t2, double r1, double r2,
+                               double ah) noexcept nogil:
+    """asinh(t2/|h|) - asinh(t1/|h|) with r_i = sqrt(h² + t_i²), ah = |h|.  With t1, t2 of
+    one sign (made >= 0 by odd symmetry) it is one log, log((t2 + r2) / (t1 + r1)), of sums
+    of non-negative terms: no cancellation (log(t + ρ) of a negative t would cancel), and
+    an absolute error of a few ulps, as the asinh terms have.  Of opposite signs the two
+    asinh terms add, so they are taken as they are."""
+    if (t1 >= 0.0) != (t2 >= 0.0):
+        return asinh(t2 / ah) - asinh(t1 / ah)
+    if t1 < 0.0:
+        return -log((r2 - t2) / (r1 - t1))
+    return log((t2 + r2) / (t1 + r1))
+
+
+cdef inline double _fan(double x1, double y1, double x2, double y2, double r1,
+                        double r2) noexcept nogil:
     """∫∫ r dA over the triangle (0, p1, p2), signed: (h/6) [t ρ + h² asinh(t/|h|)] from t1
-    to t2 (h the signed distance of the edge's line from the origin, t along it).  0 for a
-    point edge and for |h| < 1e-154 (there h³ log(1/h) is below the rounding of anything
-    else)."""
-    cdef double dx = x2 - x1, dy = y2 - y1, L, h, h2, ah, t1, t2
-    L = dx * dx + dy * dy
+    to t2 (h the signed distance of the edge's line from the origin, t along it, and
+    ρ = sqrt(h² + t²) = |p|, given as r1, r2).  0 for a point edge and for |h| < 1e-154
+    (there h³ log(1/h) is below the rounding of anything else)."""
+    cdef double dx = x2 - x1, dy = y2 - y1, L, h, h2, t1, t2
+    if dy == 0.0:
+        L = dx if dx > 0.0 else -dx
+    else:
+        L = sqrt(dx * dx + dy * dy)
     if L == 0.0:
         return 0.0
-    L = sqrt(L)
     h = (x1 * y2 - x2 * y1) / L
     h2 = h * h
     if h2 == 0.0:
         return 0.0
-    ah = fabs(h)
     t1 = (x1 * dx + y1 * dy) / L
     t2 = (x2 * dx + y2 * dy) / L
-    return h / 6.0 * (t2 * sqrt(h2 + t2 * t2) - t1 * sqrt(h2 + t1 * t1)
-                      + h2 * (asinh(t2 / ah) - asinh(t1 / ah)))
+    return h / 6.0 * (t2 * r2 - t1 * r1 + h2 * _asinh_diff(t1, t2, r1, r2, fabs(h)))
 
 
-cdef inline void _edge_sums(Sums* s, double x0, double y0, double x1, double y1) noexcept nogil:
-    """One polygon edge's terms of the moment sums."""
+cdef inline void _edge_sums(Sums* s, double x0, double y0, double x1, double y1, double r0,
+                            double r1) noexcept nogil:
+    """One polygon edge's terms of the moment sums (r0, r1: the end points' |p|)."""
     cdef double cr = x0 * y1 - x1 * y0
     s.u += cr * (x0 + x1)
     s.v += cr * (y0 + y1)
     s.uu += cr * (x0 * x0 + x0 * x1 + x1 * x1)
     s.vv += cr * (y0 * y0 + y0 * y1 + y1 * y1)
     s.uv += cr * (x0 * y1 + 2.0 * x0 * y0 + 2.0 * x1 * y1 + x1 * y0)
-    s.r += _fan(x0, y0, x1, y1)
+    s.r += _fan(x0, y0, x1, y1, r0, r1)
 
 
 cdef inline void _add_sums(double* m, const Sums* s, double sign) noexcept nogil:
@@ -237,10 +253,14 @@ cdef inline void _add_sums(double* m, const Sums* s, double sign) noexcept nogil
 
 
 cdef inline void _polygon_sums(Sums* s, const double* x, const double* y, int n) noexcept nogil:
+    """A polygon's moment sums (n <= 6 vertices; each |p| computed once)."""
     cdef int i
+    cdef double r[6]
+    for i in range(n):
+        r[i] = sqrt(x[i] * x[i] + y[i] * y[i])
     for i in range(n - 1):
-        _edge_sums(s, x[i], y[i], x[i + 1], y[i + 1])
-    _edge_sums(s, x[n - 1], y[n - 1], x[0], y[0])
+        _edge_sums(s, x[i], y[i], x[i + 1], y[i + 1], r[i], r[i + 1])
+    _edge_sums(s, x[n - 1], y[n - 1], x[0], y[0], r[n - 1], r[0])
 
 
 cdef void _edge_moments(double* m, double x0, double y0, double y1, double slope,
@@ -965,10 +985,20 @@ cdef inline void _ring_moments(double* m, const Angle* g, const Ring* ring, doub
     where φ_f = Φ_f(x, y) - Φ_f(x_l(y), y) and the second term integrates to 0 around it)."""
     cdef i64 k, j
     cdef Sums s
+    cdef double x0, y0, x1, y1, r0, r1
     _zero_sums(&s)
+    x1 = g.rx[ring.start] - tx
+    y1 = g.ry[ring.start] - ty
+    r1 = sqrt(x1 * x1 + y1 * y1)
     for k in range(ring.start, ring.start + ring.n):
         j = g.nxt[k]
-        _edge_sums(&s, g.rx[k] - tx, g.ry[k] - ty, g.rx[j] - tx, g.ry[j] - ty)
+        x0 = x1
+        y0 = y1
+        r0 = r1
+        x1 = g.rx[j] - tx
+        y1 = g.ry[j] - ty
+        r1 = sqrt(x1 * x1 + y1 * y1)
+        _edge_sums(&s, x0, y0, x1, y1, r0, r1)
     _add_sums(m, &s, 1.0)
 
 
