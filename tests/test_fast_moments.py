@@ -230,6 +230,16 @@ def test_far_away_is_zero_and_fully_inside_is_the_jaw(jaw, x, y, a, holes):
     assert (got[1:] == 0.0).all()
 
 
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(region=rotated_regions(), pl=placements(k_max=6), jaw=st.sampled_from(list(JAWS.values())),
+       dx=st.sampled_from([1e4, -3e4]), dy=st.sampled_from([2e4, -1e4]))
+def test_far_from_the_region_origin(region, pl, jaw, dx, dy):
+    """Region and placements 10-30 km (in mm) from the region's origin: the kernel works
+    relative to the jaw's origin, so the moments keep the accuracy of the coordinates."""
+    moved = Region([r + (dx, dy) for r in region.rings])
+    check(moved, jaw, pl + (dx, dy, 0.0))
+
+
 # --- analytic -----------------------------------------------------------------------------
 
 
