@@ -321,12 +321,25 @@ cdef void _edge_moments(double* m, double x0, double y0, double y1, double slope
     _add_sums(m, &s, 1.0)
 
 
-cdef void _below_moments(double* m, double sign, double v, const Trap* tr,
-                         int nt) noexcept nogil:
-    """m[1:7] += sign × the jaw's moments below height v (each trapezoid cut at v)."""
-    cdef double tt
+cdef inline void _trap_sums(Sums* s, const Trap* tp, double tt) noexcept nogil:
+    """The sums of trapezoid tp cut at height tt (y0 < tt <= y1)."""
     cdef double px[4]
     cdef double py[4]
+    px[0] = tp.xl0
+    py[0] = tp.y0
+    px[1] = tp.xr0
+    py[1] = tp.y0
+    px[2] = _xr(tp, tt)
+    py[2] = tt
+    px[3] = _xl(tp, tt)
+    py[3] = tt
+    _polygon_sums(s, px, py, 4)
+
+
+cdef void _below_moments(double* m, double sign, double v, const Trap* tr, int nt,
+                         const Sums* full) noexcept nogil:
+    """m[1:7] += sign × the jaw's moments below height v (each trapezoid cut at v; those
+    wholly below it from ``full``, each trapezoid's own sums, when given)."""
     cdef int i
     cdef const Trap* tp
     cdef Sums s
@@ -335,16 +348,15 @@ cdef void _below_moments(double* m, double sign, double v, const Trap* tr,
         tp = &tr[i]
         if v <= tp.y0:
             continue
-        tt = v if v < tp.y1 else tp.y1
-        px[0] = tp.xl0
-        py[0] = tp.y0
-        px[1] = tp.xr0
-        py[1] = tp.y0
-        px[2] = _xr(tp, tt)
-        py[2] = tt
-        px[3] = _xl(tp, tt)
-        py[3] = tt
-        _polygon_sums(&s, px, py, 4)
+        if full != NULL and v >= tp.y1:
+            s.u += full[i].u
+            s.v += full[i].v
+            s.uu += full[i].uu
+            s.vv += full[i].vv
+            s.uv += full[i].uv
+            s.r += full[i].r
+        else:
+            _trap_sums(&s, tp, v if v < tp.y1 else tp.y1)
     _add_sums(m, &s, sign)
 
 
@@ -914,6 +926,7 @@ cdef struct Jaw:
     int nt
     double area
     const double* mom
+    const Sums* full  # each trapezoid's own sums (for Moments)
 
 
 # Each of the three term functions adds its terms to ``acc`` one by one: the sum of a
@@ -943,7 +956,8 @@ cdef inline void _far_right_terms(Acc* acc, const Angle* g, const Window* w,
                     acc.m[j] += jaw.mom[j] * (g.eP[b0] - g.eP[i1])
                 for k in range(i0, i1):
                     acc.m[0] += g.ev[k].s * _area_below(g.ev[k].y - w.ty, jaw.tr, jaw.nt)
-                    _below_moments(acc.m, g.ev[k].s, g.ev[k].y - w.ty, jaw.tr, jaw.nt)
+                    _below_moments(acc.m, g.ev[k].s, g.ev[k].y - w.ty, jaw.tr, jaw.nt,
+                                   jaw.full)
 
 
 cdef inline void _edge_terms(Acc* acc, double x0, double y0, double y1, double slope,
@@ -1138,6 +1152,7 @@ def overlap_areas(const double[:, ::1] pts, const int[::1] sizes, const double[:
     jaw.nt = traps.shape[0]
     jaw.area = jaw_area
     jaw.mom = NULL
+    jaw.full = NULL
     _run(<Area*>NULL, pts, sizes, pl, traps, jbox, &jaw, cw, ch, rw, rh, &out[0])
 
 
@@ -1150,6 +1165,7 @@ def patch_moments(const double[:, ::1] pts, const int[::1] sizes, const double[:
     cdef Jaw jaw
     cdef double mom[7]
     cdef int j
+    cdef Sums* full
     if pl.shape[0] == 0 or pts.shape[0] == 0:
         return
     if (pl.shape[1] != PLACEMENT_COLS or pts.shape[1] != POINT_COLS
@@ -1159,12 +1175,22 @@ def patch_moments(const double[:, ::1] pts, const int[::1] sizes, const double[:
     jaw.tr = <const Trap*>&traps[0, 0]
     jaw.nt = traps.shape[0]
     jaw.area = jaw_area
-    for j in range(7):
-        mom[j] = 0.0
-    _below_moments(mom, 1.0, INFINITY, jaw.tr, jaw.nt)
-    mom[0] = jaw_area
-    jaw.mom = mom
-    _run(<Moments*>NULL, pts, sizes, pl, traps, jbox, &jaw, cw, ch, rw, rh, &out[0, 0])
+    full = <Sums*>malloc((jaw.nt + 1) * sizeof(Sums))
+    if full == NULL:
+        raise MemoryError()
+    try:
+        for j in range(jaw.nt):
+            _zero_sums(&full[j])
+            _trap_sums(&full[j], &jaw.tr[j], jaw.tr[j].y1)
+        for j in range(7):
+            mom[j] = 0.0
+        _below_moments(mom, 1.0, INFINITY, jaw.tr, jaw.nt, full)
+        mom[0] = jaw_area
+        jaw.mom = mom
+        jaw.full = full
+        _run(<Moments*>NULL, pts, sizes, pl, traps, jbox, &jaw, cw, ch, rw, rh, &out[0, 0])
+    finally:
+        free(full)
 
 
 def jaw_moments(const double[:, ::1] traps):
@@ -1175,7 +1201,7 @@ def jaw_moments(const double[:, ::1] traps):
         mom[j] = 0.0
     if traps.shape[0]:
         mom[0] = _area_below(INFINITY, <const Trap*>&traps[0, 0], traps.shape[0])
-        _below_moments(mom, 1.0, INFINITY, <const Trap*>&traps[0, 0], traps.shape[0])
+        _below_moments(mom, 1.0, INFINITY, <const Trap*>&traps[0, 0], traps.shape[0], NULL)
     return [mom[j] for j in range(7)]
 
 
