@@ -74,9 +74,9 @@ def _triangle_moments(tri: np.ndarray) -> np.ndarray:
 def _fan_r(p: np.ndarray, q: np.ndarray) -> float:
     """∫∫ r dA over the signed triangle (0, p, q), by quadrature (module docstring)."""
     cross = p[0] * q[1] - p[1] * q[0]
-    if cross == 0.0:
-        return 0.0
     d = q - p
+    if cross == 0.0 or d @ d == 0.0:  # through the origin, or an edge below 1e-160 long
+        return 0.0
     t_star = float(np.clip(-(p @ d) / (d @ d), 0.0, 1.0))
     pts = [t_star] if 0.0 < t_star < 1.0 else None
     with warnings.catch_warnings():
