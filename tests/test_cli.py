@@ -28,7 +28,8 @@ def test_ingest_then_query_json(tmp_path, db_url):
     assert doc["count"] == len(doc["grasps"]) > 0
     keys = {"part", "gripper", "pair", "face_a", "face_b", "brep_faces_a", "brep_faces_b", "x", "y", "angle_deg", "overlap_a",
             "overlap_b", "width", "pose", "position", "orientation", "contact_a", "contact_b",
-            "collision_free", "grasp_id", "run_id", "part_hash", "units"}
+            "collision_free", "grasp_id", "run_id", "part_hash", "units", "security", "security_slip",
+            "security_twist", "com_distance", "patch_a", "patch_b"}
     assert set(doc) == {"count", "units", "runs", "grasps"} and doc["units"] == "mm"
     (answered,) = doc["runs"]
     assert answered["part"] == "object_1" and answered["gripper"] == "jaw-20x30"
@@ -61,7 +62,9 @@ def test_query_csv_and_filters(tmp_path, db_url):
     part = write_mesh(box_mesh(), tmp_path / "box.stl")
     run(["--db", db_url, "ingest", part, "-g", "jaw-20x30"])
     csv_out = run(["--db", db_url, "query", "--format", "csv", "--limit", "5"]).stdout.splitlines()
-    assert csv_out[0].split(",")[-6:] == ["qx", "qy", "qz", "qw", "collision_free", "units"]
+    assert csv_out[0].split(",")[-14:] == ["qx", "qy", "qz", "qw", "collision_free", "security", "security_slip",
+                                           "security_twist", "com_distance", "patch_area_a",
+                                           "patch_mean_radius_a", "patch_area_b", "patch_mean_radius_b", "units"]
     assert csv_out[0].split(",")[:4] == ["grasp_id", "run_id", "part", "part_hash"]
     assert len(csv_out) == 6
     allg = json.loads(run(["--db", db_url, "query", "--format", "json"]).output)["grasps"]

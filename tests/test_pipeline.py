@@ -164,8 +164,11 @@ def test_jobs_give_the_same_result_as_one(backend, registry):
 
     geom = analyse_part(load_part(str(SAMPLES / "object_3.stl")), registry)
     grip, be = registry.get("gripper", "jaw-20x30"), registry.get("backend", backend)
-    one = compute_grasps(geom, grip, be, jobs=1)
-    two = compute_grasps(geom, grip, be, jobs=2, parallel_min=0)
+    # with the contact patches and twist levers (about some centre of mass) too
+    com = np.array([1.0, 2.0, 3.0])
+    one = compute_grasps(geom, grip, be, jobs=1, moments=be, center_mass=com)
+    two = compute_grasps(geom, grip, be, jobs=2, parallel_min=0, moments=be, center_mass=com)
+    assert np.isfinite(one.candidates["twist_lever"]).all()
     assert (one.potential, one.suitable, one.clipped) == (two.potential, two.suitable, two.clipped)
     assert one.per_pair == two.per_pair
     for k in one.candidates:

@@ -36,7 +36,8 @@ def _r6(o):
 
 
 #: record fields added since the fingerprints were taken (none of them changes a grasp)
-ADDED = ("collision_free", "grasp_id", "run_id", "part_hash", "units", "brep_faces_a", "brep_faces_b")
+ADDED = ("collision_free", "grasp_id", "run_id", "part_hash", "units", "brep_faces_a", "brep_faces_b",
+         "security", "security_slip", "security_twist", "com_distance", "patch_a", "patch_b")
 
 
 def fingerprint(grasps: list[dict]) -> str:
