@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import InputError
-from .geometry import Region, signed_area, unique_ids
+from .geometry import Region, signed_area, sort_keys, unique_ids
 
 if TYPE_CHECKING:
     from . import stages
@@ -74,11 +74,19 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     if len(directed) == 0:
         return directed
-    und = np.sort(directed, axis=1)
-    # one integer key per undirected edge: a 1-D unique is far cheaper than a row unique
-    key = und[:, 0] * (int(und.max()) + 1) + und[:, 1]
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return directed[counts[inverse] == 1]
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    # one integer key per undirected edge, sorted (np.unique's counts by a hash table are
+    # many times slower on numpy 2.3+): an edge is a boundary edge when its key is alone
+    n = int(hi.max()) + 1
+    k, order = sort_keys(lo * np.int64(n) + hi, n * n)
+    alone = np.ones(len(k), dtype=bool)
+    if len(k) > 1:
+        same = k[1:] == k[:-1]
+        alone[1:] &= ~same
+        alone[:-1] &= ~same
+    once = np.empty(len(k), dtype=bool)
+    once[order] = alone
+    return directed[once]
 
 
 def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray) -> list[list[int]]:
@@ -148,7 +156,8 @@ def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:
     ``eps``): triangulations leave many, and clipping cost grows with vertex count."""
     r = ring
     while len(r) > 3:
-        prev, nxt = np.roll(r, 1, axis=0), np.roll(r, -1, axis=0)
+        # (np.roll's own overhead was most of a large part's thousands of small rings)
+        prev, nxt = np.concatenate((r[-1:], r[:-1])), np.concatenate((r[1:], r[:1]))
         seg = nxt - prev
         length = np.linalg.norm(seg, axis=1)
         cross = np.abs(seg[:, 0] * (r[:, 1] - prev[:, 1]) - seg[:, 1] * (r[:, 0] - prev[:, 0]))

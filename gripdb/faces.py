@@ -14,6 +14,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .geometry import sort_keys
 from .mesh import Part
 from .tolerances import DEFAULT, Tolerances
 
@@ -65,10 +66,10 @@ def edge_adjacency(faces: np.ndarray) -> np.ndarray:
     if not len(edges):
         return np.zeros((0, 2), dtype=np.int64)
     # the order of a lexsort by (first, second), from one int64 key: 3-5x faster
-    n = np.int64(edges.max()) + 1
-    order = np.argsort(edges[:, 0] * n + edges[:, 1], kind="stable")
-    e, o = edges[order], owner[order]
-    same = (e[1:] == e[:-1]).all(axis=1)
+    n = int(edges.max()) + 1
+    k, order = sort_keys(edges[:, 0] * np.int64(n) + edges[:, 1], n * n)
+    o = owner[order]
+    same = k[1:] == k[:-1]
     return np.stack([o[:-1][same], o[1:][same]], axis=1)
 
 
@@ -77,6 +78,10 @@ def _plane_fit(normals, areas, tris):
     n /= np.linalg.norm(n)
     d = float(np.mean(tris.reshape(-1, 3) @ n))
     return n, d
+
+
+#: triangle pairs checked at once by :meth:`PlaneClusterer.cluster` (bounds its temporaries)
+_PAIR_BLOCK = 1 << 16
 
 
 class PlaneClusterer:
@@ -92,15 +97,20 @@ class PlaneClusterer:
         cos_max = np.cos(np.radians(tol.coplanar_angle_deg))
         adj = edge_adjacency(part.faces)
         if len(adj):
-            i, j = adj[:, 0], adj[:, 1]
-            ok = np.einsum("ij,ij->i", normals[i], normals[j]) >= cos_max
-            # every corner of one triangle within the tolerance of the other's plane
-            d_i = np.einsum("ij,ij->i", normals[i], tris[i, 0])
-            d_j = np.einsum("ij,ij->i", normals[j], tris[j, 0])
-            dist_j = np.abs(np.einsum("ij,ikj->ik", normals[i], tris[j]) - d_i[:, None]).max(axis=1)
-            dist_i = np.abs(np.einsum("ij,ikj->ik", normals[j], tris[i]) - d_j[:, None]).max(axis=1)
-            ok &= (dist_i <= ptol) & (dist_j <= ptol)
-            i, j = i[ok], j[ok]
+            ok = np.empty(len(adj), dtype=bool)
+            # in blocks of pairs, each pair's triangles and normals gathered once: a large
+            # part's 3 M pairs' corners are 200 MB an array, and the peak memory was here
+            for lo in range(0, len(adj), _PAIR_BLOCK):
+                i, j = adj[lo:lo + _PAIR_BLOCK, 0], adj[lo:lo + _PAIR_BLOCK, 1]
+                n_i, n_j, t_i, t_j = normals[i], normals[j], tris[i], tris[j]
+                good = np.einsum("ij,ij->i", n_i, n_j) >= cos_max
+                # every corner of one triangle within the tolerance of the other's plane
+                d_i = np.einsum("ij,ij->i", n_i, t_i[:, 0])
+                d_j = np.einsum("ij,ij->i", n_j, t_j[:, 0])
+                dist_j = np.abs(np.einsum("ij,ikj->ik", n_i, t_j) - d_i[:, None]).max(axis=1)
+                dist_i = np.abs(np.einsum("ij,ikj->ik", n_j, t_i) - d_j[:, None]).max(axis=1)
+                ok[lo:lo + _PAIR_BLOCK] = good & (dist_i <= ptol) & (dist_j <= ptol)
+            i, j = adj[ok, 0], adj[ok, 1]
         else:
             i = j = np.zeros(0, dtype=np.int64)
         n = len(tris)
@@ -180,7 +190,7 @@ def group_surfaces(
     ptol = tol.plane_tol(part.diagonal)
     cos_max = np.cos(np.radians(tol.coplanar_angle_deg))
     chord = 2 * np.sin(np.radians(tol.coplanar_angle_deg) / 2)
-    tris = part.triangles
+    verts, tri_vs = part.vertices, part.faces  # (corners gathered per face: not all of them)
     order = sorted(range(len(faces)), key=lambda k: -faces[k].area)
     normals = np.array([faces[k].normal for k in order])
     offsets = np.array([faces[k].offset for k in order])
@@ -202,7 +212,7 @@ def group_surfaces(
         for c in sorted(nbrs.get(i, ())):
             if assigned[c] >= 0 or normals[c] @ n_i < cos_max:
                 continue
-            corners = tris[faces[order[c]].triangles].reshape(-1, 3)
+            corners = verts[tri_vs[faces[order[c]].triangles]].reshape(-1, 3)
             if np.abs(corners @ n_i - d_i).max() <= ptol:
                 members.append(c)
         assigned[members] = len(groups)
@@ -213,7 +223,7 @@ def group_surfaces(
         nrm = (np.array([faces[m].normal for m in members]) * ar[:, None]).sum(axis=0)
         nrm /= np.linalg.norm(nrm)
         tri_ids = np.concatenate([faces[m].triangles for m in members])
-        off = float(np.mean(tris[tri_ids].reshape(-1, 3) @ nrm))
+        off = float(np.mean(verts[tri_vs[tri_ids]].reshape(-1, 3) @ nrm))
         surfaces.append(Surface(-1, sorted(members), nrm, off, float(ar.sum())))
     surfaces.sort(key=lambda s: (-s.area, s.faces[0]))
     for idx, s in enumerate(surfaces):

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
-from .geometry import unique_ids
+from .geometry import sort_keys, unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -241,10 +241,16 @@ def _looks_like_text(head: bytes) -> bool:
 
 
 def _read_binary_stl(path: str, count: int, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
+    """float32 corners as the file stores them (:func:`_clean` merges the exact duplicates
+    before it widens them to float64: a 2 M-triangle part's 6 M corners are ~1 M vertices)."""
     _check_triangle_count(count, limits, path)
-    data = np.fromfile(path, dtype=_STL_DTYPE, count=count, offset=84)
-    vertices = data["corners"].reshape(-1, 3).astype(np.float64)
-    return vertices, np.arange(3 * count, dtype=np.int64).reshape(-1, 3)
+    # the 50-byte records as bytes, then the 36 corner bytes of each copied out contiguous:
+    # reading the unaligned float32 field of the structured dtype is 5x slower
+    raw = np.fromfile(path, dtype=np.uint8, count=_STL_DTYPE.itemsize * count, offset=84)
+    corners = _STL_DTYPE.fields["corners"][1]
+    vertices = np.ascontiguousarray(raw.reshape(count, _STL_DTYPE.itemsize)[:, corners:corners + 36])
+    del raw
+    return vertices.view("<f4").reshape(-1, 3), np.arange(3 * count, dtype=np.int64).reshape(-1, 3)
 
 
 _ASCII_WORDS = {b"solid", b"endsolid", b"facet", b"outer", b"endloop", b"endfacet"}
@@ -484,7 +490,9 @@ def _brep_in_part(brep: list, part: Part, scale: float) -> list:
 def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
     """Shapes, counts, indices and coordinates of a loader's output."""
     try:
-        vertices = np.asarray(vertices, dtype=np.float64)
+        vertices = np.asarray(vertices)
+        if vertices.dtype != np.float32:  # (a binary STL's float32 is widened after merging)
+            vertices = np.asarray(vertices, dtype=np.float64)
         faces = np.asarray(faces)
     except (TypeError, ValueError) as exc:
         raise InputError(f"loader returned no arrays: {_exc_text(exc)}", path=path) from exc
@@ -495,7 +503,7 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
                          f"(vertices {vertices.shape}, faces {faces.shape})", path=path)
     if not np.issubdtype(faces.dtype, np.integer):
         raise InputError("mesh faces are not vertex indices", path=path)
-    faces = faces.astype(np.int64)
+    faces = faces.astype(np.int64, copy=False)
     _check_triangle_count(len(faces), limits, path)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("mesh refers to vertices that do not exist", path=path)
@@ -514,12 +522,13 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     # and is_watertight took 20-40 s and most of 2 GB there; the same steps below give the
     # same vertices, faces and winding in a few seconds (trimesh's fix_winding still runs
     # for a mesh whose winding is not consistent, the rare case)
+    # exact duplicates first (what the rounding merge below would merge anyway), on the
+    # loader's own numbers: the rest of the cleaning then works on ~1/6 of the rows
+    vertices, faces = _unique_vertices(vertices, faces)
+    vertices = vertices.astype(np.float64, copy=False)
     if UNITS[units] != 1.0:  # (no copy of a large part's vertices for mm)
         vertices = vertices * UNITS[units]
-    used = np.bincount(faces.ravel(), minlength=len(vertices)) > 0
-    used_v = vertices if used.all() else vertices[used]
-    biggest = float(max(used_v.max(), -used_v.min()))
-    del used, used_v
+    biggest = float(max(vertices.max(), -vertices.min()))  # (all referenced now)
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
@@ -606,6 +615,65 @@ def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
     return np.sort(order[start])
 
 
+def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The referenced vertices with exact duplicates (the same bits) merged, in order of
+    their first (lowest) index, and the faces renumbered: ``(vertices, faces)``.
+
+    What :func:`_merge_vertices` does to them is unchanged by this (it keeps each group's
+    first occurrence, and equal coordinates round alike), so its result is the same, bit
+    for bit; it just gets ~6x fewer rows from an STL.  By one unstable sort of a 64-bit
+    hash of the rows' bit patterns (numpy has no row sort; a 3-key lexsort is 3 sorts),
+    the rows then compared, and each group's first occurrence its smallest index."""
+    n = len(vertices)
+    used = np.bincount(faces.ravel(), minlength=n).astype(bool)
+    ids = None if used.all() else np.flatnonzero(used)
+    del used
+    v = np.ascontiguousarray(vertices if ids is None else vertices[ids])
+    m = len(v)
+    bits = v.view(np.dtype(f"u{v.dtype.itemsize}")).reshape(m, 3)
+    cols = [bits[:, k].astype(np.uint64) for k in range(3)]
+    with np.errstate(over="ignore"):
+        h = cols[0] * np.uint64(0x9E3779B97F4A7C15)
+        h ^= cols[1]
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= cols[2]
+        h *= np.uint64(0x94D049BB133111EB)
+    order = np.argsort(h)
+    hs = h[order]
+    del h
+    start = np.empty(m, dtype=bool)
+    start[:1] = True
+    np.not_equal(hs[1:], hs[:-1], out=start[1:])
+    del hs
+    differ = np.zeros(max(m - 1, 0), dtype=bool)
+    for c in cols:
+        cs = c[order]
+        differ |= cs[1:] != cs[:-1]
+    if (differ & ~start[1:]).any():  # two different rows with one hash: sort the rows
+        order = np.lexsort(cols[::-1])
+        differ[:] = False
+        for c in cols:
+            cs = c[order]
+            differ |= cs[1:] != cs[:-1]
+        start[1:] = differ
+    del cols, differ
+    starts = np.flatnonzero(start)
+    first = np.minimum.reduceat(order, starts) if m else order  # each group's lowest index
+    group = np.cumsum(start) - 1
+    del start, starts
+    by_first = np.argsort(first)
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[by_first] = np.arange(len(first))
+    new_index = np.empty(m, dtype=np.int64)
+    new_index[order] = rank[group]
+    del order, group, rank
+    if ids is not None:
+        full = np.full(n, -1, dtype=np.int64)
+        full[ids] = new_index
+        new_index = full
+    return v[first[by_first]], new_index[faces]
+
+
 def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tuple[np.ndarray, np.ndarray]:
     """trimesh's ``merge_vertices`` (positions rounded to ``digits`` decimals, the first
     occurrence kept, in order of first occurrence), on arrays: ``(vertices, faces)``."""
@@ -652,24 +720,26 @@ class _Edges:
     agree on the winding), and the pairs of triangles across each two-triangle edge."""
 
     def __init__(self, faces: np.ndarray, n_vertices: int):
-        directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        tri = np.repeat(np.arange(len(faces)), 3)
-        lo, hi = directed.min(axis=1), directed.max(axis=1)
-        key = lo * np.int64(n_vertices) + hi
-        order = np.argsort(key, kind="stable")
-        k = key[order]
+        start_v = faces.ravel()  # directed edge 3t + j runs from corner j to j + 1 of t
+        end_v = np.roll(faces, -1, axis=1).ravel()
+        key = np.minimum(start_v, end_v) * np.int64(n_vertices) + np.maximum(start_v, end_v)
+        k, order = sort_keys(key, int(n_vertices) ** 2)
+        del key
         start = np.ones(len(k), dtype=bool)
         start[1:] = k[1:] != k[:-1]
         starts = np.flatnonzero(start)
         counts = np.diff(np.append(starts, len(k)))
         self.watertight = bool(len(k) and (counts == 2).all())
-        dkey = np.sort(directed[:, 0] * np.int64(n_vertices) + directed[:, 1])
+        dkey = np.sort(start_v * np.int64(n_vertices) + end_v)
         self.wound = not bool((dkey[1:] == dkey[:-1]).any())
+        del dkey
         two = starts[counts == 2]
-        self.pairs = np.column_stack([tri[order[two]], tri[order[two + 1]]])
+        self.pairs = np.empty((len(two), 2), dtype=np.int64)
+        np.floor_divide(order[two], 3, out=self.pairs[:, 0])
+        np.floor_divide(order[two + 1], 3, out=self.pairs[:, 1])
         # triangles on an edge that does not have exactly two: their body is not closed
         bad = np.repeat(counts != 2, counts)
-        self.open_triangles = np.unique(tri[order[bad]]) if bad.any() else np.zeros(0, np.int64)
+        self.open_triangles = unique_ids(order[bad] // 3) if bad.any() else np.zeros(0, np.int64)
 
 
 def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges) -> np.ndarray:

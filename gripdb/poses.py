@@ -158,7 +158,7 @@ def stable_poses(
     SettingsError
         ``sigma``, ``n_samples`` or ``threshold`` out of range.
     """
-    pts, tris = _check_mesh(vertices, faces)
+    pts, tris, used = _check_mesh(vertices, faces)
     if not (np.isfinite(sigma) and sigma >= 0):
         raise SettingsError(f"sigma must be a finite number >= 0, got {sigma!r}")
     if int(n_samples) < 1:
@@ -166,7 +166,7 @@ def stable_poses(
     if not (0 <= threshold < 1):
         raise SettingsError(f"threshold must be in [0, 1), got {threshold!r}")
 
-    hull = _Hull(pts[unique_ids(tris)])
+    hull = _Hull(pts[used])
     if center_mass is not None:
         com = np.asarray(center_mass, dtype=np.float64).reshape(-1)
         if com.shape != (3,) or not np.all(np.isfinite(com)):
@@ -178,7 +178,7 @@ def stable_poses(
             )
         source = "given"
     else:
-        com, source = _mesh_com(pts, tris, hull, closed)
+        com, source = _mesh_com(pts, tris, hull, closed, used)
 
     if sigma > 0:
         coms = _sample_coms(com, sigma, int(n_samples), hull, seed)
@@ -215,7 +215,8 @@ def stable_poses(
     return out
 
 
-def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(points, triangles, ids of the points the triangles use)``, checked."""
     pts = np.asarray(vertices, dtype=np.float64)
     tris = np.asarray(faces)
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -224,13 +225,13 @@ def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
         raise InputError("the mesh has no triangles, so it has no resting pose")
     if tris.ndim != 2 or tris.shape[1] != 3 or not np.issubdtype(tris.dtype, np.integer):
         raise InputError(f"faces must be an (f, 3) integer array, got shape {tris.shape}")
-    tris = tris.astype(np.int64)
+    tris = tris.astype(np.int64, copy=False)
     if tris.min() < 0 or tris.max() >= len(pts):
         raise InputError(f"faces index vertices outside 0 … {len(pts) - 1}")
-    used = pts[unique_ids(tris)]
-    if not np.all(np.isfinite(used)):
+    used = unique_ids(tris)
+    if not np.all(np.isfinite(pts[used])):
         raise InputError("the mesh has non-finite vertex coordinates")
-    return pts, tris
+    return pts, tris, used
 
 
 class _Hull:
@@ -366,14 +367,15 @@ class _Hull:
 
 
 def _mesh_com(pts: np.ndarray, tris: np.ndarray, hull: _Hull,
-              closed: bool | None = None) -> tuple[np.ndarray, str]:
+              closed: bool | None = None, used: np.ndarray | None = None) -> tuple[np.ndarray, str]:
     """The closed mesh's solid centroid, or the hull's (with a warning) when it has none;
-    ``closed``: whether the mesh is closed, if known (else :func:`_closed` tells)."""
+    ``closed``: whether the mesh is closed, if known (else :func:`_closed` tells);
+    ``used``: the ids of the points ``tris`` uses, if known."""
     why = None
     if not (_closed(pts, tris) if closed is None else closed):
         why = "the mesh is not watertight (or not consistently wound)"
     else:
-        com = _solid_centroid(pts[tris], hull.diagonal)
+        com = _solid_centroid(pts, tris, hull.diagonal, used)
         if com is None:
             why = "the mesh encloses no volume"
         elif not hull.strictly_inside(com[None])[0]:
@@ -427,10 +429,15 @@ def _same_points(pts: np.ndarray) -> np.ndarray:
     return ids
 
 
-def _solid_centroid(corners: np.ndarray, diagonal: float) -> np.ndarray | None:
-    """Centroid of the solid bounded by triangles ``(m, 3, 3)`` (either winding)."""
-    ref = 0.5 * (corners.reshape(-1, 3).min(axis=0) + corners.reshape(-1, 3).max(axis=0))
-    v = corners - ref
+def _solid_centroid(pts: np.ndarray, tris: np.ndarray, diagonal: float,
+                    used: np.ndarray | None = None) -> np.ndarray | None:
+    """Centroid of the solid bounded by the triangles ``tris`` (indices into ``pts``,
+    either winding); ``used``: the ids of the points they use, if known."""
+    used_pts = pts[unique_ids(tris) if used is None else used]
+    ref = 0.5 * (used_pts.min(axis=0) + used_pts.max(axis=0))
+    # the corners' offsets from ref, subtracted per point before they are gathered per
+    # corner (the same numbers; a large part's corners are 6x its points)
+    v = (pts - ref)[tris]
     det = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2]))
     vol6 = det.sum()
     if not abs(vol6) > 6 * _FLAT_REL * diagonal**3:
