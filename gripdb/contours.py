@@ -98,12 +98,21 @@ def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray
     vertex is then split there, so every ring is simple (a hole touching the outline at a
     vertex stays a hole, two squares touching at a corner stay two squares).
     """
+    pairs = edges.tolist()
+    succ = dict(pairs)
+    if len(succ) == len(pairs):
+        return _string_simple_rings(pairs, succ)
+    return _string_touching_rings(pairs, points2d)
+
+
+def _string_touching_rings(pairs: list[list[int]], points2d) -> list[list[int]]:
+    """:func:`string_rings` in general (rings may touch at vertices)."""
     out: dict[int, list[int]] = {}
-    for a, b in edges.tolist():
+    for a, b in pairs:
         out.setdefault(a, []).append(b)
     used: set[tuple[int, int]] = set()
     rings = []
-    for a0, b0 in edges.tolist():
+    for a0, b0 in pairs:
         if (a0, b0) in used:
             continue
         ring = [a0]
@@ -128,6 +137,29 @@ def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray
             prev, cur = cur, nxt[0]
             used.add((prev, cur))
         rings.extend(_split_at_repeats(ring))
+    return rings
+
+
+def _string_simple_rings(pairs: list[list[int]], succ: dict[int, int]) -> list[list[int]]:
+    """:func:`string_rings` where one boundary edge leaves each vertex (no rings touch:
+    most faces), the same rings in the same order: each ring is followed from its first
+    edge in ``pairs`` through ``succ``, and no vertex comes back but the first (no split)."""
+    seen: set[int] = set()
+    rings = []
+    for a0, b0 in pairs:
+        if a0 in seen:
+            continue
+        ring = [a0]
+        seen.add(a0)
+        cur = b0
+        while cur != a0:
+            if cur in seen or cur not in succ:
+                raise InputError("a face's boundary does not close (open or non-manifold face)")
+            ring.append(cur)
+            seen.add(cur)
+            cur = succ[cur]
+        if len(ring) >= 3:
+            rings.append(ring)
     return rings
 
 

@@ -615,6 +615,18 @@ def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
     return np.sort(order[start])
 
 
+def _row_hash(cols: list[np.ndarray]) -> np.ndarray:
+    """One uint64 per row of three uint64 columns (multiply-xor mixing; equal rows, equal
+    hashes; :func:`_unique_vertices` compares the rows, so a collision costs time only)."""
+    with np.errstate(over="ignore"):
+        h = cols[0] * np.uint64(0x9E3779B97F4A7C15)
+        h ^= cols[1]
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= cols[2]
+        h *= np.uint64(0x94D049BB133111EB)
+    return h
+
+
 def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The referenced vertices with exact duplicates (the same bits) merged, in order of
     their first (lowest) index, and the faces renumbered: ``(vertices, faces)``.
@@ -632,12 +644,7 @@ def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarra
     m = len(v)
     bits = v.view(np.dtype(f"u{v.dtype.itemsize}")).reshape(m, 3)
     cols = [bits[:, k].astype(np.uint64) for k in range(3)]
-    with np.errstate(over="ignore"):
-        h = cols[0] * np.uint64(0x9E3779B97F4A7C15)
-        h ^= cols[1]
-        h *= np.uint64(0xBF58476D1CE4E5B9)
-        h ^= cols[2]
-        h *= np.uint64(0x94D049BB133111EB)
+    h = _row_hash(cols)
     order = np.argsort(h)
     hs = h[order]
     del h
