@@ -615,9 +615,9 @@ def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
     return np.sort(order[start])
 
 
-def _row_hash(cols: list[np.ndarray]) -> np.ndarray:
+def _row_hash(cols: np.ndarray) -> np.ndarray:
     """One uint64 per row of three uint64 columns (multiply-xor mixing; equal rows, equal
-    hashes; :func:`_unique_vertices` compares the rows, so a collision costs time only)."""
+    hashes; :func:`_unique_vertices` compares the rows, so a collision costs a little time)."""
     with np.errstate(over="ignore"):
         h = cols[0] * np.uint64(0x9E3779B97F4A7C15)
         h ^= cols[1]
@@ -627,15 +627,24 @@ def _row_hash(cols: list[np.ndarray]) -> np.ndarray:
     return h
 
 
+def _rows_differ(cols: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Whether each row in ``order`` differs from the one before it: ``(m - 1,)`` bool."""
+    differ = np.zeros(max(len(order) - 1, 0), dtype=bool)
+    for c in cols:
+        cs = c[order]
+        differ |= cs[1:] != cs[:-1]
+    return differ
+
+
 def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The referenced vertices with exact duplicates (the same bits) merged, in order of
     their first (lowest) index, and the faces renumbered: ``(vertices, faces)``.
 
     What :func:`_merge_vertices` does to them is unchanged by this (it keeps each group's
     first occurrence, and equal coordinates round alike), so its result is the same, bit
-    for bit; it just gets ~6x fewer rows from an STL.  By one unstable sort of a 64-bit
-    hash of the rows' bit patterns (numpy has no row sort; a 3-key lexsort is 3 sorts),
-    the rows then compared, and each group's first occurrence its smallest index."""
+    for bit; it just gets ~6x fewer rows from an STL.  By one sort of a hash of the rows'
+    bit patterns (numpy has no row sort; a 3-key lexsort is 3 argsorts), the rows then
+    compared, and each group's first occurrence its smallest index."""
     n = len(vertices)
     used = np.bincount(faces.ravel(), minlength=n).astype(bool)
     ids = None if used.all() else np.flatnonzero(used)
@@ -643,26 +652,34 @@ def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarra
     v = np.ascontiguousarray(vertices if ids is None else vertices[ids])
     m = len(v)
     bits = v.view(np.dtype(f"u{v.dtype.itemsize}")).reshape(m, 3)
-    cols = [bits[:, k].astype(np.uint64) for k in range(3)]
-    h = _row_hash(cols)
-    order = np.argsort(h)
-    hs = h[order]
-    del h
+    cols = np.empty((3, m), dtype=np.uint64)  # contiguous columns (a strided astype is slow)
+    cols[:] = bits.T
+    # the hash's top bits with the row's index below them, sorted: one np.sort, several
+    # times faster than an argsort of the hash (rows of one hash then sit in index order)
+    shift = max(int(m - 1).bit_length(), 1)
+    packed = (_row_hash(cols) >> np.uint64(shift + 1)).astype(np.int64)
+    packed <<= np.int64(shift)
+    packed |= np.arange(m, dtype=np.int64)
+    packed.sort()
+    order = packed & np.int64((1 << shift) - 1)
+    packed >>= np.int64(shift)  # the hashes, sorted
     start = np.empty(m, dtype=bool)
     start[:1] = True
-    np.not_equal(hs[1:], hs[:-1], out=start[1:])
-    del hs
-    differ = np.zeros(max(m - 1, 0), dtype=bool)
-    for c in cols:
-        cs = c[order]
-        differ |= cs[1:] != cs[:-1]
-    if (differ & ~start[1:]).any():  # two different rows with one hash: sort the rows
-        order = np.lexsort(cols[::-1])
-        differ[:] = False
-        for c in cols:
-            cs = c[order]
-            differ |= cs[1:] != cs[:-1]
-        start[1:] = differ
+    np.not_equal(packed[1:], packed[:-1], out=start[1:])
+    del packed
+    differ = _rows_differ(cols, order)
+    if (differ & ~start[1:]).any():
+        # different rows with one hash (the hash keeps 63 - shift bits: rare, not never):
+        # the runs they are in are sorted by the rows themselves, then the index
+        run = np.cumsum(start) - 1
+        bad = np.zeros(int(run[-1]) + 1, dtype=bool)
+        bad[run[1:][differ & ~start[1:]]] = True
+        pos = np.flatnonzero(bad[run])
+        sub = order[pos]
+        order[pos] = sub[np.lexsort((sub, cols[2][sub], cols[1][sub], cols[0][sub], run[pos]))]
+        del run, bad, pos, sub
+        differ = _rows_differ(cols, order)
+    start[1:] = differ
     del cols, differ
     starts = np.flatnonzero(start)
     first = np.minimum.reduceat(order, starts) if m else order  # each group's lowest index
