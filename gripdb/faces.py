@@ -95,7 +95,9 @@ class PlaneClusterer:
         normals, areas = triangle_normals(tris)
         ptol = tol.plane_tol(part.diagonal)
         cos_max = np.cos(np.radians(tol.coplanar_angle_deg))
-        adj = edge_adjacency(part.faces)
+        adj = part.edge_pairs
+        if adj is None or len(adj) * 2 != 3 * len(part.faces):  # (not known, or stale)
+            adj = edge_adjacency(part.faces)
         if len(adj):
             ok = np.empty(len(adj), dtype=bool)
             # in blocks of pairs, each pair's triangles and normals gathered once: a large

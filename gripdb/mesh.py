@@ -59,6 +59,10 @@ class Part:
     kept: np.ndarray | None = None
     #: every edge has two triangles, one each way round (None: not known)
     closed: bool | None = None
+    #: when every edge has exactly two triangles: the ``(p, 2)`` pairs of triangles across
+    #: the edges, as :func:`gripdb.faces.edge_adjacency` gives them (the cleaning counts
+    #: the edges anyway; the clustering then need not count them again), else None
+    edge_pairs: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def triangles(self) -> np.ndarray:
@@ -176,6 +180,7 @@ _STL_DTYPE = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("at
 def read_stl(path: str, limits: Limits, warns: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Vertices ``(3n, 3)`` and faces ``(n, 3)`` of a binary or ASCII STL (file units),
     one vertex per corner as trimesh gives them; coincident vertices are merged later.
+    A binary STL's vertices are its float32 numbers as stored, an ASCII one's float64.
 
     A binary STL is recognised by its size (84 + 50 × the header's triangle count), so a
     binary file whose 80-byte header begins with ``solid`` is read as binary."""
@@ -592,6 +597,7 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         dropped_triangles=dropped,
         kept=kept,
         closed=closed,
+        edge_pairs=final.pairs if final.watertight else None,
     )
 
 
