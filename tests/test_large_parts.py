@@ -7,12 +7,15 @@ faces, edge pairs, boundary edges and rings, bit for bit.
 
 import numpy as np
 import pytest
+import trimesh
+from conftest import box_mesh, plate_with_hole, write_mesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gripdb import contours, mesh
 from gripdb.contours import boundary_edges, string_rings
 from gripdb.errors import InputError
+from gripdb.faces import PlaneClusterer, edge_adjacency
 from gripdb.geometry import sort_keys
 
 SETTINGS = settings(max_examples=60, deadline=None)
@@ -142,3 +145,22 @@ def test_rings_that_touch_nowhere_are_strung_as_in_general(sizes, seed, damage):
             string_rings(edges, points)
         return
     assert string_rings(edges, points) == want
+
+
+@pytest.mark.parametrize("make", [
+    lambda: box_mesh(),
+    lambda: plate_with_hole().subdivide(),
+    lambda: trimesh.creation.icosphere(subdivisions=2, radius=10),
+])
+def test_the_cleanings_edge_pairs_are_the_clusterings_adjacency(tmp_path, make):
+    part = mesh.load_part(write_mesh(make(), tmp_path / "closed.stl"))
+    assert part.edge_pairs is not None
+    assert np.array_equal(part.edge_pairs, edge_adjacency(part.faces))
+
+
+def test_an_open_mesh_has_no_edge_pairs_and_clusters_as_before(tmp_path):
+    box = box_mesh()
+    box.update_faces(np.arange(len(box.faces)) != 0)  # one triangle missing
+    part = mesh.load_part(write_mesh(box, tmp_path / "open.stl"))
+    assert part.edge_pairs is None
+    assert len(PlaneClusterer().cluster(part)) == 6
