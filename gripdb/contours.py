@@ -242,6 +242,38 @@ class BoundaryContours:
 ContourExtractor = BoundaryContours
 
 
+def projections_apart(pairs: list[tuple[int, int]], regions: list, frames: list[Frame]) -> np.ndarray:
+    """For each pair ``(a, b)`` of surfaces, whether b's rings projected into a's frame
+    (as :func:`gripdb.placement.project_region` does) certainly miss a's rings: b's 2-D
+    bounding box, mapped into a's frame, lies apart from a's bounding box by more than a
+    margin (1e-6 of the coordinates' reach: far more than the clipper's rounding, so a
+    pair said apart has an overlap of exactly 0).  False where a region has no rings."""
+    out = np.zeros(len(pairs), dtype=bool)
+    if not pairs:
+        return out
+    box = np.full((len(regions), 4), np.nan)
+    for i, r in enumerate(regions):
+        if r is not None and r.rings:
+            box[i] = r.bounds
+    ab = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    a, b = ab[:, 0], ab[:, 1]
+    origin, e1, e2 = (np.array([getattr(f, k) for f in frames]) for k in ("origin", "e1", "e2"))
+    # the four corners of b's box, in 3-D, then in a's frame
+    xs = box[b][:, [0, 2, 2, 0]]
+    ys = box[b][:, [1, 1, 3, 3]]
+    p3 = origin[b][:, None] + xs[..., None] * e1[b][:, None] + ys[..., None] * e2[b][:, None]
+    d = p3 - origin[a][:, None]
+    u = np.einsum("pkj,pj->pk", d, e1[a])
+    v = np.einsum("pkj,pj->pk", d, e2[a])
+    reach = np.nanmax(np.abs(np.concatenate([box[a], u, v], axis=1)), axis=1, initial=1.0)
+    margin = 1e-6 * reach
+    with np.errstate(invalid="ignore"):
+        far = ((u.max(axis=1) < box[a, 0] - margin) | (u.min(axis=1) > box[a, 2] + margin)
+               | (v.max(axis=1) < box[a, 1] - margin) | (v.min(axis=1) > box[a, 3] + margin))
+    out[:] = far & ~np.isnan(box[a]).any(axis=1) & ~np.isnan(box[b]).any(axis=1)
+    return out
+
+
 def region_for(
     vertices: np.ndarray,
     faces: np.ndarray,

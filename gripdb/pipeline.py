@@ -14,7 +14,7 @@ import numpy as np
 from .clipping.base import ClippingBackend
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
-from .contours import Frame, region_for, simplify_ring
+from .contours import Frame, projections_apart, region_for, simplify_ring
 from .errors import InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
@@ -99,7 +99,10 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
         regions[i] = region
     # a pair whose faces do not overlap when projected can hold no grasp
     kept = []
-    for p in pairs:
+    apart = projections_apart([(p.a, p.b) for p in pairs], regions, frames)
+    for p, far in zip(pairs, apart, strict=True):
+        if far:  # (bounding boxes apart: no overlap, without clipping; a large part's
+            continue  # thousands of parallel facets are mostly that)
         # the rings only: projecting a big face's triangles for each pair was the cost
         outline_b = Region(rings=regions[p.b].rings)
         if region_intersection_area(regions[p.a], project_region(outline_b, frames[p.b], frames[p.a])) > 0:

@@ -164,3 +164,28 @@ def test_an_open_mesh_has_no_edge_pairs_and_clusters_as_before(tmp_path):
     part = mesh.load_part(write_mesh(box, tmp_path / "open.stl"))
     assert part.edge_pairs is None
     assert len(PlaneClusterer().cluster(part)) == 6
+
+
+@pytest.mark.parametrize("sample", ["object_1.stl", "object_3.stl"])
+def test_projections_said_apart_do_not_overlap(registry, sample):
+    from pathlib import Path
+
+    from gripdb.clipping.clipper import region_intersection_area
+    from gripdb.contours import projections_apart
+    from gripdb.geometry import Region
+    from gripdb.pipeline import analyse_part
+    from gripdb.placement import project_region
+
+    part = mesh.load_part(str(Path(__file__).parent.parent / "samples" / sample))
+    geom = analyse_part(part, registry)
+    have = [i for i, r in enumerate(geom.regions) if r is not None]
+    n = [geom.surfaces[i].normal for i in range(len(geom.surfaces))]
+    # facing each other, as a pair's surfaces do (a perpendicular one projects to a line)
+    pairs = [(a, b) for a in have for b in have if n[a] @ n[b] < -0.5][:3000]
+    apart = projections_apart(pairs, geom.regions, geom.frames)
+    assert apart.any() or sample == "object_1.stl"  # (object_1: every box overlaps)
+    for (a, b), far in zip(pairs, apart, strict=True):
+        area = region_intersection_area(
+            geom.regions[a], project_region(Region(rings=geom.regions[b].rings), geom.frames[b], geom.frames[a]))
+        if far:
+            assert area == 0
