@@ -3,6 +3,7 @@
     python bench/large_part.py                   # 2M triangles, written under /tmp
     python bench/large_part.py --triangles 500000 --keep /tmp/plate.stl
     python bench/large_part.py --profile          # also the top of cProfile's table
+    python bench/large_part.py --stages           # also each stage's wall, CPU and peak RSS
 
 Makes a plate with holes (manifold3d), subdivides it (trimesh) until it has at least
 ``--triangles`` triangles, writes it as a binary STL in a temporary folder, then ingests
@@ -45,10 +46,72 @@ def make_plate(triangles: int, path: str) -> int:
     return len(tm.faces)
 
 
-def _child(path: str, db: str, profile: bool) -> None:
+#: (module[:class], attribute, label, whether its peak RSS is measured from its start) of the
+#: stages --stages times; indented labels are parts of the stage above them
+_STAGES = (
+    ("gripdb.api", "_hash_file", "hash the file", True),
+    ("gripdb.api", "load_part", "load and clean", True),
+    ("gripdb.mesh", "read_stl", "  read the STL", False),
+    ("gripdb.mesh", "_unique_vertices", "  merge exact duplicates", False),
+    ("gripdb.mesh", "_merge_vertices", "  merge rounded vertices", False),
+    ("gripdb.mesh:_Edges", "__init__", "  count edges", False),
+    ("gripdb.mesh", "_wind_bodies_outwards", "  wind bodies outwards", False),
+    ("gripdb.faces:PlaneClusterer", "cluster", "cluster faces", True),
+    ("gripdb.pipeline", "group_surfaces", "group surfaces", True),
+    ("gripdb.pipeline", "region_for", "contours", False),
+    ("gripdb.api", "stable_poses", "resting poses", True),
+    ("gripdb.api", "compute_grasps", "grasps", True),
+    ("gripdb.api", "_write", "write", True),
+)
+
+
+def _vm(key: str) -> float:
+    """This process's ``VmHWM`` or ``VmRSS`` (MB), from /proc (Linux)."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _time_stages() -> dict:
+    """Wrap each stage of :data:`_STAGES` to add up its wall and CPU seconds; a top-level
+    stage also resets the peak RSS (``/proc/self/clear_refs``) and records it."""
+    import functools
+    import importlib
+
+    got: dict = {}
+    for mod_name, attr, label, peak in _STAGES:
+        mod_path, _, cls = mod_name.partition(":")
+        owner = importlib.import_module(mod_path)
+        if cls:
+            owner = getattr(owner, cls)
+        f = getattr(owner, attr)
+
+        def timed(*a, _f=f, _label=label, _peak=peak, **k):
+            if _peak:
+                with open("/proc/self/clear_refs", "w") as fh:
+                    fh.write("5")
+            t, c = time.perf_counter(), time.process_time()
+            try:
+                return _f(*a, **k)
+            finally:
+                row = got.setdefault(_label, {"calls": 0, "wall": 0.0, "cpu": 0.0})
+                row["calls"] += 1
+                row["wall"] += time.perf_counter() - t
+                row["cpu"] += time.process_time() - c
+                if _peak:
+                    row["peak_mb"] = max(row.get("peak_mb", 0.0), _vm("VmHWM"))
+
+        setattr(owner, attr, functools.wraps(f)(timed))
+    return got
+
+
+def _child(path: str, db: str, profile: bool, stages: bool = False) -> None:
     """In the child: one ingest; prints a JSON line with its seconds and report."""
     import gripdb
 
+    timed = _time_stages() if stages else None
     store = gripdb.open_store(f"sqlite:///{db}")
     t0 = time.perf_counter()
     if profile:
@@ -64,7 +127,10 @@ def _child(path: str, db: str, profile: bool) -> None:
     use = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"seconds": seconds, "cpu_seconds": use.ru_utime + use.ru_stime, "faces": rep.faces, "pairs": rep.pairs,
                       "potential": rep.potential, "stored": rep.stored,
-                      "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                      # (--stages resets the peak at each stage: the largest of theirs)
+                      "peak_mb": max([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]
+                                     + [r.get("peak_mb", 0.0) for r in (timed or {}).values()]),
+                      "stages": timed}))
 
 
 def main(argv=None) -> None:
@@ -72,10 +138,12 @@ def main(argv=None) -> None:
     ap.add_argument("--triangles", type=int, default=2_000_000)
     ap.add_argument("--keep", default=None, help="write the mesh here (and reuse it if present)")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--stages", action="store_true",
+                    help="also each stage's wall, CPU and peak RSS (the peak since the stage began)")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        _child(*args.child, profile=args.profile)
+        _child(*args.child, profile=args.profile, stages=args.stages)
         return
     with tempfile.TemporaryDirectory(prefix="gripdb-large-") as tmp:
         path = args.keep or os.path.join(tmp, "large_plate.stl")
@@ -85,7 +153,8 @@ def main(argv=None) -> None:
             n = (os.path.getsize(path) - 84) // 50
         t0 = time.perf_counter()
         out = subprocess.run([sys.executable, __file__, "--child", path, os.path.join(tmp, "db.sqlite"),
-                              *(["--profile"] if args.profile else [])],
+                              *(["--profile"] if args.profile else []),
+                              *(["--stages"] if args.stages else [])],
                              check=True, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         if args.profile:
@@ -95,6 +164,11 @@ def main(argv=None) -> None:
               f"{got['cpu_seconds']:.1f} s of CPU), "
               f"peak RSS {got['peak_mb']:.0f} MB; faces {got['faces']}, pairs {got['pairs']}, "
               f"potential {got['potential']:,}, stored {got['stored']:,}")
+        if got["stages"]:
+            print(f"{'stage':28s} {'calls':>6s} {'wall s':>7s} {'CPU s':>7s} {'peak MB':>8s}")
+            for label, row in got["stages"].items():
+                peak = f"{row['peak_mb']:8.0f}" if "peak_mb" in row else ""
+                print(f"{label:28s} {row['calls']:6d} {row['wall']:7.2f} {row['cpu']:7.2f} {peak}")
 
 
 if __name__ == "__main__":
