@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import InputError
-from .geometry import Region, signed_area, unique_ids
+from .geometry import Region, signed_area, sort_keys, unique_ids
 
 if TYPE_CHECKING:
     from . import stages
@@ -74,11 +74,19 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     if len(directed) == 0:
         return directed
-    und = np.sort(directed, axis=1)
-    # one integer key per undirected edge: a 1-D unique is far cheaper than a row unique
-    key = und[:, 0] * (int(und.max()) + 1) + und[:, 1]
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return directed[counts[inverse] == 1]
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    # one integer key per undirected edge, sorted (np.unique's counts by a hash table are
+    # many times slower on numpy 2.3+): an edge is a boundary edge when its key is alone
+    n = int(hi.max()) + 1
+    k, order = sort_keys(lo * np.int64(n) + hi, n * n)
+    alone = np.ones(len(k), dtype=bool)
+    if len(k) > 1:
+        same = k[1:] == k[:-1]
+        alone[1:] &= ~same
+        alone[:-1] &= ~same
+    once = np.empty(len(k), dtype=bool)
+    once[order] = alone
+    return directed[once]
 
 
 def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray) -> list[list[int]]:
@@ -90,12 +98,21 @@ def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray
     vertex is then split there, so every ring is simple (a hole touching the outline at a
     vertex stays a hole, two squares touching at a corner stay two squares).
     """
+    pairs = edges.tolist()
+    succ = dict(pairs)
+    if len(succ) == len(pairs):
+        return _string_simple_rings(pairs, succ)
+    return _string_touching_rings(pairs, points2d)
+
+
+def _string_touching_rings(pairs: list[list[int]], points2d) -> list[list[int]]:
+    """:func:`string_rings` in general (rings may touch at vertices)."""
     out: dict[int, list[int]] = {}
-    for a, b in edges.tolist():
+    for a, b in pairs:
         out.setdefault(a, []).append(b)
     used: set[tuple[int, int]] = set()
     rings = []
-    for a0, b0 in edges.tolist():
+    for a0, b0 in pairs:
         if (a0, b0) in used:
             continue
         ring = [a0]
@@ -120,6 +137,29 @@ def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray
             prev, cur = cur, nxt[0]
             used.add((prev, cur))
         rings.extend(_split_at_repeats(ring))
+    return rings
+
+
+def _string_simple_rings(pairs: list[list[int]], succ: dict[int, int]) -> list[list[int]]:
+    """:func:`string_rings` where one boundary edge leaves each vertex (no rings touch:
+    most faces), the same rings in the same order: each ring is followed from its first
+    edge in ``pairs`` through ``succ``, and no vertex comes back but the first (no split)."""
+    seen: set[int] = set()
+    rings = []
+    for a0, b0 in pairs:
+        if a0 in seen:
+            continue
+        ring = [a0]
+        seen.add(a0)
+        cur = b0
+        while cur != a0:
+            if cur in seen or cur not in succ:
+                raise InputError("a face's boundary does not close (open or non-manifold face)")
+            ring.append(cur)
+            seen.add(cur)
+            cur = succ[cur]
+        if len(ring) >= 3:
+            rings.append(ring)
     return rings
 
 
@@ -148,7 +188,8 @@ def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:
     ``eps``): triangulations leave many, and clipping cost grows with vertex count."""
     r = ring
     while len(r) > 3:
-        prev, nxt = np.roll(r, 1, axis=0), np.roll(r, -1, axis=0)
+        # (np.roll's own overhead was most of a large part's thousands of small rings)
+        prev, nxt = np.concatenate((r[-1:], r[:-1])), np.concatenate((r[1:], r[:1]))
         seg = nxt - prev
         length = np.linalg.norm(seg, axis=1)
         cross = np.abs(seg[:, 0] * (r[:, 1] - prev[:, 1]) - seg[:, 1] * (r[:, 0] - prev[:, 0]))
@@ -199,6 +240,38 @@ class BoundaryContours:
 
 #: alias kept for plugins written against 0.1
 ContourExtractor = BoundaryContours
+
+
+def projections_apart(pairs: list[tuple[int, int]], regions: list, frames: list[Frame]) -> np.ndarray:
+    """For each pair ``(a, b)`` of surfaces, whether b's rings projected into a's frame
+    (as :func:`gripdb.placement.project_region` does) certainly miss a's rings: b's 2-D
+    bounding box, mapped into a's frame, lies apart from a's bounding box by more than a
+    margin (1e-6 of the coordinates' reach: far more than the clipper's rounding, so a
+    pair said apart has an overlap of exactly 0).  False where a region has no rings."""
+    out = np.zeros(len(pairs), dtype=bool)
+    if not pairs:
+        return out
+    box = np.full((len(regions), 4), np.nan)
+    for i, r in enumerate(regions):
+        if r is not None and r.rings:
+            box[i] = r.bounds
+    ab = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    a, b = ab[:, 0], ab[:, 1]
+    origin, e1, e2 = (np.array([getattr(f, k) for f in frames]) for k in ("origin", "e1", "e2"))
+    # the four corners of b's box, in 3-D, then in a's frame
+    xs = box[b][:, [0, 2, 2, 0]]
+    ys = box[b][:, [1, 1, 3, 3]]
+    p3 = origin[b][:, None] + xs[..., None] * e1[b][:, None] + ys[..., None] * e2[b][:, None]
+    d = p3 - origin[a][:, None]
+    u = np.einsum("pkj,pj->pk", d, e1[a])
+    v = np.einsum("pkj,pj->pk", d, e2[a])
+    reach = np.nanmax(np.abs(np.concatenate([box[a], u, v], axis=1)), axis=1, initial=1.0)
+    margin = 1e-6 * reach
+    with np.errstate(invalid="ignore"):
+        far = ((u.max(axis=1) < box[a, 0] - margin) | (u.min(axis=1) > box[a, 2] + margin)
+               | (v.max(axis=1) < box[a, 1] - margin) | (v.min(axis=1) > box[a, 3] + margin))
+    out[:] = far & ~np.isnan(box[a]).any(axis=1) & ~np.isnan(box[b]).any(axis=1)
+    return out
 
 
 def region_for(
