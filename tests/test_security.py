@@ -49,6 +49,13 @@ def ngon(r: float, n: int) -> np.ndarray:
     return np.column_stack([r * np.cos(t), r * np.sin(t)])
 
 
+def axis_distance(g, com) -> float:
+    """Distance from ``com`` to a record's closing axis (its pose's y through its origin)."""
+    pose = np.array(g["pose"])
+    r = com - pose[:3, 3]
+    return float(np.linalg.norm(r - (r @ pose[:3, 1]) * pose[:3, 1]))
+
+
 def weight(volume_mm3: float, density=STEEL, accel=2.0) -> float:
     return volume_mm3 * density * 1e-6 * accel * G0
 
@@ -206,12 +213,7 @@ def test_object_1_most_secure_grasps_pass_near_the_centre_of_mass(tmp_path, stor
     ans = api.query(store, part="object_1", gripper="jaw-20x30", order="security", min_overlap=100)
     com = trimesh.load(path).center_mass
 
-    def axis_distance(g):
-        pose = np.array(g["pose"])
-        r = com - pose[:3, 3]
-        return float(np.linalg.norm(r - (r @ pose[:3, 1]) * pose[:3, 1]))
-
-    dist = [axis_distance(g) for g in ans]
+    dist = [axis_distance(g, com) for g in ans]
     assert dist[0] < np.median(dist)
     assert dist[0] == pytest.approx(ans[0]["com_distance"], abs=1e-6)
     assert dist[0] == pytest.approx(min(dist), abs=1e-6)
@@ -314,10 +316,5 @@ def test_each_sample_answers_most_secure_first_near_its_centre_of_mass(sample, t
     assert secs == sorted(secs, reverse=True)
     com = trimesh.load(path).center_mass
 
-    def axis_distance(g):
-        pose = np.array(g["pose"])
-        r = com - pose[:3, 3]
-        return float(np.linalg.norm(r - (r @ pose[:3, 1]) * pose[:3, 1]))
-
-    dist = [axis_distance(g) for g in grasps]
+    dist = [axis_distance(g, com) for g in grasps]
     assert dist[0] < np.median(dist)
