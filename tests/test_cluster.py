@@ -108,6 +108,59 @@ def test_a_killed_worker_has_its_parts_computed_elsewhere(catalogue, one_process
     assert grasps == one_process[1]  # whole: exactly the grasps of one process
 
 
+def test_batches_are_consecutive_bounded_and_spread(catalogue, tmp_path):
+    from gripdb import cluster
+
+    items = api.read_manifest(str(catalogue))
+    jobs = [(IngestPlan(gripper="jaw-20x30"), it.path) for it in items] * 70  # 420 parts
+    got = cluster.batches(jobs, workers=2)
+    assert [k for b in got for k, _, _ in b] == list(range(len(jobs)))  # each once, in order
+    assert max(map(len, got)) == cluster.BATCH_PARTS and len(got) >= 2 * cluster.TASKS_PER_WORKER
+    assert [len(b) for b in cluster.batches(jobs[:20], workers=2)] == [1] * 20  # few: one a task
+    big = tmp_path / "big.stl"
+    big.write_bytes(b"\0" * (cluster.BATCH_BYTES // 2 + 1))
+    heavy = [(IngestPlan(gripper="jaw-20x30"), str(big))] * 240
+    assert {len(b) for b in cluster.batches(heavy, workers=2)} == {1}  # large files: one a task
+
+
+def test_a_worker_killed_with_a_batch_has_each_of_its_parts_computed_alone(
+        catalogue, one_process, tmp_path, monkeypatch):
+    """With ``allowed-failures`` 0 the first death marks the killed worker's tasks bad: each
+    batch of them is then split into one task per part, and the run still stores every part
+    once and whole (were a batch failed instead, its parts would be errors)."""
+    import dask
+
+    from gripdb import cluster as gc
+
+    monkeypatch.setattr(gc, "TASKS_PER_WORKER", 1)
+    monkeypatch.setattr(gc, "BATCH_PARTS", 2)  # 6 parts: 3 tasks of 2
+    url = f"sqlite:///{tmp_path / 'killed.sqlite'}"
+    items = api.read_manifest(str(catalogue))
+    plan = IngestPlan(gripper="jaw-20x30", jobs=1)
+    killed = []
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                          "distributed.scheduler.worker-saturation": "inf"}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=":0") as cluster:
+        mapper = gc.dask_mapper(cluster.scheduler_address)
+
+        def kill_busy(done, total):
+            busy = {ws.address for ws in cluster.scheduler.workers.values() if ws.processing}
+            for nanny in cluster.workers.values():
+                if not killed and nanny.worker_address in busy:
+                    killed.append(nanny.process.process.pid)
+                    os.kill(killed[-1], signal.SIGKILL)
+
+        with open_store(url) as store:
+            out = list(api.ingest_catalogue(store, items, plan, mapper=mapper, progress=kill_busy))
+    assert killed
+    assert [type(got).__name__ for _, _, got in out] == ["IngestReport"] * len(items)
+    assert sorted(k for k, _, _ in out) == list(range(len(items)))
+    runs, grasps = stored(url)
+    assert runs == {it.name: 1 for it in items}
+    assert grasps == one_process[1]
+
+
 def test_dask_settings_are_one_line_errors(catalogue, tmp_path):
     r = CliRunner()
     res = r.invoke(cli, ["--db", str(tmp_path / "x.sqlite"), "ingest", "--manifest", str(catalogue),
