@@ -6,9 +6,12 @@ latency on the result and on a large database, each beside the bare select as th
     python bench/scale.py --parts 1000 --plate ../shared/meshes/trimesh_counter.unitsmm.STL
     python bench/scale.py --quick                  # 24 parts, 1M rows: a smoke run
     python bench/scale.py --postgres postgresql+psycopg://USER@HOST/DB   # also into PostgreSQL
+    python bench/scale.py --parts 1000 --ingest-only --rounds 2     # the ingest table alone
 
-Every figure is a wall time of a fresh ``gripdb`` process (start included), the best of
-``--repeat``; "floor" is the same SELECT run by Python's sqlite3 module in a fresh
+The ingests are interleaved (``--rounds`` times -j 2 then Dask, -j 1 once), so load from
+elsewhere on the machine falls on both; each ratio is to the -j 2 of the same round, as the
+median and the spread over the rounds.  Every query figure is a wall time of a fresh
+``gripdb`` process (start included), the best of ``--repeat``; "floor" is the same SELECT run by Python's sqlite3 module in a fresh
 process (start included) and alone in-process.  The large database copies the catalogue's
 stored rows until it holds ``--big`` candidates (synthetic rows, real runs).  With
 ``--plate`` the 84k-triangle plate is ingested at ``--distance 1`` and its >= 90 % answer
@@ -121,41 +124,65 @@ def fresh_pg(url: str) -> tuple[str, callable]:
     return sa.engine.make_url(url).set(database=name).render_as_string(hide_password=False), drop
 
 
-def ingest_table(manifest: Path, work: Path, items: int, postgres: str | None) -> tuple[list, str]:
-    """Parts/s of each executor into each database; returns the rows and a SQLite result."""
+#: the executors compared, in the order each round runs them
+MODES = [("-j 2", ["-j", "2"]), ("dask LocalCluster, 2 workers", ["-j", "2", "--executor", "dask"]),
+         ("-j 1", ["-j", "1"])]
+
+
+def ingest_table(manifest: Path, work: Path, items: int, postgres: str | None, rounds: int = 1,
+                 databases: tuple[str, ...] = ("sqlite", "postgresql")) -> tuple[list, str]:
+    """Parts/s of each executor into each database, the executors interleaved (``rounds``
+    times -j 2, dask, -j 1 in turn, -j 1 in the first round only: other load on the machine
+    then falls on the compared pair alike); each executor's ratios are to the -j 2 of its
+    own round, given as the median and the spread over the rounds.  Returns the rows and
+    a SQLite result."""
+    import statistics
+
     rows, result = [], None
-    modes = [("-j 1", ["-j", "1"]), ("-j 2", ["-j", "2"]), ("dask LocalCluster, 2 workers",
-                                                             ["-j", "2", "--executor", "dask"])]
-    for db in ["sqlite"] + (["postgresql"] if postgres else []):
-        base = None
-        for label, extra in modes:
-            drop = None
-            if db == "sqlite":
-                path = work / f"ingest-{len(rows)}.sqlite"
-                url = f"sqlite:///{path}"
-            else:
-                url, drop = fresh_pg(postgres)
-            try:
-                t = time.perf_counter()
-                run(["-q", "--db", url, "ingest", "--manifest", str(manifest), *extra])
-                secs = time.perf_counter() - t
-                stats = json.loads(run(["--db", url, "stats", "--format", "json"]).stdout)
-            finally:
-                if drop is not None:
-                    drop()
-            rate = items / secs
-            base = base or rate
-            grasps = stats["totals"]["grasps"]
-            rows.append({"database": db, "executor": label, "seconds": round(secs, 1),
-                         "parts/s": round(rate, 2), "vs -j 1": round(rate / base, 2),
-                         "candidates": grasps,
-                         "bytes/candidate": round(stats["storage_bytes"] / max(grasps, 1), 1)
-                         if stats.get("storage_bytes") else None})
-            if db == "sqlite" and result is None:
-                result = str(path)
-    for r in rows:
-        j2 = next(x for x in rows if x["database"] == r["database"] and x["executor"] == "-j 2")
-        r["vs -j 2"] = round(r["parts/s"] / j2["parts/s"], 2)
+    for db in [d for d in databases if d == "sqlite" or postgres]:
+        runs: dict[str, list[dict]] = {label: [] for label, _ in MODES}
+        for rnd in range(rounds):
+            for label, extra in MODES:
+                if label == "-j 1" and rnd > 0:
+                    continue
+                drop = None
+                if db == "sqlite":
+                    path = work / f"ingest-{db}-{rnd}-{extra[-1]}.sqlite"
+                    path.unlink(missing_ok=True)
+                    url = f"sqlite:///{path}"
+                else:
+                    url, drop = fresh_pg(postgres)
+                try:
+                    t = time.perf_counter()
+                    run(["-q", "--db", url, "ingest", "--manifest", str(manifest), *extra])
+                    secs = time.perf_counter() - t
+                    stats = json.loads(run(["--db", url, "stats", "--format", "json"]).stdout)
+                finally:
+                    if drop is not None:
+                        drop()
+                grasps = stats["totals"]["grasps"]
+                runs[label].append({"seconds": secs, "rate": items / secs, "candidates": grasps,
+                                    "bytes": stats.get("storage_bytes")})
+                print(f"  {db} round {rnd + 1}: {label}: {secs:.1f} s, {items / secs:.2f} parts/s",
+                      file=sys.stderr, flush=True)
+                if db == "sqlite" and result is None:
+                    result = str(path)
+        j2 = [r["rate"] for r in runs["-j 2"]]
+        j1 = runs["-j 1"][0]["rate"]
+        for label, _ in MODES:
+            got = runs[label]
+            vs2 = [r["rate"] / j2[i] for i, r in enumerate(got)]
+            last = got[-1]
+            rows.append({
+                "database": db, "executor": label,
+                "seconds": " / ".join(f"{r['seconds']:.1f}" for r in got),
+                "parts/s": " / ".join(f"{r['rate']:.2f}" for r in got),
+                "vs -j 1": round(statistics.median(r["rate"] for r in got) / j1, 2),
+                "vs -j 2 (median)": round(statistics.median(vs2), 2),
+                "vs -j 2 (spread)": f"{min(vs2):.2f}-{max(vs2):.2f}" if len(vs2) > 1 else "",
+                "candidates": last["candidates"],
+                "bytes/candidate": round(last["bytes"] / max(last["candidates"], 1), 1)
+                if last["bytes"] else None})
     return rows, result
 
 
@@ -236,10 +263,15 @@ def main() -> None:
     ap.add_argument("--postgres", default=None, help="a PostgreSQL URL to ingest into as well")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--work", default=None, help="keep the files here (default: a temporary folder)")
+    ap.add_argument("--rounds", type=int, default=2,
+                    help="rounds of the interleaved ingests (-j 1 runs in the first only)")
+    ap.add_argument("--databases", default="sqlite,postgresql",
+                    help="which to ingest into (postgresql needs --postgres)")
+    ap.add_argument("--ingest-only", action="store_true", help="no query figures")
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args()
     if a.quick:
-        a.parts, a.big, a.repeat = 24, 1_000_000, 1
+        a.parts, a.big, a.repeat, a.rounds = 24, 1_000_000, 1, 1
     grippers = tuple(a.gripper or ["jaw-20x30", "robotiq-2f-85"])
     work = Path(a.work or tempfile.mkdtemp(prefix="gripdb-scale-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -248,8 +280,13 @@ def main() -> None:
     items = a.parts * len(grippers)
     print(f"## Ingest: {a.parts} catalogue parts x {len(grippers)} grippers ({', '.join(grippers)}) "
           f"= {items} part-gripper runs, {os.cpu_count()} cores\n")
-    rows, result = ingest_table(manifest, work, items, a.postgres)
-    print(markdown(rows) + "\n")
+    rows, result = ingest_table(manifest, work, items, a.postgres, a.rounds,
+                                tuple(a.databases.split(",")))
+    print(markdown(rows) + "\n", flush=True)
+    if a.ingest_only or result is None:
+        if a.work is None:
+            shutil.rmtree(work, ignore_errors=True)
+        return
     print("## Queries (>= 90 % overlap)\n")
     q = query_rows(result, "catalogue", a.repeat, whole=True)
     big = str(work / "big.sqlite")
