@@ -145,7 +145,9 @@ def test_a_worker_killed_with_a_batch_has_each_of_its_parts_computed_alone(
         mapper = gc.dask_mapper(cluster.scheduler_address)
 
         def kill_busy(done, total):
-            busy = {ws.address for ws in cluster.scheduler.workers.values() if ws.processing}
+            if killed:
+                return
+            busy = {ws.address for ws in list(cluster.scheduler.workers.values()) if ws.processing}
             for nanny in cluster.workers.values():
                 if not killed and nanny.worker_address in busy:
                     killed.append(nanny.process.process.pid)
