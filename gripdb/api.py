@@ -241,22 +241,28 @@ class CatalogueItem:
     gripper: str | None = None
     name: str | None = None
     units: str | None = None
+    #: the part's material, or its density in g/cm³ (grasp security)
+    material: str | None = None
+    density: float | None = None
 
     def plan(self, base: IngestPlan) -> IngestPlan:
-        """``base`` with this row's gripper, name and units."""
+        """``base`` with this row's gripper, name, units and material or density."""
         changes = {k: v for k, v in (("gripper", self.gripper), ("name", self.name), ("units", self.units))
                    if v is not None}
+        if self.material is not None or self.density is not None:
+            changes.update(material=self.material, density=self.density)
         return replace(base, **changes) if changes else base
 
 
 #: a manifest's columns: ``path`` is required, the others may be left out or empty
-MANIFEST_COLUMNS = ("path", "name", "units", "grippers")
+MANIFEST_COLUMNS = ("path", "name", "units", "grippers", "material")
 
 
 def read_manifest(path: str) -> list[CatalogueItem]:
     """The parts of a catalogue manifest: a CSV with a header naming ``path`` (relative
-    to the manifest's folder, or absolute) and optionally ``name``, ``units`` and
-    ``grippers`` (``;``-separated: one item per gripper).  Any problem is an
+    to the manifest's folder, or absolute) and optionally ``name``, ``units``,
+    ``grippers`` (``;``-separated: one item per gripper) and ``material`` (a name of
+    :data:`gripdb.security.MATERIALS` or a density in g/cm³).  Any problem is an
     :class:`~gripdb.errors.InputError` naming the line."""
     import csv
 
@@ -271,7 +277,7 @@ def read_manifest(path: str) -> list[CatalogueItem]:
                          hint="a CSV with a header: " + ",".join(MANIFEST_COLUMNS))
     unknown = [c for c in header if c not in MANIFEST_COLUMNS]
     if "path" not in header or unknown:
-        raise InputError("the manifest's header must name path (and name, units, grippers)"
+        raise InputError("the manifest's header must name path (and name, units, grippers, material)"
                          + (f"; unknown: {', '.join(map(str, unknown))}" if unknown else ""), path=path)
     folder = os.path.dirname(os.path.abspath(path))
     items, names = [], {}
@@ -285,9 +291,28 @@ def read_manifest(path: str) -> list[CatalogueItem]:
             raise InputError(f"line {line}: the name {name!r} is on line {names[name]} too", path=path)
         grippers = [g.strip() for g in (row.get("grippers") or "").split(";") if g.strip()] or [None]
         full = file if os.path.isabs(file) else os.path.join(folder, file)
+        material, density = _manifest_material((row.get("material") or "").strip() or None, line, path)
         for g in grippers:
-            items.append(CatalogueItem(full, g, name, (row.get("units") or "").strip() or None))
+            items.append(CatalogueItem(full, g, name, (row.get("units") or "").strip() or None,
+                                       material, density))
     return items
+
+
+def _manifest_material(text: str | None, line: int, path: str) -> tuple[str | None, float | None]:
+    """A manifest's ``material`` cell: a material name, or a number (a density)."""
+    if text is None:
+        return None, None
+    try:
+        value = float(text)
+    except ValueError:
+        material, density = text, None
+    else:
+        material, density = None, value
+    try:
+        density_of(material, density)
+    except SettingsError as exc:
+        raise InputError(f"line {line}: {exc.message}", path=path, hint=exc.hint) from None
+    return material, density
 
 
 def expand_inputs(args: list[str], registry: Registry | None = None) -> tuple[list[str], list[InputError]]:

@@ -318,3 +318,20 @@ def test_each_sample_answers_most_secure_first_near_its_centre_of_mass(sample, t
 
     dist = [axis_distance(g, com) for g in grasps]
     assert dist[0] < np.median(dist)
+
+
+def test_a_manifest_gives_each_part_its_material(tmp_path, in_tmp):
+    from gripdb.errors import InputError
+
+    for name, ext in (("a", (40.0, 60.0, 80.0)), ("b", (30.0, 50.0, 70.0))):
+        write_mesh(box_mesh(ext), tmp_path / f"{name}.stl")
+    (tmp_path / "cat.csv").write_text("path,name,material\na.stl,alu,aluminium\nb.stl,dense,8.0\n")
+    items = api.read_manifest(str(tmp_path / "cat.csv"))
+    assert [(i.material, i.density) for i in items] == [("aluminium", None), (None, 8.0)]
+    run(["ingest", "--manifest", str(tmp_path / "cat.csv"), "-g", "jaw-20x30", "-j", "1"])
+    for part, density in (("alu", 2.70), ("dense", 8.0)):
+        doc = json.loads(run(["query", "-p", part, "-g", "jaw-20x30", "--limit", "1", "--format", "json"]).stdout)
+        assert doc["runs"][0]["security"]["density"] == density
+    (tmp_path / "bad.csv").write_text("path,material\na.stl,aluminium\nb.stl,cheese\n")
+    with pytest.raises(InputError, match="line 3: unknown material"):
+        api.read_manifest(str(tmp_path / "bad.csv"))

@@ -129,7 +129,7 @@ def make_cli() -> click.Group:
     @click.option("--jobs", "-j", type=int, default=None,
                   help="Processes: several parts run side by side, a single part's face pairs are spread [default: all cores].")
     @click.option("--manifest", type=click.Path(dir_okay=False), default=None, metavar="CSV",
-                  help="A catalogue: CSV with path, name, units, grippers (';'-separated) columns.")
+                  help="A catalogue: CSV with path, name, units, grippers (';'-separated), material columns.")
     @click.option("--executor", type=click.Choice(["processes", "dask"]), default="processes", show_default=True,
                   help="Where parts are computed: forked processes here, or Dask workers "
                        "(a LocalCluster of --jobs processes unless --scheduler).")
