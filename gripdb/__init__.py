@@ -10,23 +10,34 @@ The API a notebook or a robot program uses is here, at the package root::
     grasps[0].pose, grasps[0].grasp_id, grasps.runs  # typed records (gripdb.Grasp)
 
 The names are imported on first use, so ``from gripdb import hookimpl`` (what a plugin
-needs) stays cheap.
+needs) stays cheap, and ``import gripdb`` loads neither pluggy nor importlib.metadata
+(``gripdb.__version__`` and ``gripdb.hookimpl`` load them when first asked for).
 """
 
 from __future__ import annotations
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING
 
-import pluggy
 
-hookimpl = pluggy.HookimplMarker("gripdb")
+def _hookimpl():
+    import pluggy
 
-try:
-    __version__ = version("gripdb")
-except PackageNotFoundError:  # running from a checkout that was not installed
-    __version__ = "0.0.0+unknown"
+    return pluggy.HookimplMarker("gripdb")
+
+
+def _version() -> str:
+    # importlib.metadata costs more to import than a query takes: only when asked
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("gripdb")
+    except PackageNotFoundError:  # running from a checkout that was not installed
+        return "0.0.0+unknown"
+
+
+#: names made on first use (pluggy and importlib.metadata load only then)
+_MADE = {"hookimpl": _hookimpl, "__version__": _version}
 
 #: the package-root API: name -> the module that defines it
 _API = {
@@ -57,6 +68,10 @@ _API = {
 }
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ imports lazily
+    import pluggy
+
+    hookimpl: pluggy.HookimplMarker
+    __version__: str
     from .answers import GraspStream, iter_query, query
     from .api import (
         IngestReport,
@@ -78,6 +93,11 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time __getattr__ impo
 
 
 def __getattr__(name: str):
+    make = _MADE.get(name)
+    if make is not None:
+        value = make()
+        globals()[name] = value
+        return value
     module = _API.get(name)
     if module is None:
         raise AttributeError(f"module 'gripdb' has no attribute {name!r}")
@@ -87,7 +107,7 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_API])
+    return sorted({*globals(), *_API, *_MADE})
 
 
 __all__ = [

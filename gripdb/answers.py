@@ -316,6 +316,16 @@ class GraspStream:
         command line writes, without making the record objects.  ``arrays``: ``pose``,
         ``position``, ``contact_a``, ``contact_b`` and ``pose_table`` as numpy rows (the same
         rounded values) for a JSON writer that takes them, skipping the lists."""
+        return self._formatted(lambda layout: _records(layout, self._scale, self.units, arrays))
+
+    def json_chunks(self) -> Iterator[list[bytes]]:
+        """The records' JSON (what ``orjson.dumps`` makes of :meth:`dict_chunks`'s dicts,
+        byte for byte), one newline-terminated line each, a list of up to ``chunk`` at a
+        time: the JSON and JSONL writers' input, made without the dicts."""
+        return self._formatted(lambda layout: _json_lines(layout, self._scale, self.units))
+
+    def _formatted(self, make) -> Iterator[list]:
+        """``make(layout)`` of each block of rows, in order."""
         if self._started:
             raise RuntimeError("a grasp stream is read once")
         self._started = True
@@ -332,7 +342,7 @@ class GraspStream:
                                                   self._limit, self._chunk)
             for cols in blocks:
                 if len(cols["id"]):
-                    yield _records(self._layout(cols), self._scale, self.units, arrays)
+                    yield make(self._layout(cols))
         except BaseException as exc:
             # the read's own context sees the error (a corrupt page: its one-line StoreError)
             if not self._stack.__exit__(type(exc), exc, exc.__traceback__):
@@ -398,11 +408,13 @@ class GraspStream:
             r = self._run(rid)
             a, geo, rest = r.answering, r.geometry, r.rest
             idxs = np.flatnonzero(runs == rid)
-            keys = np.column_stack([g["pair"][idxs], g["reversed"][idxs].astype(int)])
-            uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+            # (pair, way round) as one number: np.unique of rows (axis=0) sorts far slower
+            keys = g["pair"][idxs] * 2 + g["reversed"][idxs].astype(np.int64)
+            uniq, inverse = np.unique(keys, return_inverse=True)
             inverse = inverse.ravel()
-            for n, key in enumerate(uniq):
+            for n, code in enumerate(uniq.tolist()):
                 sub = idxs[inverse == n]
+                key = (code // 2, code % 2)
                 fa, fb = geo.faces(int(key[0]), bool(key[1]))
                 fra, frb = r.frame(fa), r.frame(fb)
                 off_a, off_b = float(fra.normal @ fra.origin), float(frb.normal @ frb.origin)
@@ -544,6 +556,91 @@ def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False
                 d["pose_table"] = table[j]
             out_index[i] = d
     return [out_index[i] for i in order.tolist()]
+
+
+def _json_lines(layout, scale: float = 1.0, units: str = "mm") -> list[bytes]:
+    """The records :func:`_records` makes, as their JSON (orjson's bytes, one line each,
+    newline-terminated), in their order, without making the dicts.
+
+    Hand-written because one dict per record and one orjson call on it took most of a large
+    answer's time: here each field's numbers go through orjson in one call for the whole
+    group (so their text is orjson's, byte for byte; NaN is ``null`` as None is), are cut
+    into one piece per row, and each line is its row's pieces put into the group's
+    template (the keys and the group's constant fields) -- no Python code runs per row.
+    tests/test_answers.py checks the lines against the dicts' JSON."""
+    import orjson
+
+    g, groups, keep, sec = layout
+    out = np.empty(int(keep.sum()), dtype=object)
+    place = np.cumsum(keep) - 1  # a kept row's place in the answer
+    for grp in groups:
+        take = keep[grp.rows]
+        if not take.any():
+            continue
+        sub = grp.rows[take]
+        fr = {key: v[take] for key, v in grp.frames.items()}
+        quat = _ra(quaternions(fr["pose"][:, :3, :3]))
+        fields = [g["id"][sub], _ra(g["x"][sub] * scale), _ra(g["y"][sub] * scale),
+                  _ra(g["angle_deg"][sub]), _ra(g["overlap_a"][sub]), _ra(g["overlap_b"][sub]),
+                  _ra(fr["width"] * scale), _ra(_scaled_poses(fr["pose"], scale)),
+                  _ra(fr["origin"] * scale), *quat.T, _ra(grp.contact_a[take] * scale),
+                  _ra(grp.contact_b[take] * scale)]
+        pieces = [_pieces(f) for f in fields]
+        pieces.append([_COLLISION.get(c, b"false") for c in g["collision"][sub].tolist()])
+        pieces += [_pieces(_fl(sec[key][sub])) for key in ("security", "slip", "twist")]
+        pieces.append(_pieces(_fl(sec["com_distance"][sub] * scale)))
+        pieces.append(_patch_json(g, sub, "a", grp.jaw_area_a, scale))
+        pieces.append(_patch_json(g, sub, "b", grp.jaw_area_b, scale))
+        if grp.table is not None:
+            pieces.append(_pieces(_ra(_scaled_poses(grp.table[take], scale))))
+        # (a % in a name or the units is the template's %%)
+        head = (b'{"grasp_id":%b,' + orjson.dumps(grp.base)[1:-1].replace(b"%", b"%%")
+                + b',"x":%b,"y":%b,"angle_deg":%b,"overlap_a":%b,"overlap_b":%b,"width":%b,'
+                + b'"pose":[[%b]],"position":[%b],"orientation":{"x":%b,"y":%b,"z":%b,"w":%b},'
+                + b'"contact_a":[[%b]],"contact_b":[[%b]],"collision_free":%b,"security":%b,'
+                + b'"security_slip":%b,"security_twist":%b,"com_distance":%b,"patch_a":%b,'
+                + b'"patch_b":%b,"units":' + orjson.dumps(units).replace(b"%", b"%%")
+                + (b',"pose_table":[[%b]]' if grp.table is not None else b"") + b"}\n")
+        out[place[sub]] = list(map(head.__mod__, zip(*pieces, strict=True)))
+    return out.tolist()
+
+
+#: collision_free's JSON of a stored collision code (NULL, read as -1: no body)
+_COLLISION = {-1: b"null", 0: b"true"}
+
+
+def _pieces(a: np.ndarray) -> list[bytes]:
+    """Each row's JSON of an array ``(k,)``, ``(k, n)`` or ``(k, m, n)``, as orjson writes
+    it (NaN as ``null``) without its outer brackets (a row's ``[[`` and ``]]`` are the
+    template's): one orjson call for all the rows."""
+    import orjson
+
+    if not len(a):
+        return []
+    text = orjson.dumps(np.ascontiguousarray(a), option=orjson.OPT_SERIALIZE_NUMPY)
+    cut = a.ndim  # [..] around the rows, and [..] or [[..]] around each row's numbers
+    return text[cut:-cut].split((b"]" * (cut - 1)) + b"," + (b"[" * (cut - 1)))
+
+
+def _patch_json(g: dict, rows: np.ndarray, side: str, jaw_area: float, scale: float) -> list[bytes]:
+    """The JSON of :func:`_patches`'s dicts (``null`` where not stored)."""
+    r = g[f"patch_r_{side}"][rows]
+    pieces = [_pieces(_ra(g[f"overlap_{side}"][rows] / 100.0 * jaw_area * scale ** 2)),
+              _pieces(_ra(g[f"patch_cu_{side}"][rows] * scale)), _pieces(_ra(g[f"patch_cv_{side}"][rows] * scale)),
+              _pieces(_fl(g[f"patch_j_{side}"][rows] * scale ** 4)), _pieces(_ra(r * scale))]
+    tmpl = b'{"area":%b,"centroid":[%b,%b],"polar_moment":%b,"mean_radius":%b}'
+    got = list(map(tmpl.__mod__, zip(*pieces, strict=True)))
+    known = np.isfinite(g[f"patch_j_{side}"][rows])
+    if not known.all():
+        got = [t if k else b"null" for t, k in zip(got, known.tolist(), strict=True)]
+    return got
+
+
+def _fl(a: np.ndarray) -> np.ndarray:
+    """:func:`_nl`'s values as an array (not rounded; NaN, written as ``null``, stays)."""
+    a = np.asarray(a, dtype=np.float64) + 0.0
+    a[~np.isfinite(a)] = np.nan  # orjson writes NaN and infinities as null, as _nl's None
+    return a
 
 
 def _patches(g: dict, rows: np.ndarray, side: str, jaw_area: float, scale: float) -> list:

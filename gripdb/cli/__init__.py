@@ -13,12 +13,12 @@ import sys
 
 import click
 
-from .. import __version__
 from ..errors import EXIT_CONFLICT, EXIT_INPUT, EXIT_INTERNAL, GripdbError, SettingsError
 from .checks import positive_count, positive_length
 from .output import (
     Progress,
     answered_by,
+    binary_stdout,
     emit,
     err,
     flag_for,
@@ -96,7 +96,8 @@ def make_cli() -> click.Group:
                        "(refused without it).")
     @click.option("--debug", is_flag=True, help="Show tracebacks.")
     @click.option("--quiet", "-q", is_flag=True, help="No progress or notes on stderr.")
-    @click.version_option(__version__, prog_name="gripdb")
+    # the version is looked up (importlib.metadata) only when --version is given
+    @click.version_option(None, "--version", package_name="gripdb", prog_name="gripdb")
     @click.pass_context
     def cli(ctx, db, init, debug, quiet):
         """Area-contact grasps for parallel-jaw grippers, computed once and queried fast."""
@@ -294,7 +295,7 @@ def make_cli() -> click.Group:
         else:
             # json, jsonl and csv are written as the records come, a chunk at a time
             with iter_query(obj.reader, **options) as grasps:
-                count = write_grasps(fmt, grasps, lambda text: click.echo(text, nl=False))
+                count = write_grasps(fmt, grasps, binary_stdout(), binary=True)
         if not obj.quiet and fmt != "json":
             note(answered_by(grasps, count))
 

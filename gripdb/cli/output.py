@@ -14,7 +14,7 @@ from ..records import csv_chunks, grasps_csv
 from ..tables import printable, render_table
 
 __all__ = ["format_option", "render_table", "echo_json", "emit", "grasps_csv", "print_grippers", "answered_by",
-           "run_options", "security_options", "write_grasps", "Progress", "err", "note", "flag_for", "tol_text"]
+           "run_options", "security_options", "write_grasps", "binary_stdout", "Progress", "err", "note", "flag_for", "tol_text"]
 
 
 def format_option(*choices: str):
@@ -93,36 +93,44 @@ def answered_by(answer, count: int | None = None) -> str:
     return f"{count} grasps from {len(runs)} runs ({', '.join(str(r.run_id) for r in runs)}; 'gripdb runs' lists them)"
 
 
-def write_grasps(fmt: str, stream, write) -> int:
+def write_grasps(fmt: str, stream, write, binary: bool = False) -> int:
     """A query's :class:`~gripdb.answers.GraspStream` as ``json`` (DESIGN's document:
     ``count``, ``units``, ``runs`` first, then one grasp a line), ``jsonl`` (one record a
-    line) or ``csv``, given to ``write`` a chunk at a time (memory stays bounded).
+    line) or ``csv``, given to ``write`` a chunk at a time (memory stays bounded): as text,
+    or with ``binary`` as UTF-8 bytes (no decoding on the way to a binary stdout).
     Returns how many grasps were written."""
-    import orjson  # the records' JSON: several times faster than json's on long answers
-
+    out = write if binary else (lambda data: write(data.decode() if isinstance(data, bytes) else data))
     n = 0
     if fmt == "json":
         head = json.dumps({"count": stream.count, "units": stream.units,
                            "runs": [r.to_dict() for r in stream.runs]}, indent=2)
-        write(head[:-2] + ',\n  "grasps": [')
-        sep = "\n    "
-        for block in stream.dict_chunks(arrays=True):
-            write(sep + ",\n    ".join(orjson.dumps(d, option=orjson.OPT_SERIALIZE_NUMPY).decode()
-                                        for d in block))
-            sep, n = ",\n    ", n + len(block)
-        write(("\n  ]" if n else "]") + "\n}\n")
+        out((head[:-2] + ',\n  "grasps": [').encode())
+        sep = b"\n    "
+        for block in stream.json_chunks():  # orjson's lines, each without its newline
+            out(sep + b",\n    ".join([line[:-1] for line in block]))
+            sep, n = b",\n    ", n + len(block)
+        out(b"\n  ]\n}\n" if n else b"]\n}\n")
     elif fmt == "jsonl":
-        opt = orjson.OPT_APPEND_NEWLINE | orjson.OPT_SERIALIZE_NUMPY
-        for block in stream.dict_chunks(arrays=True):
-            write(b"".join(orjson.dumps(d, option=opt) for d in block).decode())
+        for block in stream.json_chunks():
+            out(b"".join(block))
             n += len(block)
     elif fmt == "csv":
         for text, k in csv_chunks(stream.dict_chunks()):
-            write(text)
+            out(text.encode() if binary else text)
             n += k
     else:
         raise ValueError(f"no streamed format {fmt!r}")
     return n
+
+
+def binary_stdout():
+    """A writer of bytes to standard output: its binary buffer (what ``click.echo`` does
+    with bytes), without decoding them or looking for colour codes in every chunk."""
+    buffer = getattr(sys.stdout, "buffer", None)
+    if buffer is None:  # a standard output with no bytes under it (a StringIO): as text
+        return lambda data: click.echo(data.decode(), nl=False)
+    sys.stdout.flush()  # what was written as text goes first
+    return buffer.write
 
 
 def print_grippers(obj, fmt: str) -> None:

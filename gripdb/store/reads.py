@@ -8,6 +8,7 @@ gripper; ``query``, ``plot``, ``export``, ``export-scene`` all go through it.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -279,7 +280,8 @@ def _best_first():
 def _as_columns(rows) -> dict[str, np.ndarray]:
     # tuples: numpy probing each Row for the array protocol is slow
     # (None, a NULL patch column, becomes NaN)
-    a = np.array(list(map(tuple, rows)), dtype=np.float64).reshape(-1, len(GRASP_COLUMNS))
+    rows = rows if isinstance(rows, list) and (not rows or type(rows[0]) is tuple) else list(map(tuple, rows))
+    a = np.array(rows, dtype=np.float64).reshape(-1, len(GRASP_COLUMNS))
     return {k: a[:, i].astype(_INT_COLUMNS.get(k, np.float64)) for i, k in enumerate(GRASP_COLUMNS)}
 
 
@@ -298,9 +300,42 @@ def iter_grasp_columns(s: Session, run_ids: list[int], where=(), order_by=None,
     q = _grasp_select(run_ids, where).order_by(*(order_by or _best_first()))
     if limit is not None:
         q = q.limit(limit)
-    result = s.execute(q.execution_options(stream_results=True, yield_per=chunk))
-    for rows in result.partitions(chunk):
+    for rows in _driver_rows(s, q, chunk):
         yield _as_columns(rows)
+
+
+#: numbers a server-side cursor's name (several may be open in one transaction)
+_CURSORS = itertools.count()
+
+
+def _driver_rows(s: Session, q, chunk: int):
+    """The rows of the select ``q``, ``chunk`` at a time, as the DB-API cursor gives them
+    (a server-side cursor on PostgreSQL), in the session's transaction.
+
+    The statement is SQLAlchemy's, compiled for the connection's dialect; only its result
+    handling is skipped: a Row object per row (and, through a Session, the ORM's loading)
+    cost more than the select and the arrays together on a large answer.  The columns read
+    need no result processing (numbers; NULL becomes NaN in :func:`_as_columns`)."""
+    conn = s.connection()
+    compiled = q.compile(dialect=conn.dialect, compile_kwargs={"render_postcompile": True})
+    params = compiled.construct_params()
+    if compiled.positional:
+        params = tuple(params[k] for k in compiled.positiontup)
+    dbapi = conn.dialect.loaded_dbapi
+    raw = conn.connection.driver_connection
+    cur = None
+    try:
+        # PostgreSQL: a named (server-side) cursor streams, as stream_results would
+        cur = (raw.cursor(name=f"gripdb_grasps_{next(_CURSORS)}") if conn.dialect.name == "postgresql"
+               else raw.cursor())
+        cur.execute(str(compiled), params)
+        while rows := cur.fetchmany(chunk):
+            yield rows
+    except dbapi.Error as exc:  # as SQLAlchemy's, so the read turns it into one line
+        raise sa.exc.DBAPIError.instance(str(compiled), params, exc, dbapi.Error) from exc
+    finally:
+        if cur is not None:
+            cur.close()
 
 
 def count_grasps(s: Session, run_ids: list[int], where=()) -> int:
