@@ -5,12 +5,27 @@ filtered queries timed in one process (best of N, after one warm-up).
 
 Prints a markdown table (query, grasps returned, best and median ms) and the query plan
 SQLite uses for the grasp lookup.
+
+With ``--latency DB --part NAME`` it times ``gripdb query`` as a user runs it instead: a
+fresh process each time (start and imports included), ``--limit 5`` and the whole answer
+as JSONL, best and median wall time of ``--repeat`` runs with the CPU seconds of the best,
+the JSONL's peak RSS, and the floors beside them (an empty Python, the imports alone, the
+select from Python's sqlite3).  ``--big N`` first copies DB's candidates (synthetic rows,
+real runs) until it holds N and times that copy::
+
+    python bench/query_speed.py --latency plate.sqlite --part trimesh_counter.unitsmm
+    python bench/query_speed.py --latency plate.sqlite --part trimesh_counter.unitsmm \
+        --big 10000000 --keep big.sqlite
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
+import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -30,16 +45,101 @@ QUERIES = [
 ]
 
 
+def _timed(cmd: list[str], repeat: int, out=subprocess.DEVNULL) -> tuple[float, float, float]:
+    """Best and median wall seconds of ``cmd`` (a fresh process each run) and the CPU
+    seconds (user + system) of the best run."""
+    runs = []
+    for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=out, stderr=subprocess.DEVNULL)
+        wall = time.perf_counter() - t
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        runs.append((wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime))
+    best = min(runs)
+    return best[0], statistics.median(w for w, _ in runs), best[1]
+
+
+def _peak_mb(cmd: list[str]) -> float:
+    """Peak RSS (MB) of ``cmd``, measured by a helper process of its own."""
+    code = ("import resource, subprocess, sys, json\n"
+            "subprocess.run(json.loads(sys.argv[1]), check=True, stdout=subprocess.DEVNULL,"
+            " stderr=subprocess.DEVNULL)\n"
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
+    return int(subprocess.run([sys.executable, "-c", code, json.dumps(cmd)], check=True,
+                              capture_output=True, text=True).stdout) / 1024
+
+
+def latency(db: str, part: str, repeat: int, whole: bool = True, threshold: float = 90.0) -> None:
+    """``gripdb query`` in fresh processes on ``db``, beside its floors (a markdown table)."""
+    import sqlite3
+
+    scale = importlib.util.spec_from_file_location("gripdb_bench_scale", ROOT / "bench" / "scale.py")
+    mod = importlib.util.module_from_spec(scale)
+    scale.loader.exec_module(mod)
+    con = sqlite3.connect(db)
+    stored = con.execute("SELECT count(*) FROM grasps").fetchone()[0]
+    run_id = con.execute("SELECT max(r.id) FROM runs r JOIN analyses a ON r.analysis_id = a.id "
+                         "JOIN part_names n ON n.part_id = a.part_id WHERE n.name = ?", (part,)).fetchone()[0]
+    con.close()
+    query = [sys.executable, "-m", "gripdb", "-q", "--db", db, "query", "--part", part,
+             "--min-overlap", str(threshold)]
+    rows = [
+        ("`python -c pass`", [sys.executable, "-c", "pass"]),
+        ("imports alone (numpy, sqlalchemy.orm, click, orjson)",
+         [sys.executable, "-c", "import numpy, sqlalchemy.orm, click, orjson"]),
+        ("imports a DB-API read path would need (numpy, click, orjson, sqlite3)",
+         [sys.executable, "-c", "import numpy, click, orjson, sqlite3"]),
+        ("the select from sqlite3, LIMIT 5 (process)",
+         [sys.executable, "-c", f"import sqlite3; sqlite3.connect({db!r}).execute("
+                                f"{mod.select_sql(run_id, threshold, 5)!r}).fetchall()"]),
+        ("`query --limit 5`", [*query, "--limit", "5"]),
+        ("`query --limit 5 --format jsonl`", [*query, "--limit", "5", "--format", "jsonl"]),
+    ]
+    if whole:
+        rows.append(("`query --format jsonl` (the whole answer)", [*query, "--format", "jsonl"]))
+    print(f"database: {db} ({stored:,} stored candidates; part {part}, run {run_id})\n")
+    print("| what | best s | median s | CPU s (best run) | peak MB |\n|---|---|---|---|---|")
+    for label, cmd in rows:
+        whole = "whole" in label
+        best, med, cpu = _timed(cmd, max(1, repeat // 4) if whole else repeat)
+        mb = f"{_peak_mb(cmd):.0f}" if whole else ""
+        print(f"| {label} | {best:.3f} | {med:.3f} | {cpu:.3f} | {mb} |")
+
+
 def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--db", default=None, help="database file (default: a temporary one)")
+    ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--latency", default=None, metavar="DB",
+                    help="time fresh 'gripdb query' processes on this SQLite file instead")
+    ap.add_argument("--part", default=None, help="with --latency: the part to query")
+    ap.add_argument("--big", type=int, default=None, metavar="N",
+                    help="with --latency: time a copy of DB grown to N candidates (without the whole answer)")
+    ap.add_argument("--keep", default=None, metavar="PATH", help="with --big: write the copy here and keep it")
+    args = ap.parse_args(argv)
+    if args.latency:
+        if not args.part:
+            ap.error("--latency needs --part")
+        db = args.latency
+        if args.big:
+            scale = importlib.util.spec_from_file_location("gripdb_bench_scale", ROOT / "bench" / "scale.py")
+            mod = importlib.util.module_from_spec(scale)
+            scale.loader.exec_module(mod)
+            db = args.keep or str(Path(tempfile.mkdtemp()) / "big.sqlite")
+            if not (args.keep and Path(db).exists()):
+                mod.grow(args.latency, db, args.big)
+        latency(db, args.part, args.repeat, whole=not args.big)
+        return 0
+    return speed(args)
+
+
+def speed(args) -> int:
     from gripdb import api
     from gripdb.grippers import Gripper, rectangle
     from gripdb.plugins import Entry, get_registry
     from gripdb.store import open_store
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--db", default=None, help="database file (default: a temporary one)")
-    ap.add_argument("--repeat", type=int, default=20)
-    args = ap.parse_args(argv)
     db = args.db or str(Path(tempfile.mkdtemp()) / "bench.sqlite")
     reg = get_registry()
     for g in (Gripper("pad-16x22", rectangle(16, 22), opening_max=120), Gripper("jaw-40x20", rectangle(40, 20))):

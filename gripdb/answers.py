@@ -16,14 +16,13 @@ import math
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sqlalchemy as sa
 
-from .body import GripperBody
 from .errors import NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
-from .poses import RestingPose, above_table, approach_angle_deg, pose_in_table
 from .records import Answer, Grasp, RunInfo, output_scale
 from .security import (
     DEFAULT_ACCEL,
@@ -36,6 +35,10 @@ from .security import (
 )
 from .store import reads
 from .store.db import Store
+
+if TYPE_CHECKING:  # imported where a resting pose is asked for: most queries have none
+    from .body import GripperBody
+    from .poses import RestingPose
 
 ORDERS = ("best", "pair", "width", "security")
 
@@ -392,8 +395,11 @@ class GraspStream:
                                         f"no pose {self._resting}",
                                         hint=f"'gripdb poses {a.name}' lists them")
                 rest = pose_from_row(poses[self._resting])
+                from .body import GripperBody
+
                 body = None if a.gripper.body is None else GripperBody.from_definition(a.gripper.body)
-            got = self._run_cache[rid] = _RunLayout(a, reads.run_geometry(self._s, a), rest, body)
+            got = self._run_cache[rid] = _RunLayout(a, reads.run_geometry(self._s, a, frames_only=True),
+                                                       rest, body)
         return got
 
     def _layout(self, g: dict[str, np.ndarray]) -> tuple[dict, list[_Group], np.ndarray, dict]:
@@ -404,7 +410,8 @@ class GraspStream:
         sec = {k: np.full(len(g["id"]), np.nan) for k in ("security", "slip", "twist", "com_distance")}
         groups: list[_Group] = []
         runs = g["run"]
-        for rid in np.unique(runs).tolist():
+        # (a set, not np.unique: that imports numpy.ma, a tenth of a small query's start)
+        for rid in sorted(set(runs.tolist())):
             r = self._run(rid)
             a, geo, rest = r.answering, r.geometry, r.rest
             idxs = np.flatnonzero(runs == rid)
@@ -424,6 +431,8 @@ class GraspStream:
                 cb = contacts(fr, geo.jaw_b, frb.normal, off_b)
                 table = None
                 if rest is not None:
+                    from .poses import above_table, approach_angle_deg, pose_in_table
+
                     pts = np.concatenate([ca, cb, _body_points(r.body, geo, fr, a.gripper.opening_max)],
                                          axis=1)
                     ok = above_table(pts, rest, tol=1e-6 * max(1.0, float(np.abs(pts).max())))
@@ -685,6 +694,8 @@ def _rl(a: np.ndarray) -> list:
 
 
 def pose_from_row(row) -> RestingPose:
+    from .poses import RestingPose
+
     t = np.asarray(row.transform, dtype=np.float64)
     down = np.linalg.inv(t)[:3, :3] @ np.array([0.0, 0.0, -1.0])
     # the stored pose keeps its transform; the centre of mass it was computed for is not kept

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import sqlalchemy as sa
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, load_only
 
 from ..contours import Frame
 from ..errors import NotFoundError, SettingsError
@@ -397,12 +397,17 @@ class RunGeometry:
         return float(signed_area(self.jaw_b))
 
 
-def run_geometry(s: Session, a: Answering) -> RunGeometry:
+def run_geometry(s: Session, a: Answering, frames_only: bool = False) -> RunGeometry:
+    """A run's :class:`RunGeometry`; ``frames_only``: its surfaces with their frames and
+    B-rep faces read, the rest (their faces and rings, the bulk of a large part's rows) only
+    if asked for -- what laying out records needs."""
     aid = a.run.analysis_id
     pairs = {p.idx: p for p in s.scalars(sa.select(PairRow).where(PairRow.analysis_id == aid))}
     used = {i for p in pairs.values() for i in (p.surface_a, p.surface_b)}
-    surfaces = {r.idx: r for r in s.scalars(
-        sa.select(SurfaceRow).where(SurfaceRow.analysis_id == aid, SurfaceRow.idx.in_(used)))}
+    q = sa.select(SurfaceRow).where(SurfaceRow.analysis_id == aid, SurfaceRow.idx.in_(used))
+    if frames_only:
+        q = q.options(load_only(SurfaceRow.idx, SurfaceRow.frame, SurfaceRow.brep_faces))
+    surfaces = {r.idx: r for r in s.scalars(q)}
     jaw_a = np.asarray(a.gripper.jaw_a, dtype=np.float64)
     jaw_b = jaw_a if a.gripper.jaw_b is None else np.asarray(a.gripper.jaw_b, dtype=np.float64)
     return RunGeometry(pairs, surfaces, jaw_a, jaw_b)
