@@ -332,6 +332,7 @@ class GraspStream:
         if self._started:
             raise RuntimeError("a grasp stream is read once")
         self._started = True
+        blocks = ()
         try:
             if self._cols is not None:
                 blocks = ({k: v[lo:lo + self._chunk] for k, v in self._cols.items()}
@@ -347,6 +348,8 @@ class GraspStream:
                 if len(cols["id"]):
                     yield make(self._layout(cols))
         except BaseException as exc:
+            if hasattr(blocks, "close"):
+                blocks.close()  # its cursor ends before the read does
             # the read's own context sees the error (a corrupt page: its one-line StoreError)
             if not self._stack.__exit__(type(exc), exc, exc.__traceback__):
                 raise

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import shutil
 import subprocess
 import sys
 
@@ -190,3 +191,61 @@ def test_jsonl_of_a_large_answer_runs_in_bounded_memory(two_parts, tmp_path):
     big, n = peak_kb("")
     assert n1 == 1 and n >= 60_000
     assert big < small + 150_000, (small, big)  # kB: the chunks, not the answer
+
+
+@pytest.fixture(scope="module")
+def odd_rows(two_parts, tmp_path_factory):
+    """two_parts copied, with a name holding JSON's and the line template's specials
+    (``%``, a quote, a backslash, non-ASCII) and a third of the rows' patches not stored
+    (NULL, as for grasps stored before gripdb kept them)."""
+    dst = tmp_path_factory.mktemp("odd") / "odd.sqlite"
+    shutil.copyfile(two_parts.removeprefix("sqlite:///"), dst)
+    url = f"sqlite:///{dst}"
+    engine = sa.create_engine(url)
+    with engine.begin() as conn:
+        conn.exec_driver_sql("UPDATE part_names SET name = '50%s \"plate\" \\ é' WHERE name = 'object_3'")
+        conn.exec_driver_sql("UPDATE grasps SET patch_j_a = NULL, patch_cu_b = NULL WHERE id % 3 = 0")
+        conn.exec_driver_sql("UPDATE grasps SET patch_j_b = NULL WHERE id % 5 = 0")
+    engine.dispose()
+    return url
+
+
+@settings(max_examples=25, deadline=None)
+@given(order=st.sampled_from(ORDERS), units=st.sampled_from(["mm", "m"]),
+       limit=st.sampled_from([None, 1, 40]), pose=st.sampled_from([None, 0]),
+       part=st.sampled_from([None, '50%s "plate" \\ é', "object_2"]), chunk=st.sampled_from([7, 10_000]),
+       threshold=st.sampled_from([60.0, 95.0]))
+def test_json_lines_are_orjsons_of_the_records(odd_rows, order, units, limit, pose, part, chunk, threshold):
+    """The JSON writers' lines (made from whole arrays, no dicts) are byte for byte what
+    orjson makes of the records' dicts, whatever the order, units, limit, resting pose,
+    unstored patches and the characters of a name."""
+    import orjson
+
+    if pose is not None and part is None:
+        part = "object_2"  # a resting pose is a part's
+    kw = dict(part=part, min_overlap=threshold, order=order, units=units, limit=limit,
+              resting_pose=pose, chunk=chunk)
+    with open_store(odd_rows) as store:
+        with iter_query(store, **kw) as stream:
+            dicts = [d for b in stream.dict_chunks() for d in b]
+        with iter_query(store, **kw) as stream:
+            blocks = list(stream.json_chunks())
+    assert all(0 < len(b) <= chunk for b in blocks)
+    lines = [line for b in blocks for line in b]
+    assert lines == [orjson.dumps(d, option=orjson.OPT_APPEND_NEWLINE) for d in dicts]
+    assert dicts or limit is not None or threshold > 90 or pose is not None
+
+
+def test_the_query_command_writes_the_same_bytes_to_a_pipe(odd_rows):
+    """``gripdb query`` in a process (bytes straight to its stdout): the JSONL is the
+    records' JSON, and the JSON document reads as the library's answer."""
+    import orjson
+
+    with open_store(odd_rows) as store:
+        want = query(store, min_overlap=80, units="m")
+    base = [sys.executable, "-m", "gripdb", "-q", "--db", odd_rows, "query", "--min-overlap", "80",
+            "--units", "m", "--format"]
+    got = subprocess.run([*base, "jsonl"], capture_output=True, check=True).stdout
+    assert got == b"".join(orjson.dumps(g.to_dict(), option=orjson.OPT_APPEND_NEWLINE) for g in want)
+    doc = json.loads(subprocess.run([*base, "json"], capture_output=True, check=True).stdout)
+    assert doc == json.loads(json.dumps(want.to_dict())) and doc["count"] == len(want) > 100

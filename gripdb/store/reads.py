@@ -335,7 +335,10 @@ def _driver_rows(s: Session, q, chunk: int):
         raise sa.exc.DBAPIError.instance(str(compiled), params, exc, dbapi.Error) from exc
     finally:
         if cur is not None:
-            cur.close()
+            try:
+                cur.close()
+            except dbapi.Error:  # its connection was closed first: nothing is left to end
+                pass
 
 
 def count_grasps(s: Session, run_ids: list[int], where=()) -> int:
