@@ -27,6 +27,8 @@ from .records import Answer, Grasp, RunInfo, output_scale
 from .security import (
     DEFAULT_ACCEL,
     MAX_ACCEL,
+    SECURITY_CAP,
+    check_grip,
     check_positive,
     in_pose,
     lever_arm,
@@ -52,7 +54,8 @@ def query(store: Store, part: str | None = None, gripper: str | None = None,
           resting_pose: int | None = None, approach_cone: float | None = None, *,
           run: int | None = None, distance: float | None = None, rotations: int | None = None,
           units: str = "mm", min_security: float | None = None,
-          accel: float = DEFAULT_ACCEL) -> Answer:
+          accel: float = DEFAULT_ACCEL, grip_force: float | None = None,
+          friction: float | None = None) -> Answer:
     """Grasps from the runs that answer (:func:`gripdb.store.reads.answering_runs`: the
     newest run of each part's current version × gripper, or the run ``run``, or the newest
     with grid step ``distance`` / ``rotations``), as :class:`~gripdb.records.Grasp` records
@@ -77,11 +80,12 @@ def query(store: Store, part: str | None = None, gripper: str | None = None,
     times ``accel`` (g): with the load in its worst direction, or, with ``resting_pose``,
     with gravity as in that pose.  ``order="security"`` puts the most secure first (ties:
     the larger twist margin, then the better overlap); ``min_security`` keeps those at
-    least that secure (grasps with no security never pass it)."""
+    least that secure (grasps with no security never pass it); ``grip_force`` (N) and
+    ``friction`` replace the gripper's for this query."""
     with iter_query(store, part, gripper, min_overlap, limit, filters, registry, order,
                     include_colliding, resting_pose, approach_cone, run=run, distance=distance,
                     rotations=rotations, units=units, min_security=min_security,
-                    accel=accel) as stream:
+                    accel=accel, grip_force=grip_force, friction=friction) as stream:
         return Answer(list(stream), stream.runs, stream.units)
 
 
@@ -92,6 +96,7 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
                run: int | None = None, distance: float | None = None,
                rotations: int | None = None, units: str = "mm",
                min_security: float | None = None, accel: float = DEFAULT_ACCEL,
+               grip_force: float | None = None, friction: float | None = None,
                chunk: int = CHUNK) -> GraspStream:
     """The grasps :func:`query` answers, as a :class:`GraspStream`: records in the same
     order, made ``chunk`` at a time, so memory stays bounded whatever the answer's size.
@@ -118,6 +123,7 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
     if resting_pose is not None and resting_pose < 0:
         raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
     accel = check_positive(accel, "the acceleration factor", MAX_ACCEL, " g", "accel")
+    grip = check_grip(grip_force, friction)
     if min_security is not None:
         min_security = check_min_security(min_security)
     stack = ExitStack()
@@ -136,7 +142,8 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
                 in_python.append((f, value))
             else:
                 where.append(clause)
-        basis = {a.run.id: security_basis(a, accel, resting_pose) for a in runs}
+        bare = reads.runs_without_patches(s, [a.run.id for a in runs])
+        basis = {a.run.id: security_basis(a, accel, resting_pose, a.run.id in bare, grip) for a in runs}
         if min_security is not None and resting_pose is None:
             where.append(_security_sql(basis)[0] >= min_security)
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
@@ -173,14 +180,20 @@ def check_min_security(value) -> float:
     except (TypeError, ValueError):
         raise SettingsError(f"the minimum security must be a number, got {value!r}",
                             field="min_security") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise SettingsError(f"the minimum security must be >= 0, got {value!r}", field="min_security")
+    if not (math.isfinite(v) and 0 <= v <= SECURITY_CAP):
+        raise SettingsError(f"the minimum security must be a number within 0..{SECURITY_CAP:g}, got {value!r}",
+                            field="min_security")
     return v
 
 
-def security_basis(a: reads.Answering, accel: float, resting_pose: int | None) -> dict:
-    """:func:`gripdb.security.run_basis` of an answering run."""
-    return run_basis(a.part, a.gripper, accel, resting_pose)
+def security_basis(a: reads.Answering, accel: float, resting_pose: int | None,
+                   no_patches: bool = False, grip: tuple = (None, None)) -> dict:
+    """:func:`gripdb.security.run_basis` of an answering run; ``no_patches``: its grasps
+    were stored before gripdb kept contact patches (then a reason, not a basis)."""
+    if no_patches:
+        return {"reason": "the run's grasps were stored before gripdb kept contact patches: "
+                          "ingest the part again with --force"}
+    return run_basis(a.part, a.gripper, accel, resting_pose, *grip)
 
 
 def _security_sql(basis: dict[int, dict]):
@@ -188,8 +201,9 @@ def _security_sql(basis: dict[int, dict]):
     times ``min(2, twist_lever)`` and times ``twist_lever`` (NULL without either)."""
     g = reads.GraspRow
     ks = {rid: b["k"] for rid, b in basis.items() if "k" in b}
-    if not ks:
-        return sa.null(), sa.null()
+    if not ks:  # a typed NULL: PostgreSQL refuses a bare ORDER BY NULL
+        none = sa.cast(sa.null(), sa.Float)
+        return none, none
     k = sa.case(ks, value=g.run_id, else_=sa.null())
     lever = g.twist_lever
     # (a NULL lever stays NULL: ``lever < 2`` is NULL then, and CASE would take its ELSE)
@@ -236,8 +250,15 @@ class GraspStream:
 
     def _select(self, in_python: list) -> None:
         """Read the candidates' columns, run the filters SQL cannot, order, and (with a
-        resting pose) keep the rows above the table; then cut to ``limit``."""
+        resting pose) keep the rows above the table; then cut to ``limit``.  Ordered by
+        security (no resting pose), the filters see the rows most secure first, so that
+        ``max-points`` and the like keep the most secure (with a resting pose, the security
+        is known only after the layout: they see them best first)."""
         cols = reads.grasp_columns(self._s, self._run_ids(), self._where)
+        if self._order == "security" and self._resting is None:
+            sec, twist = self._worst_keys(cols)
+            order = _by_security(sec, twist)
+            cols = {k: v[order] for k, v in cols.items()}
         keep = np.ones(len(cols["id"]), dtype=bool)
         for f, value in in_python:
             if not keep.any():
@@ -252,9 +273,6 @@ class GraspStream:
                                   cols["reversed"][sel], cols["pair"][sel], cols["run"][sel]))]
         elif self._order == "width":
             sel = sel[np.argsort(cols["width"][sel], kind="stable")]
-        elif self._order == "security" and self._resting is None:
-            sec, twist = self._worst_keys(cols)
-            sel = sel[_by_security(sec[sel], twist[sel])]
         cols = {k: v[sel] for k, v in cols.items()}
         if self._resting is not None:
             # which rows keep the gripper above the table (and their security in the pose):

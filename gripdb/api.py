@@ -607,13 +607,22 @@ def _write_name(store: Store, prep: _Prepared, c: _Repoint) -> IngestReport:
 def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> IngestReport:
     rep, plan, result = c.rep, prep.plan, c.result
     with store.write() as s:
-        prow = repo.find_part(s, c.part.content_hash, c.part.units) or repo.add_part(s, c.part, c.mass)
+        prow = repo.find_part(s, c.part.content_hash, c.part.units)
+        new = prow is None
+        if new:
+            prow = repo.add_part(s, c.part, c.mass)
         if prow.mass is None:  # a part stored before gripdb computed mass properties
             prow.mass = c.mass
         _set_material(prow, plan, rep)
         before = repo.name_target(s, c.part.name)
         if repo.point_name(s, c.part.name, prow, plan.replace) and before is not None:
             rep.replaced_version = before.content_hash
+            if new and plan.density is None and plan.material is None and before.density is not None:
+                # a new version of the part is of the same material unless told otherwise
+                prow.density, prow.material = before.density, before.material
+                rep.warnings.append(f"density {before.density:g} g/cm³"
+                                    + (f" ({before.material})" if before.material else "")
+                                    + f" kept from version {before.content_hash[:12]}")
         rep.part_hash = prow.content_hash
         arow = (repo.find_analysis(s, prow.id, plan.analysis)
                 or repo.add_analysis(s, prow.id, plan.analysis, c.geom))
@@ -787,7 +796,8 @@ def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, m
                   units: str = "mm", include_colliding: bool = False, select: dict | None = None,
                   moveit: MoveItOptions | None = None, limit: int | None = None,
                   order: str = "best", min_security: float | None = None,
-                  accel: float = DEFAULT_ACCEL) -> tuple[str, Answer]:
+                  accel: float = DEFAULT_ACCEL, grip_force: float | None = None,
+                  friction: float | None = None) -> tuple[str, Answer]:
     """A part's grasps for one gripper as the text of an export: ``json`` (the query's
     JSON), ``csv`` (the query's CSV) or ``moveit`` (a YAML list of ROS 2
     ``moveit_msgs/msg/Grasp``, in metres whatever ``units``, :mod:`gripdb.moveit`)."""
@@ -798,7 +808,8 @@ def export_grasps(store: Store, part: str, gripper: str, fmt: str = "json", *, m
                             hint="use one of " + ", ".join(EXPORT_FORMATS))
     answer = query(store, part=part, gripper=gripper, min_overlap=min_overlap, limit=limit, order=order,
                    include_colliding=include_colliding, units="mm" if fmt == "moveit" else units,
-                   min_security=min_security, accel=accel, **(select or {}))
+                   min_security=min_security, accel=accel, grip_force=grip_force, friction=friction,
+                   **(select or {}))
     if fmt == "json":
         import json
 

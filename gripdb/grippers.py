@@ -611,6 +611,6 @@ def describe(g: Gripper, origin: str) -> dict:
         "description": g.description, "finger_mesh": g.finger_mesh,
         "body": None if g.body is None else g.body.definition(),
         "grip_force": g.force_and_friction[0], "friction": g.force_and_friction[1],
-        "grip_stated": g.grip_force is not None or g.friction is not None,
+        "defaults": [k for k in ("grip_force", "friction") if getattr(g, k) is None],
         "definition_hash": g.definition_hash, "pads_hash": g.pads_hash,
     }

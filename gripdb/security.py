@@ -57,8 +57,9 @@ MATERIALS: dict[str, tuple[float, str]] = {
 }
 MATERIALS["aluminum"] = MATERIALS["aluminium"]
 
-#: the material assumed when an ingest names none: steel, the heaviest common one, so an
-#: unknown part is judged conservatively (lower security) rather than optimistically
+#: the material assumed when an ingest names none: steel, heavier than every common
+#: structural material but stainless, brass and copper (8.0-9.0 g/cm³), so an unknown
+#: part is judged low rather than high (name those materials: they weigh more)
 DEFAULT_MATERIAL = "steel"
 #: the acceleration factor of a query: the part's weight times 2 for robot motion
 DEFAULT_ACCEL = 2.0
@@ -68,7 +69,7 @@ DEFAULT_GRIP_FORCE = 100.0
 DEFAULT_FRICTION = 0.3
 #: the distance (mm) below which the centre of mass counts as on the closing axis: the
 #: twist lever is ``(r̄_A + r̄_B) / max(d, this)``, so it stays finite
-MIN_LEVER_ARM = 1e-6
+MIN_LEVER_ARM = 1e-3
 #: security ratios are reported up to this: above it the load on that mode is nil (the
 #: centre of mass on the closing axis, gravity along it in a resting pose)
 SECURITY_CAP = 1e6
@@ -82,6 +83,8 @@ MAX_ACCEL = 100.0  # g
 
 def check_positive(value, what: str, upper: float, unit: str, field: str) -> float:
     """``value`` as a finite float within ``(0, upper]``, else a one-line SettingsError."""
+    if isinstance(value, bool):  # float(True) is 1.0: a TOML `true` is no force
+        raise SettingsError(f"{what} must be a number, got {value!r}", field=field)
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -94,7 +97,9 @@ def check_positive(value, what: str, upper: float, unit: str, field: str) -> flo
 
 def density_of(material: str | None = None, density: float | None = None) -> tuple[float, str | None]:
     """``(density in g/cm³, material name or None)`` from what an ingest was given: a
-    density wins; a material is looked up in :data:`MATERIALS`."""
+    density, or a material looked up in :data:`MATERIALS` (not both)."""
+    if density is not None and material is not None:
+        raise SettingsError("give a density or a material, not both", field="density")
     if density is not None:
         return check_positive(density, "the density", MAX_DENSITY, " g/cm³", "density"), material
     if material is None:
@@ -204,10 +209,12 @@ def _capped(slip: np.ndarray, twist: np.ndarray) -> dict[str, np.ndarray]:
     return {"security": np.minimum(slip, twist), "slip": slip, "twist": twist}
 
 
-def run_basis(part, gripper, accel: float, resting_pose: int | None = None) -> dict:
+def run_basis(part, gripper, accel: float, resting_pose: int | None = None,
+              grip_force: float | None = None, friction: float | None = None) -> dict:
     """What a run's grasp security rests on (``RunInfo.security``), from its part
     version's row (``mass``, ``density``, ``material``) and its gripper's (``grip_force``,
-    ``friction``), with ``k`` = μF/(m·a) (:func:`load_factor`); or ``{"reason": ...}``."""
+    ``friction``; ``grip_force``/``friction`` given here replace them), with ``k`` =
+    μF/(m·a) (:func:`load_factor`); or ``{"reason": ...}``."""
     mass = MassProperties.from_dict(part.mass)
     if mass is None:
         why = ("the part's mesh is not closed: it has no mass or centre of mass"
@@ -218,12 +225,21 @@ def run_basis(part, gripper, accel: float, resting_pose: int | None = None) -> d
         density, material = MATERIALS[DEFAULT_MATERIAL][0], DEFAULT_MATERIAL + " (default)"
     else:
         density, material = part.density, part.material
-    force = DEFAULT_GRIP_FORCE if gripper.grip_force is None else gripper.grip_force
-    mu = DEFAULT_FRICTION if gripper.friction is None else gripper.friction
+    force = grip_force if grip_force is not None else (
+        DEFAULT_GRIP_FORCE if gripper.grip_force is None else gripper.grip_force)
+    mu = friction if friction is not None else (DEFAULT_FRICTION if gripper.friction is None else gripper.friction)
     m = mass.mass_kg(density)
     return {"mass_kg": m, "density": density, "material": material,
             "center_mass": list(mass.center_mass), "grip_force": force, "friction": mu,
             "accel": accel, "resting_pose": resting_pose, "k": load_factor(m, force, mu, accel)}
+
+
+def check_grip(grip_force, friction) -> tuple[float | None, float | None]:
+    """A query's grip force and friction overrides, checked (None: the gripper's)."""
+    return (None if grip_force is None else check_positive(grip_force, "the grip force", MAX_GRIP_FORCE, " N",
+                                                           "grip_force"),
+            None if friction is None else check_positive(friction, "the friction coefficient", MAX_FRICTION, "",
+                                                         "friction"))
 
 
 def patch_columns(moments_a: np.ndarray, moments_b: np.ndarray, origins: np.ndarray,

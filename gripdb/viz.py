@@ -30,7 +30,7 @@ from .errors import GripdbError, NotFoundError, SettingsError
 from .files import write_atomic
 from .geometry import Region, place, signed_area
 from .placement import project_region
-from .security import DEFAULT_ACCEL, run_basis, worst_case
+from .security import DEFAULT_ACCEL, MAX_ACCEL, check_positive, run_basis, worst_case
 from .store import reads, repo
 
 #: colours (RGB 0..1); the tests look for INTERSECTION_RGB in the pictures
@@ -151,17 +151,23 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
     ones kept, with their ``collision`` bits); from the database only.  ``select`` (``run``,
     ``distance``, ``rotations``) chooses another run, as for a query.  ``security``: each
     grasp's worst-case security for the part's weight times ``accel`` (g) too."""
+    if security:
+        accel = check_positive(accel, "the acceleration factor", MAX_ACCEL, " g", "accel")
     with store.read() as s:
         answering = reads.answering_runs(s, part, gripper, **(select or {}))
         reads.check_threshold(answering, min_overlap)
         a = answering[-1]
+        bare = security and a.run.id in reads.runs_without_patches(s, [a.run.id])
         geo = reads.run_geometry(s, a)
         cols = reads.grasp_columns(s, [a.run.id], [reads.min_overlap_clause([a], min_overlap)])
     groups: dict[tuple[int, bool], np.ndarray] = {}
     keys = list(zip(cols["pair"].tolist(), cols["reversed"].tolist(), strict=True))
     for k, key in enumerate(keys):
         groups.setdefault((int(key[0]), bool(key[1])), []).append(k)
-    basis = run_basis(a.part, a.gripper, accel) if security else None
+    basis = None
+    if security:
+        basis = ({"reason": "its grasps were stored before gripdb kept contact patches: ingest it "
+                            "again with --force"} if bare else run_basis(a.part, a.gripper, accel))
     if basis is not None and "k" not in basis:
         raise NotFoundError(f"no grasp security for part {a.name!r}: {basis['reason']}")
     panels = []
@@ -375,6 +381,11 @@ def _draw_security(ax, p: Panel) -> None:
                         edgecolors="none", zorder=5.5, label="grasp centres (colour: security)")
         cax = ax.inset_axes([1.02, 0.05, 0.03, 0.9])
         bar = ax.figure.colorbar(sc, cax=cax)
+        # plain labels (0.1, 1, 10): the log scale's default 10^k labels go through mathtext
+        from matplotlib.ticker import FuncFormatter
+
+        bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        bar.ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
         bar.set_label("security (best at the centre; ≥ 1 holds)", fontsize=7)
         bar.ax.tick_params(labelsize=7)
     if p.com is not None:

@@ -16,7 +16,7 @@ from conftest import SAMPLES, box_mesh, plate_with_hole, write_mesh
 from gripdb import api
 from gripdb.cli import cli
 from gripdb.grippers import user_gripper
-from gripdb.security import G0, SECURITY_CAP
+from gripdb.security import G0, MIN_LEVER_ARM, SECURITY_CAP
 from gripdb.settings import RunSettings
 from gripdb.store.grippers import add_user_gripper
 
@@ -74,7 +74,9 @@ def test_a_box_gripped_through_its_centre_of_mass_is_limited_by_slip(box):
     assert first["com_distance"] == pytest.approx(0.0, abs=1e-9)
     assert first["security"] == pytest.approx(2 * MU * F / w, rel=1e-9)
     assert first["security_slip"] == pytest.approx(2 * MU * F / w, rel=1e-9)
-    assert first["security_twist"] == SECURITY_CAP  # no torque: no twist load
+    # no torque: the twist load is that of the lever-arm floor, 1 µm
+    assert MIN_LEVER_ARM == 1e-3
+    assert first["security_twist"] == pytest.approx(MU * F * 2 * rect_mean_radius(20, 30) / (w * 1e-3), rel=1e-9)
     info = ans.runs[0].security
     assert info["mass_kg"] == pytest.approx(40 * 60 * 80 * STEEL * 1e-6, rel=1e-9)
     assert info["material"] == "steel (default)"
@@ -245,7 +247,7 @@ def test_resting_pose_security_uses_that_gravity(box):
         torque = abs(n @ np.cross(-o, down))
         slip = SECURITY_CAP if tangential < 1e-12 else min(SECURITY_CAP, 2 * MU * F / (w * tangential))
         radii = g["patch_a"]["mean_radius"] + g["patch_b"]["mean_radius"]
-        twist = SECURITY_CAP if torque < 1e-6 else min(SECURITY_CAP, MU * F * radii / (w * torque))
+        twist = SECURITY_CAP if torque <= MIN_LEVER_ARM else min(SECURITY_CAP, MU * F * radii / (w * torque))
         assert g["security_slip"] == pytest.approx(slip, rel=1e-9)
         assert g["security_twist"] == pytest.approx(twist, rel=1e-9)
     keys = [(g["security"], g["security_twist"]) for g in ans]
@@ -335,3 +337,82 @@ def test_a_manifest_gives_each_part_its_material(tmp_path, in_tmp):
     (tmp_path / "bad.csv").write_text("path,material\na.stl,aluminium\nb.stl,cheese\n")
     with pytest.raises(InputError, match="line 3: unknown material"):
         api.read_manifest(str(tmp_path / "bad.csv"))
+
+
+def test_order_security_without_any_basis_on_both_databases(any_db, tmp_path):
+    """An open part's runs have no security: ``--order security`` still answers (no bare
+    ``ORDER BY NULL``, which PostgreSQL refuses), in the best-first order."""
+    mesh = box_mesh()
+    mesh.update_faces(np.arange(len(mesh.faces)) != 0)
+    run(["--db", any_db, "ingest", write_mesh(mesh, tmp_path / "open.stl"), "-g", "jaw-20x30"])
+    doc = json.loads(run(["--db", any_db, "query", "-p", "open", "-g", "jaw-20x30", "--min-overlap", "50",
+                          "--order", "security", "--limit", "5", "--format", "json"]).stdout)
+    best = json.loads(run(["--db", any_db, "query", "-p", "open", "-g", "jaw-20x30", "--min-overlap", "50",
+                           "--limit", "5", "--format", "json"]).stdout)
+    assert [g["grasp_id"] for g in doc["grasps"]] == [g["grasp_id"] for g in best["grasps"]]
+
+
+def _drop_patches(url: str) -> None:
+    """Make the stored grasps look stored before migration 0009 (no contact patches)."""
+    import sqlalchemy as sa
+
+    from gripdb.records import PATCH_FIELDS
+
+    eng = sa.create_engine(url)
+    with eng.begin() as c:
+        c.exec_driver_sql("UPDATE grasps SET " + ", ".join(f"{k} = NULL" for k in PATCH_FIELDS))
+    eng.dispose()
+
+
+def test_runs_stored_before_patches_say_so_and_force_brings_them_back(tmp_path, db_url, store):
+    from gripdb.body import GripperBody
+
+    path = write_mesh(box_mesh(), tmp_path / "box.stl")
+    for name in ("bodied-a", "bodied-b"):
+        add_user_gripper(store, user_gripper(name, np.array([[-10.0, -15], [10, -15], [10, 15], [-10, 15]]),
+                                             opening_max=200 - (name == "bodied-b"),
+                                             body=GripperBody(10, 40, 30 + (name == "bodied-b"), 0)))
+    api.ingest(store, path, "bodied-a")
+    _drop_patches(db_url)
+    old = api.query(store, part="box", gripper="bodied-a", min_overlap=50)
+    assert "before gripdb kept contact patches" in old.runs[0].security["reason"]
+    assert all(g["security"] is None and g["security_slip"] is None for g in old)
+    # a gripper with the same pads does not share a run without patches; --force recomputes
+    api.ingest(store, path, "bodied-b")
+    assert api.query(store, part="box", gripper="bodied-b", min_overlap=50)[0]["security"] is not None
+    api.ingest(store, path, "bodied-a", force=True)
+    assert api.query(store, part="box", gripper="bodied-a", min_overlap=50)[0]["security"] is not None
+
+
+def test_filters_keep_the_most_secure_when_ordered_by_security(box):
+    every = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50, order="security")
+    one = api.query(box, part="box", gripper="jaw-20x30", min_overlap=50, order="security",
+                    filters={"max-points": 1})
+    best_per_pair = {}
+    for g in every:
+        best_per_pair.setdefault(g["pair"], g["grasp_id"])
+    assert sorted(g["grasp_id"] for g in one) == sorted(best_per_pair.values())
+
+
+def test_grip_overrides_density_rules_and_replace_keeps_the_material(tmp_path, store):
+    (tmp_path / "v1").mkdir()
+    path = write_mesh(box_mesh(), tmp_path / "v1" / "box.stl")
+    api.ingest(store, path, "jaw-20x30", material="aluminium")
+    base = api.query(store, part="box", gripper="jaw-20x30", order="security", limit=1)
+    more = api.query(store, part="box", gripper="jaw-20x30", order="security", limit=1, grip_force=300.0,
+                     friction=0.6)
+    assert more[0]["security"] == pytest.approx(base[0]["security"] * 6, rel=1e-12)
+    assert (more.runs[0].security["grip_force"], more.runs[0].security["friction"]) == (300.0, 0.6)
+    from gripdb.errors import SettingsError
+
+    with pytest.raises(SettingsError, match="not both"):
+        api.ingest(store, path, "jaw-20x30", material="steel", density=2.7)
+    with pytest.raises(SettingsError, match="minimum security"):
+        api.query(store, part="box", min_security=1e7)
+    with pytest.raises(SettingsError, match="acceleration"):
+        api.plot(store, "box", "jaw-20x30", str(tmp_path / "x.png"), security=True, accel=0)
+    (tmp_path / "v2").mkdir()
+    v2 = write_mesh(box_mesh((40.0, 60.0, 90.0)), tmp_path / "v2" / "box.stl")
+    rep = api.ingest(store, v2, "jaw-20x30", replace=True)
+    assert any("kept from version" in w for w in rep.warnings)
+    assert api.query(store, part="box", limit=1).runs[0].security["material"] == "aluminium"

@@ -269,8 +269,8 @@ def make_cli() -> click.Group:
     @format_option("table", "json", "jsonl", "csv")
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
-              limit, min_security, accel, run, distance, rotations, units, include_colliding, resting_pose,
-              approach_cone, fmt):
+              limit, min_security, accel, grip_force, friction, run, distance, rotations, units,
+              include_colliding, resting_pose, approach_cone, fmt):
         """Grasps from the database, best first (no geometry is recomputed).
 
         By default the newest run of each part's current version answers; --run or
@@ -284,7 +284,7 @@ def make_cli() -> click.Group:
                      "max-points": max_points},
             order=order, include_colliding=include_colliding, resting_pose=resting_pose,
             approach_cone=approach_cone, run=run, distance=distance, rotations=rotations, units=units,
-            min_security=min_security, accel=accel,
+            min_security=min_security, accel=accel, grip_force=grip_force, friction=friction,
         )
         if fmt == "table":
             grasps = query(obj.reader, **options)

@@ -167,7 +167,7 @@ def add_commands(cli: click.Group) -> None:
                   "symmetric", "jaw_a_area", "jaw_b_area", "finger_mesh", "grip_force", "friction",
                   "definition_hash", "runs"):
             v = d[k]
-            if k in ("grip_force", "friction") and not d["grip_stated"]:
+            if k in d["defaults"]:
                 v = f"{v:g} (default)"
             click.echo(f"{k:16} {'' if v is None else v}")
         click.echo(f"{'jaw_a':16} " + " ".join(f"{u:g},{v:g}" for u, v in d["jaw_a"]))

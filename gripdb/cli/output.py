@@ -34,7 +34,12 @@ def run_options(f):
 
 
 def security_options(f):
-    """``--min-security`` and ``--accel``: grasp security (docs/design.md, "Grasp security")."""
+    """``--min-security``, ``--accel``, ``--grip-force``, ``--friction``: grasp security
+    (docs/design.md, "Grasp security")."""
+    f = click.option("--friction", type=float, default=None, metavar="MU",
+                     help="Pad friction for the security, instead of the gripper's.")(f)
+    f = click.option("--grip-force", type=float, default=None, metavar="N",
+                     help="Grip force per finger for the security, instead of the gripper's.")(f)
     f = click.option("--accel", type=float, default=2.0, show_default=True, metavar="G",
                      help="Security against the part's weight times this (robot motion).")(f)
     return click.option("--min-security", type=float, default=None, metavar="S",

@@ -40,8 +40,8 @@ def add_commands(cli: click.Group) -> None:
     @click.option("--retreat", type=click.FloatRange(min=0), default=100.0, show_default=True,
                   help="moveit: post-grasp retreat distance (mm); the minimum is half of it.")
     @click.pass_obj
-    def export(obj, part, gripper, min_overlap, order, limit, min_security, accel, include_colliding, run, distance,
-               rotations, units, fmt,
+    def export(obj, part, gripper, min_overlap, order, limit, min_security, accel, grip_force, friction,
+               include_colliding, run, distance, rotations, units, fmt,
                output, part_frame, flange_frame, joints, joint_scale, joint_offset, approach, retreat):
         """Write a part's grasps for one gripper to a file: the query's JSON or CSV, or
         MoveIt grasps (a YAML list of ROS 2 moveit_msgs/msg/Grasp, metres)."""
@@ -63,6 +63,7 @@ def add_commands(cli: click.Group) -> None:
         text, grasps = api.export_grasps(
             obj.reader, part, gripper, fmt, min_overlap=min_overlap, units=units, limit=limit, order=order,
             include_colliding=include_colliding, min_security=min_security, accel=accel,
+            grip_force=grip_force, friction=friction,
             select={"run": run, "distance": distance, "rotations": rotations}, moveit=mo)
         if output == "-":
             click.echo(text, nl=False)

@@ -43,7 +43,6 @@ def add_commands(cli: click.Group) -> None:
         the part's centre of mass seen in face A."""
         from .. import api
         from ..errors import SettingsError
-        from ..security import MAX_ACCEL, check_positive
 
         if pair is not None and all_pairs:
             raise SettingsError("--pair and --all-pairs exclude each other")
@@ -53,8 +52,7 @@ def add_commands(cli: click.Group) -> None:
         data = api.plot(obj.reader, part, gripper, output, pair=pair, all_pairs=all_pairs,
                            min_overlap=min_overlap, max_footprints=max_footprints, dpi=dpi,
                            select={"run": run, "distance": distance, "rotations": rotations},
-                           security=security, accel=check_positive(accel, "the acceleration factor",
-                                                                   MAX_ACCEL, " g", "accel"))
+                           security=security, accel=accel)
         if not obj.quiet:
             pairs = ", ".join(str(p.pair) for p in data.panels)
             n = sum(p.count for p in data.panels)

@@ -140,7 +140,7 @@ def _describe_row(row) -> dict:
         return {"name": row.name, "opening_min": None, "opening_max": None, "jaw_a": None,
                 "jaw_b": None, "jaw_a_area": None, "jaw_b_area": None, "symmetric": None,
                 "plugin": "database", "source": USER_SOURCE, "finger_mesh": None, "body": None,
-                "grip_force": None, "friction": None, "grip_stated": None,
+                "grip_force": None, "friction": None, "defaults": [],
                 "description": f"unusable: {why} (remove it: 'gripdb gripper remove {row.name}')",
                 "definition_hash": row.definition_hash, "pads_hash": None}
 

@@ -341,6 +341,16 @@ def _driver_rows(s: Session, q, chunk: int):
                 pass
 
 
+def runs_without_patches(s: Session, run_ids: list[int]) -> set[int]:
+    """Which of ``run_ids`` hold grasps but no contact patches (stored before migration
+    0009): one statement, one EXISTS per run on the run's index."""
+    if not run_ids:
+        return set()
+    have = sa.exists().where(GraspRow.run_id == RunRow.id, GraspRow.patch_j_a.is_not(None))
+    return set(s.scalars(sa.select(RunRow.id).where(RunRow.id.in_(run_ids), RunRow.candidate_count > 0,
+                                                    ~have)))
+
+
 def count_grasps(s: Session, run_ids: list[int], where=()) -> int:
     """How many grasps of ``run_ids`` pass ``where`` (one COUNT, on the run index)."""
     return int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow)

@@ -375,13 +375,22 @@ def shared_overlaps(s: Session, analysis_id: int, g: Gripper, settings: RunSetti
     """A stored run of another gripper with the same pads and openings on this analysis,
     settings and backend: its overlaps are this gripper's (only the body differs).  For a
     gripper with a body, only runs of bodied grippers share: theirs hold the top-down
-    placements of the resting poses too."""
+    placements of the resting poses too.  A run without contact patches does not share."""
     q = (sa.select(RunRow).join(GripperRow, RunRow.gripper_id == GripperRow.id)
          .where(RunRow.analysis_id == analysis_id, GripperRow.pads_hash == g.pads_hash,
                 RunRow.settings_hash == settings.hash, RunRow.backend == backend))
     if g.body is not None:
         q = q.where(GripperRow.body.is_not(None))
+    # only a run whose grasps have their contact patches (one stored before migration 0009
+    # has none: sharing it would store none again, also under --force)
+    q = q.where(sa.or_(RunRow.candidate_count == 0, has_patches(RunRow.id)))
     return s.scalar(q.order_by(RunRow.id.desc()).limit(1))
+
+
+def has_patches(run_id):
+    """SQL: whether a run's grasps have their contact patches (one grasp tells: a run
+    stores them for all its grasps or for none)."""
+    return sa.exists().where(GraspRow.run_id == run_id, GraspRow.patch_j_a.is_not(None))
 
 
 def run_candidates(s: Session, run: RunRow) -> RunResult:
