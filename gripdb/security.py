@@ -139,21 +139,43 @@ class MassProperties:
         return self.volume * density * 1e-6
 
 
-def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool) -> MassProperties | None:
-    """Volume, centre of mass and inertia of a closed mesh (trimesh's
-    ``triangles.mass_properties``, the exact divergence-theorem integrals); ``None`` for an
-    open mesh or one enclosing no volume: no mass-based measure is invented for it."""
+#: triangles integrated at a time by :func:`mass_properties`: trimesh's integrals make a
+#: dozen (n, 3) temporaries, 1.1 GB at once for a 2M-triangle part; in blocks they stay small
+MASS_BLOCK = 200_000
+
+
+def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
+                    block: int = MASS_BLOCK) -> MassProperties | None:
+    """Volume, centre of mass and inertia of a closed mesh (the exact divergence-theorem
+    integrals); ``None`` for an open mesh or one enclosing no volume: no mass-based measure
+    is invented for it.
+
+    trimesh's ``triangles.mass_properties`` integrates ``block`` triangles at a time, about
+    the vertices' box centre (no cancellation far from the origin): its volumes and
+    second moments add up; the first moments (which it does not return about a given
+    point) are the one-line sum ``Σ det(a, b, c) (a + b + c) / 24``, and the inertia is
+    moved to the centre of mass by the parallel-axis theorem."""
     if not closed or not len(faces):
         return None
     from trimesh.triangles import mass_properties as _tri_mass
 
-    tris = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
-    props = _tri_mass(tris, density=1.0)
-    volume = float(props["volume"])
-    com = np.asarray(props["center_mass"], dtype=np.float64)
-    inertia = np.asarray(props["inertia"], dtype=np.float64)
-    if not (volume > 0 and np.isfinite(com).all() and np.isfinite(inertia).all()):
+    pts = np.asarray(vertices, dtype=np.float64)
+    ref = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    pts = pts - ref
+    faces = np.asarray(faces)
+    volume, first, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
+    for lo in range(0, len(faces), block):
+        tris = pts[faces[lo:lo + block]]
+        props = _tri_mass(tris, density=1.0, center_mass=np.zeros(3))
+        volume += float(props["volume"])
+        inertia += np.asarray(props["inertia"], dtype=np.float64)
+        det = np.einsum("ij,ij->i", tris[:, 0], np.cross(tris[:, 1], tris[:, 2]))
+        first += (det[:, None] * tris.sum(axis=1)).sum(axis=0) / 24.0
+    if not (volume > 0 and np.isfinite(first).all() and np.isfinite(inertia).all()):
         return None
+    c = first / volume  # from the box centre
+    inertia -= volume * (float(c @ c) * np.eye(3) - np.outer(c, c))
+    com = ref + c
     return MassProperties(volume, tuple(com.tolist()), tuple(tuple(r) for r in inertia.tolist()))
 
 

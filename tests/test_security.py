@@ -416,3 +416,19 @@ def test_grip_overrides_density_rules_and_replace_keeps_the_material(tmp_path, s
     rep = api.ingest(store, v2, "jaw-20x30", replace=True)
     assert any("kept from version" in w for w in rep.warnings)
     assert api.query(store, part="box", limit=1).runs[0].security["material"] == "aluminium"
+
+
+@pytest.mark.parametrize("sample", ["object_1", "object_3"])
+def test_mass_properties_in_blocks_are_trimeshs(sample):
+    """Integrated a block of triangles at a time (bounded memory on a 2M-triangle part) and
+    about the box centre: trimesh's whole-mesh values, also far from the origin."""
+    from gripdb.security import mass_properties
+
+    mesh = trimesh.load(SAMPLES / f"{sample}.stl")
+    ref = mesh.mass_properties
+    for shift in (0.0, 1e5):
+        got = mass_properties(mesh.vertices + shift, mesh.faces, True, block=997)
+        assert got.volume == pytest.approx(ref["volume"], rel=1e-12)
+        np.testing.assert_allclose(np.array(got.center_mass) - shift, ref["center_mass"], atol=1e-9)
+        np.testing.assert_allclose(got.inertia, ref["inertia"], rtol=1e-9, atol=1e-9 * np.abs(ref["inertia"]).max())
+    assert mass_properties(mesh.vertices, mesh.faces, False) is None
