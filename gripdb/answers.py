@@ -12,7 +12,6 @@ are laid out for the kept rows only, ``chunk`` at a time.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -125,7 +124,8 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
     accel = check_positive(accel, "the acceleration factor", MAX_ACCEL, " g", "accel")
     grip = check_grip(grip_force, friction)
     if min_security is not None:
-        min_security = check_min_security(min_security)
+        min_security = check_positive(min_security, "the minimum security", SECURITY_CAP, "",
+                                      "min_security", zero=True)
     stack = ExitStack()
     s = stack.enter_context(store.read())
     try:
@@ -143,7 +143,8 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
             else:
                 where.append(clause)
         bare = reads.runs_without_patches(s, [a.run.id for a in runs])
-        basis = {a.run.id: security_basis(a, accel, resting_pose, a.run.id in bare, grip) for a in runs}
+        basis = {a.run.id: run_basis(a.part, a.gripper, accel, resting_pose, *grip, no_patches=a.run.id in bare)
+                 for a in runs}
         if min_security is not None and resting_pose is None:
             where.append(_security_sql(basis)[0] >= min_security)
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
@@ -171,29 +172,6 @@ def _active_filters(registry, min_overlap, filters: dict | None) -> list:
         return [(MinOverlap(), min_overlap)]
     return [(registry.get("filter", name), value)
             for name, value in {"min-overlap": min_overlap, **given}.items()]
-
-
-def check_min_security(value) -> float:
-    """A ``min_security`` as a float >= 0, else a one-line SettingsError."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SettingsError(f"the minimum security must be a number, got {value!r}",
-                            field="min_security") from None
-    if not (math.isfinite(v) and 0 <= v <= SECURITY_CAP):
-        raise SettingsError(f"the minimum security must be a number within 0..{SECURITY_CAP:g}, got {value!r}",
-                            field="min_security")
-    return v
-
-
-def security_basis(a: reads.Answering, accel: float, resting_pose: int | None,
-                   no_patches: bool = False, grip: tuple = (None, None)) -> dict:
-    """:func:`gripdb.security.run_basis` of an answering run; ``no_patches``: its grasps
-    were stored before gripdb kept contact patches (then a reason, not a basis)."""
-    if no_patches:
-        return {"reason": "the run's grasps were stored before gripdb kept contact patches: "
-                          "ingest the part again with --force"}
-    return run_basis(a.part, a.gripper, accel, resting_pose, *grip)
 
 
 def _security_sql(basis: dict[int, dict]):
@@ -546,6 +524,17 @@ def _body_points(body: GripperBody | None, geo, fr: dict, opening_max: float) ->
                                               opening_max), axis=1)
 
 
+def _kept_groups(groups: list[_Group], keep: np.ndarray):
+    """Each group with kept rows, as ``(group, take, rows, frames, quaternions)``: which of
+    its rows are kept, their indices, their frames and their poses' quaternions (what
+    :func:`_records` and :func:`_json_lines` both lay out)."""
+    for grp in groups:
+        take = keep[grp.rows]
+        if take.any():
+            fr = {k: v[take] for k, v in grp.frames.items()}
+            yield grp, take, grp.rows[take], fr, quaternions(fr["pose"][:, :3, :3])
+
+
 def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False) -> list[dict]:
     """The records (JSON dicts) of the kept rows, in their order; lengths times ``scale``
     (mm to the output ``units``); ``arrays``: the long fields as rows of rounded arrays."""
@@ -553,13 +542,7 @@ def _records(layout, scale: float = 1.0, units: str = "mm", arrays: bool = False
     g, groups, keep, sec = layout
     order = np.flatnonzero(keep)
     out_index: dict[int, dict] = {}
-    for grp in groups:
-        take = keep[grp.rows]
-        if not take.any():
-            continue
-        sub = grp.rows[take]
-        fr = {k: v[take] for k, v in grp.frames.items()}
-        quat = quaternions(fr["pose"][:, :3, :3])
+    for grp, take, sub, fr, quat in _kept_groups(groups, keep):
         poses = _scaled_poses(fr["pose"], scale)
         # round and convert whole arrays at once: building records is the hot part
         pose, origin, width, qs = big(poses), big(fr["origin"] * scale), _rl(fr["width"] * scale), _rl(quat)
@@ -604,13 +587,8 @@ def _json_lines(layout, scale: float = 1.0, units: str = "mm") -> list[bytes]:
     g, groups, keep, sec = layout
     out = np.empty(int(keep.sum()), dtype=object)
     place = np.cumsum(keep) - 1  # a kept row's place in the answer
-    for grp in groups:
-        take = keep[grp.rows]
-        if not take.any():
-            continue
-        sub = grp.rows[take]
-        fr = {key: v[take] for key, v in grp.frames.items()}
-        quat = _ra(quaternions(fr["pose"][:, :3, :3]))
+    for grp, take, sub, fr, quat in _kept_groups(groups, keep):
+        quat = _ra(quat)
         fields = [g["id"][sub], _ra(g["x"][sub] * scale), _ra(g["y"][sub] * scale),
                   _ra(g["angle_deg"][sub]), _ra(g["overlap_a"][sub]), _ra(g["overlap_b"][sub]),
                   _ra(fr["width"] * scale), _ra(_scaled_poses(fr["pose"], scale)),

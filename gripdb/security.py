@@ -81,17 +81,19 @@ MAX_FRICTION = 5.0
 MAX_ACCEL = 100.0  # g
 
 
-def check_positive(value, what: str, upper: float, unit: str, field: str) -> float:
-    """``value`` as a finite float within ``(0, upper]``, else a one-line SettingsError."""
+def check_positive(value, what: str, upper: float, unit: str, field: str,
+                   zero: bool = False) -> float:
+    """``value`` as a finite float within ``(0, upper]`` (``[0, upper]`` with ``zero``),
+    else a one-line SettingsError."""
     if isinstance(value, bool):  # float(True) is 1.0: a TOML `true` is no force
         raise SettingsError(f"{what} must be a number, got {value!r}", field=field)
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise SettingsError(f"{what} must be a number, got {value!r}", field=field) from None
-    if not (math.isfinite(v) and 0 < v <= upper):
-        raise SettingsError(f"{what} must be > 0 and at most {upper:g}{unit}, got {value!r}",
-                            field=field)
+    if not (math.isfinite(v) and (0 <= v if zero else 0 < v) and v <= upper):
+        raise SettingsError(f"{what} must be {'>=' if zero else '>'} 0 and at most {upper:g}{unit}, "
+                            f"got {value!r}", field=field)
     return v
 
 
@@ -232,11 +234,16 @@ def _capped(slip: np.ndarray, twist: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def run_basis(part, gripper, accel: float, resting_pose: int | None = None,
-              grip_force: float | None = None, friction: float | None = None) -> dict:
+              grip_force: float | None = None, friction: float | None = None,
+              no_patches: bool = False) -> dict:
     """What a run's grasp security rests on (``RunInfo.security``), from its part
     version's row (``mass``, ``density``, ``material``) and its gripper's (``grip_force``,
     ``friction``; ``grip_force``/``friction`` given here replace them), with ``k`` =
-    μF/(m·a) (:func:`load_factor`); or ``{"reason": ...}``."""
+    μF/(m·a) (:func:`load_factor`); or ``{"reason": ...}``, also when the run's grasps
+    have no contact patches (``no_patches``: stored before gripdb kept them)."""
+    if no_patches:
+        return {"reason": "the run's grasps were stored before gripdb kept contact patches: "
+                          "ingest the part again with --force"}
     mass = MassProperties.from_dict(part.mass)
     if mass is None:
         why = ("the part's mesh is not closed: it has no mass or centre of mass"

@@ -166,8 +166,7 @@ def load_plot_data(store, part: str, gripper: str, min_overlap: float = 100.0,
         groups.setdefault((int(key[0]), bool(key[1])), []).append(k)
     basis = None
     if security:
-        basis = ({"reason": "its grasps were stored before gripdb kept contact patches: ingest it "
-                            "again with --force"} if bare else run_basis(a.part, a.gripper, accel))
+        basis = run_basis(a.part, a.gripper, accel, no_patches=bare)
     if basis is not None and "k" not in basis:
         raise NotFoundError(f"no grasp security for part {a.name!r}: {basis['reason']}")
     panels = []
