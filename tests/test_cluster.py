@@ -62,6 +62,16 @@ def one_process(catalogue, tmp_path_factory):
     return stored(url)
 
 
+
+def assert_stored_once_and_whole(out, items, url, one_process) -> None:
+    """Every item reported, every part stored once, and whole: exactly the grasps of one
+    process."""
+    assert [type(got).__name__ for _, _, got in out] == ["IngestReport"] * len(items)
+    assert sorted(k for k, _, _ in out) == list(range(len(items)))
+    runs, grasps = stored(url)
+    assert runs == {it.name: 1 for it in items}  # every part once
+    assert grasps == one_process[1]  # whole: exactly the grasps of one process
+
 def test_a_local_cluster_stores_the_grasps_of_one_process(catalogue, one_process, any_db):
     r = CliRunner()
     args = ["--db", any_db, "-q", "ingest", "--manifest", str(catalogue), "--executor", "dask", "-j", "2",
@@ -101,11 +111,7 @@ def test_a_killed_worker_has_its_parts_computed_elsewhere(catalogue, one_process
         with open_store(url) as store:
             out = list(api.ingest_catalogue(store, items, plan, mapper=mapper, progress=kill_one))
     assert killed
-    assert [type(got).__name__ for _, _, got in out] == ["IngestReport"] * len(items)
-    assert sorted(k for k, _, _ in out) == list(range(len(items)))
-    runs, grasps = stored(url)
-    assert runs == {it.name: 1 for it in items}  # every part once
-    assert grasps == one_process[1]  # whole: exactly the grasps of one process
+    assert_stored_once_and_whole(out, items, url, one_process)
 
 
 def test_batches_are_consecutive_bounded_and_spread(catalogue, tmp_path):
@@ -156,11 +162,7 @@ def test_a_worker_killed_with_a_batch_has_each_of_its_parts_computed_alone(
         with open_store(url) as store:
             out = list(api.ingest_catalogue(store, items, plan, mapper=mapper, progress=kill_busy))
     assert killed
-    assert [type(got).__name__ for _, _, got in out] == ["IngestReport"] * len(items)
-    assert sorted(k for k, _, _ in out) == list(range(len(items)))
-    runs, grasps = stored(url)
-    assert runs == {it.name: 1 for it in items}
-    assert grasps == one_process[1]
+    assert_stored_once_and_whole(out, items, url, one_process)
 
 
 def test_dask_settings_are_one_line_errors(catalogue, tmp_path):
