@@ -366,7 +366,7 @@ def test_a_corrupt_database_is_one_line_for_reads_and_writes(seeded):
 def test_a_database_left_with_a_wal_is_checked_first(seeded, monkeypatch):
     corrupt(seeded)
     Path(f"{seeded}-wal").write_bytes(b"\0" * 32)  # what a killed writer leaves behind
-    from gripdb.store import db as dbmod
+    from gripdb.store import probe as dbmod
 
     calls = []
     real = dbmod._needs_check

@@ -1,16 +1,11 @@
-"""Opening a database: engine, pragmas, migrations, and the Store handle."""
+"""Opening a database: engine, pragmas, migrations, and the Store handle (the checks of a
+SQLite file before it is opened live in :mod:`.probe`)."""
 
 from __future__ import annotations
 
-import errno
 import os
-import re
-import sqlite3
-import stat
-import urllib.parse
 from contextlib import contextmanager
 from dataclasses import dataclass
-from importlib.resources import files
 
 import sqlalchemy as sa
 from sqlalchemy import event
@@ -18,11 +13,20 @@ from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 from ..errors import StoreError
+from .probe import (
+    SCHEMA_REVISION,
+    SCHEME,
+    _check_sqlite_file,
+    _foreign,
+    _probe_sqlite,
+    _schema_state,
+    _sqlite_connect,
+    alembic_config,
+    busy_timeout_ms,
+    operational_error,
+)
 
 DEFAULT_URL = "sqlite:///gripdb.sqlite"
-
-#: ``scheme://`` at the start of a ``--db`` value: a database URL; anything else is a path
-_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+._\-]*://")
 
 
 def resolve_url(url: str | None) -> str | URL:
@@ -30,67 +34,15 @@ def resolve_url(url: str | None) -> str | URL:
     scheme (``sqlite:///…``, ``postgresql://…``) is a URL; any other value is the literal
     path of a SQLite file (``weird?x=1.sqlite`` is a file of that name)."""
     url = url or os.environ.get("GRIPDB_DATABASE") or DEFAULT_URL
-    if isinstance(url, str) and not _SCHEME.match(url):
+    if isinstance(url, str) and not SCHEME.match(url):
         return URL.create("sqlite", database=url)
     return url
-
-
-def alembic_config():
-    from alembic.config import Config
-
-    cfg = Config()
-    cfg.set_main_option("script_location", str(files("gripdb.migrations")))
-    return cfg
 
 
 def head_revision() -> str:
     from alembic.script import ScriptDirectory
 
     return ScriptDirectory.from_config(alembic_config()).get_current_head()
-
-
-def busy_timeout_ms() -> int:
-    """How long a SQLite writer waits for another one (``GRIPDB_BUSY_TIMEOUT`` ms)."""
-    try:
-        return max(0, int(os.environ.get("GRIPDB_BUSY_TIMEOUT", "30000")))
-    except ValueError:
-        raise StoreError("GRIPDB_BUSY_TIMEOUT must be a whole number of milliseconds") from None
-
-
-def _sqlite_connect(path: str, readonly: bool, timeout: float) -> sqlite3.Connection:
-    """A connection to the SQLite file at the literal ``path``; read-only ones through a
-    ``mode=ro`` URI, so SQLite itself refuses every write."""
-    if not readonly:
-        return sqlite3.connect(path, timeout=timeout, check_same_thread=False)
-    uri = "file:" + urllib.parse.quote(os.path.abspath(path)) + "?mode=ro"
-    con = sqlite3.connect(uri, uri=True, timeout=timeout, check_same_thread=False)
-    try:
-        con.execute("PRAGMA schema_version").fetchone()  # opens the file (and its -shm)
-        return con
-    except sqlite3.OperationalError as exc:
-        con.close()
-        # a WAL database in a folder nobody may write (a read-only mount): SQLite cannot
-        # make the -shm it reads through; with no WAL content left there is no writer to
-        # coordinate with, and the file is read as immutable
-        if "unable to open" not in str(exc) or _wal_bytes(path):
-            raise
-    return sqlite3.connect(uri + "&immutable=1", uri=True, timeout=timeout, check_same_thread=False)
-
-
-def _wal_bytes(path: str) -> int:
-    try:
-        return os.path.getsize(path + "-wal")
-    except OSError:
-        return 0
-
-
-def _unwritable(path: str) -> bool:
-    """Can the database file not be opened for writing (a read-only file or mount)?"""
-    try:
-        os.close(os.open(path, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0)))
-        return False
-    except OSError as exc:
-        return exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS)
 
 
 def _sqlite_engine(path: str, immediate: bool, readonly: bool = False) -> sa.Engine:
@@ -172,30 +124,6 @@ class Store:
         self.dispose()
 
 
-def operational_error(exc: sa.exc.DBAPIError | sqlite3.Error, where: str) -> StoreError:
-    """A database's operational failure (or a corrupt file) as one clear line."""
-    orig = getattr(exc, "orig", None)
-    msg = " ".join(str(orig if orig is not None else exc).split())
-    if "locked" in msg or "busy" in msg:
-        return StoreError("database is locked by another process", path=where,
-                          hint="try again when it finishes, or raise GRIPDB_BUSY_TIMEOUT (ms)")
-    if "readonly" in msg or "read-only" in msg:
-        return StoreError("database is read-only", path=where)
-    if "disk" in msg and "full" in msg:
-        return StoreError("the disk is full", path=where)
-    if "malformed" in msg or "not a database" in msg or "corrupt" in msg:
-        return _corrupt(where, msg)
-    if "unable to open" in msg:
-        return StoreError("cannot open the database file", path=where,
-                          hint="check that it and its folder are readable")
-    return StoreError(f"database error: {msg}", path=where)
-
-
-def _corrupt(where: str, detail: str) -> StoreError:
-    return StoreError(f"database is corrupt ({' '.join(detail.split())[:120]})", path=where,
-                      hint="restore it from a backup; gripdb did not change it")
-
-
 #: the databases gripdb is tested on (CI runs the suite on both)
 SUPPORTED_BACKENDS = ("sqlite", "postgresql")
 
@@ -203,116 +131,6 @@ SUPPORTED_BACKENDS = ("sqlite", "postgresql")
 def _describe(url: str | URL) -> str:
     u = make_url(url)
     return u.database if u.get_backend_name() == "sqlite" else u.render_as_string(hide_password=True)
-
-
-def _check_sqlite_file(path: str) -> bool:
-    """Refuse a ``--db`` path that is not a SQLite file; True when the file has content."""
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        if os.path.islink(path):
-            raise StoreError("is a dangling symbolic link", path=path,
-                             hint="gripdb does not create a database through a link") from None
-        if not os.path.isdir(folder):
-            raise StoreError(f"database folder does not exist: {folder}") from None
-        return False
-    except OSError as exc:
-        raise StoreError(f"cannot open the database file: {exc.strerror or exc}", path=path) from None
-    if stat.S_ISDIR(st.st_mode):
-        raise StoreError("is a folder, not a database file", path=path)
-    if not stat.S_ISREG(st.st_mode):
-        raise StoreError("is not a regular file (a FIFO or device), not a database file", path=path)
-    if st.st_size == 0:
-        return False
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(16)
-    except OSError as exc:
-        raise StoreError(f"cannot read the database file: {exc.strerror or exc}", path=path) from None
-    if head != b"SQLite format 3\x00":
-        raise StoreError("not a SQLite database", path=path,
-                         hint="use another database file, or move this one away")
-    return True
-
-
-def _needs_check(path: str, readonly: bool = True) -> bool:
-    """Run ``PRAGMA quick_check`` on this open?  Always when the file was not closed
-    cleanly (a WAL with frames or a rollback journal is left behind by a process that
-    ended inside a write, or by one still writing); and on every open for writing unless
-    ``GRIPDB_QUICK_CHECK=unclean`` (about 6 ms per MB: 0.33 s on a 54 MB database, whose
-    ingests take seconds), so a write never goes on into a corrupt file."""
-    for ext in ("-wal", "-journal"):
-        try:
-            if os.path.getsize(path + ext) > 0:
-                return True
-        except OSError:
-            pass
-    return not readonly and os.environ.get("GRIPDB_QUICK_CHECK", "write") != "unclean"
-
-
-def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str | None]:
-    """One plain connection before any engine (so nothing is switched or created): the
-    file's tables, its ``alembic_version`` and, when it was not closed cleanly, ``PRAGMA
-    quick_check``."""
-    try:
-        con = _sqlite_connect(path, readonly, busy_timeout_ms() / 1000)
-    except sqlite3.Error as exc:
-        raise operational_error(exc, where) from None
-    try:
-        if not readonly and _unwritable(path):
-            raise StoreError("database is read-only", path=where,
-                             hint="reading commands (query, export, plot, ...) still work")
-        tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-        version = None
-        if "alembic_version" in tables:
-            row = con.execute("SELECT version_num FROM alembic_version").fetchone()
-            version = row[0] if row else None
-        if _needs_check(path, readonly):
-            rows = [r[0] for r in con.execute("PRAGMA quick_check")]
-            if rows != ["ok"]:
-                raise _corrupt(where, "quick_check: " + "; ".join(rows[:3]))
-        return tables, version
-    except sqlite3.Error as exc:
-        raise operational_error(exc, where) from None
-    finally:
-        con.close()
-
-
-def _schema_state(current: str | None, where: str, readonly: bool) -> None:
-    """Refuse a schema newer than the code; on a read, also an older one (a read never
-    migrates)."""
-    from .models import SCHEMA_REVISION
-
-    if current == SCHEMA_REVISION:
-        return
-    if current is None and readonly:
-        raise StoreError("holds no gripdb schema yet", path=where,
-                         hint="run 'gripdb migrate' or an ingest first")
-    from alembic.script import ScriptDirectory
-
-    script = ScriptDirectory.from_config(alembic_config())
-    if current is not None and current not in {r.revision for r in script.walk_revisions()}:
-        raise StoreError(
-            f"database schema {current} is newer than this gripdb ({script.get_current_head()})",
-            path=where, hint="upgrade gripdb",
-        )
-    if readonly:
-        raise StoreError(
-            f"database schema {current} is older than this gripdb ({SCHEMA_REVISION})",
-            path=where, hint="run 'gripdb migrate' (or any command that writes) to upgrade it; "
-            "reading commands do not change the database")
-
-
-def _foreign(tables: set[str], version: str | None, where: str, init: bool, readonly: bool) -> None:
-    """A database with tables but no gripdb schema (another application's) is refused;
-    ``init`` adds gripdb's tables to it (not on a read)."""
-    if version is None and tables and (readonly or not init):
-        raise StoreError(
-            f"holds other tables ({', '.join(sorted(tables)[:3])}{', ...' if len(tables) > 3 else ''})"
-            " and no gripdb schema", path=where,
-            hint="use another --db" if readonly else
-            "use another --db, or pass --init to add gripdb's tables to this database")
 
 
 def open_store(url: str | URL | None = None, migrate: bool = True, *, readonly: bool = False,
@@ -352,8 +170,6 @@ def open_store(url: str | URL | None = None, migrate: bool = True, *, readonly: 
             tables, version = _probe_sqlite(path, readonly, where)
             _foreign(tables, version, where, init, readonly)
             _schema_state(version, where, readonly)
-            from .models import SCHEMA_REVISION
-
             known = version == SCHEMA_REVISION
         engine = _sqlite_engine(path, immediate=False, readonly=readonly)
         write_engine = engine if readonly else _sqlite_engine(path, immediate=True)

@@ -19,6 +19,9 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
+#: the alembic revision these models are (kept in .probe, which reads it without SQLAlchemy)
+from .probe import SCHEMA_REVISION as SCHEMA_REVISION
+
 # named constraints, so alembic's batch mode can alter them on SQLite
 NAMING = {
     "ix": "ix_%(column_0_label)s",
@@ -33,10 +36,6 @@ def _now() -> dt.datetime:
     return dt.datetime.now(dt.timezone.utc).replace(tzinfo=None)
 
 
-#: the alembic revision these models are (``tests/test_store.py`` holds it to the newest
-#: migration): a read compares the database's ``alembic_version`` with it in one select,
-#: without loading alembic
-SCHEMA_REVISION = "0009"
 
 
 class Base(DeclarativeBase):
