@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sqlalchemy as sa
 
+from . import grasp_sql
 from .errors import NotFoundError, SettingsError
 from .frames import contacts, grasp_frames, quaternions
 from .records import Answer, Grasp, RunInfo, output_scale
@@ -41,7 +42,7 @@ if TYPE_CHECKING:  # imported where a resting pose is asked for: most queries ha
     from .body import GripperBody
     from .poses import RestingPose
 
-ORDERS = ("best", "pair", "width", "security")
+ORDERS = grasp_sql.ORDERS
 
 #: rows laid out (and records made) at a time by a stream
 CHUNK = 5_000
@@ -146,7 +147,8 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         basis = {a.run.id: run_basis(a.part, a.gripper, accel, resting_pose, *grip, no_patches=a.run.id in bare)
                  for a in runs}
         if min_security is not None and resting_pose is None:
-            where.append(_security_sql(basis)[0] >= min_security)
+            sec = grasp_sql.security(_factors(basis))[0]
+            where.append(sa.text(f"{sec} >= {grasp_sql.num(min_security)}"))
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
                              resting_pose, approach_cone, basis, min_security)
         if in_python or resting_pose is not None:
@@ -174,32 +176,14 @@ def _active_filters(registry, min_overlap, filters: dict | None) -> list:
             for name, value in {"min-overlap": min_overlap, **given}.items()]
 
 
-def _security_sql(basis: dict[int, dict]):
-    """SQL for the worst-case security and twist security of a row: ``k`` of its run
-    times ``min(2, twist_lever)`` and times ``twist_lever`` (NULL without either)."""
-    g = reads.GraspRow
-    ks = {rid: b["k"] for rid, b in basis.items() if "k" in b}
-    if not ks:  # a typed NULL: PostgreSQL refuses a bare ORDER BY NULL
-        none = sa.cast(sa.null(), sa.Float)
-        return none, none
-    k = sa.case(ks, value=g.run_id, else_=sa.null())
-    lever = g.twist_lever
-    # (a NULL lever stays NULL: ``lever < 2`` is NULL then, and CASE would take its ELSE)
-    return k * sa.case((lever.is_(None), sa.null()), (lever < 2.0, lever), else_=2.0), k * lever
+def _factors(basis: dict[int, dict] | None) -> dict[int, float]:
+    """Each run's security factor ``k`` (runs without security left out)."""
+    return {rid: b["k"] for rid, b in (basis or {}).items() if "k" in b}
 
 
-#: ORDER BY of each ``order`` (ties: best first), as GraspRow attribute names
 def _order_by(order: str, basis: dict | None = None) -> list:
-    g = reads.GraspRow
-    best = [g.min_overlap.desc(), g.run_id, g.pair_idx, g.id]
-    if order == "security":
-        sec, twist = _security_sql(basis or {})
-        return [sec.desc().nulls_last(), twist.desc().nulls_last(), *best]
-    if order == "width":
-        return [g.width, *best]
-    if order == "pair":
-        return [g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, *best]
-    return best
+    """ORDER BY of each ``order`` (ties: best first): :func:`gripdb.grasp_sql.order_by`."""
+    return [sa.text(grasp_sql.order_by(order, _factors(basis)))]
 
 
 class GraspStream:
@@ -284,7 +268,7 @@ class GraspStream:
 
     def _worst_keys(self, cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """The worst-case security and twist security of rows as SQL orders them
-        (:func:`_security_sql`: ``k·min(2, L)`` and ``k·L``, not capped), NaN where unknown."""
+        (:func:`gripdb.grasp_sql.security`: ``k·min(2, L)`` and ``k·L``, not capped), NaN where unknown."""
         sec, twist = np.full(len(cols["id"]), np.nan), np.full(len(cols["id"]), np.nan)
         for rid, b in self._basis.items():
             rows = np.flatnonzero(cols["run"] == rid)

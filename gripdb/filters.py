@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sqlalchemy as sa
 
+from . import grasp_sql
 from .tolerances import DEFAULT
 
 
@@ -93,20 +94,9 @@ class MinOverlap(Filter):
         return (grasps["overlap_a"] >= t - allow_a) & (grasps["overlap_b"] >= t - allow_b)
 
     def sql(self, table, value):
-        t = float(value)
-        if not isinstance(value, OverlapThreshold) or not value.allowances:
-            return table.min_overlap >= t - DEFAULT.overlap_eps
-        # runs with the same allowances share one clause; the min_overlap bound keeps the
-        # (run_id, min_overlap) index in use
-        by_allowance: dict[tuple[float, float], list[int]] = {}
-        for run, allow in value.allowances.items():
-            by_allowance.setdefault((float(allow[0]), float(allow[1])), []).append(run)
-        clauses = [sa.and_(table.run_id.in_(runs), table.min_overlap >= t - max(a, b),
-                           table.overlap_a >= t - a, table.overlap_b >= t - b)
-                   for (a, b), runs in by_allowance.items()]
-        clauses.append(sa.and_(table.run_id.not_in(list(value.allowances)),
-                               table.min_overlap >= t - DEFAULT.overlap_eps))
-        return sa.or_(*clauses)
+        # the text both read paths use (gripdb.grasp_sql), on the grasps table
+        allowances = value.allowances if isinstance(value, OverlapThreshold) else {}
+        return sa.text(grasp_sql.threshold(float(value), allowances, DEFAULT.overlap_eps))
 
 
 def _per_group(keys: np.ndarray) -> list[np.ndarray]:

@@ -5,9 +5,8 @@ A run stores the tolerances it used with its settings, so a changed default is a
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-
-import numpy as np
 
 
 @dataclass(frozen=True)
@@ -65,9 +64,12 @@ def overlap_allowance(contact_tol: float | None, perimeter: float, area: float) 
 
 
 def jaw_allowance(contact_tol: float | None, jaw) -> float:
-    """:func:`overlap_allowance` of one jaw polygon ``(m, 2)`` (its perimeter and area)."""
-    ring = np.asarray(jaw, dtype=np.float64).reshape(-1, 2)
-    perimeter = float(np.linalg.norm(ring - np.roll(ring, -1, axis=0), axis=1).sum())
-    x, y = ring[:, 0], ring[:, 1]
-    area = abs(0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
+    """:func:`overlap_allowance` of one jaw polygon ``(m, 2)`` (its perimeter and area).
+
+    Plain Python, not numpy: a query's quick path (:mod:`gripdb.quick`) needs it without
+    importing numpy, and a jaw has a few hundred vertices at most."""
+    ring = [(float(p[0]), float(p[1])) for p in jaw]
+    nxt = ring[1:] + ring[:1]
+    perimeter = math.fsum(math.sqrt((bx - ax) ** 2 + (by - ay) ** 2) for (ax, ay), (bx, by) in zip(ring, nxt, strict=True))
+    area = abs(0.5 * math.fsum(ax * by - bx * ay for (ax, ay), (bx, by) in zip(ring, nxt, strict=True)))
     return overlap_allowance(contact_tol, perimeter, area)

@@ -589,7 +589,7 @@ def build_scene(store, part: str, gripper: str, grasps: list[dict], min_overlap:
         answering = reads.answering_runs(s, part, gripper, **(select or {}))
         reads.check_threshold(answering, min_overlap)
         a = answering[-1]
-        vertices, faces = repo.mesh_from_blob(a.part.mesh)
+        vertices, faces = repo.mesh_from_blob(reads.part_mesh(s, a.part.id))
         grip = a.gripper
         if body and grip.body is None:
             raise SettingsError(f"gripper {grip.name!r} has no body to draw",

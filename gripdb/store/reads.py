@@ -9,19 +9,21 @@ gripper; ``query``, ``plot``, ``export``, ``export-scene`` all go through it.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import sqlalchemy as sa
 from sqlalchemy.orm import Session, load_only
 
+from .. import grasp_sql
 from ..contours import Frame
-from ..errors import NotFoundError, SettingsError
+from ..errors import NotFoundError
 from ..filters import MinOverlap, OverlapThreshold
 from ..geometry import signed_area
-from ..records import PATCH_FIELDS, settings_text
+from ..grasp_sql import GRASP_COLUMNS
 from ..tolerances import DEFAULT, jaw_allowance
+from . import lookup
+from .lookup import Answering, Part
 from .models import (
     AnalysisRow,
     GraspRow,
@@ -34,183 +36,57 @@ from .models import (
     SurfaceRow,
 )
 
-
-@dataclass
-class Answering:
-    """A run that answers, with its part version and gripper rows, and the part's name as
-    the request knows it (the name that points at the version, else the name it was
-    stored under)."""
-
-    run: RunRow
-    part: PartRow
-    gripper: GripperRow
-    name: str = ""
-
-    def __post_init__(self):
-        if not self.name:
-            self.name = self.part.name
+__all__ = ["Answering", "GRASP_COLUMNS", "answering_runs", "part_versions"]
 
 
-_HEX = set("0123456789abcdef")
-#: the shortest content-hash prefix taken as a part version's id
-MIN_HASH_PREFIX = 6
+#: executes SQL text in the session's transaction (lookup's rules run on it)
+def _executor(s: Session):
+    return lambda sql, params: [tuple(r) for r in s.execute(sa.text(sql), params)]
 
 
-def part_versions(s: Session, part: str | None = None) -> list[tuple[str, PartRow]]:
-    """``(name, version)`` of the part versions a request means: for a name, the version it
-    points at (the current one); for a content-hash prefix (>= 6 hex digits), the versions
-    with that content; for ``None``, every current version (each once, by its first name).
-
-    Raises :class:`~gripdb.errors.NotFoundError` for an unknown name or hash and
-    :class:`~gripdb.errors.SettingsError` for an ambiguous hash prefix."""
-    if part is None:
-        rows = s.execute(sa.select(PartNameRow.name, PartRow)
-                         .join(PartRow, PartNameRow.part_id == PartRow.id)
-                         .order_by(PartNameRow.name)).all()
-        seen, out = set(), []
-        for name, prow in rows:
-            if prow.id not in seen:
-                seen.add(prow.id)
-                out.append((name, prow))
-        return out
-    prow = s.scalar(sa.select(PartRow).join(PartNameRow, PartNameRow.part_id == PartRow.id)
-                    .where(PartNameRow.name == part))
-    if prow is not None:
-        return [(part, prow)]
-    low = part.lower()
-    if _hash_like(low):
-        rows = list(s.scalars(sa.select(PartRow).where(PartRow.content_hash.like(low + "%"))
-                              .order_by(PartRow.id)))
-        hashes = {r.content_hash for r in rows}
-        if len(hashes) > 1:
-            raise SettingsError(f"the hash prefix {part!r} matches {len(hashes)} part versions",
-                                field="part", hint="give more digits")
-        if rows:
-            return [(current_name(s, r), r) for r in rows]
-    old = stored_under(s, part)
-    if old:
-        raise NotFoundError(f"no part named {part!r} is current",
-                            hint="versions stored under that name answer by their hash: "
-                                 + ", ".join(p.content_hash[:12] for p in old))
-    raise NotFoundError(f"no part named {part!r} is stored",
-                        hint="'gripdb parts' lists the stored parts and their hashes")
+def part_versions(s: Session, part: str | None = None) -> list[tuple[str, Part]]:
+    """:func:`.lookup.part_versions` in the session ``s``."""
+    return lookup.part_versions(_executor(s), part)
 
 
-def stored_under(s: Session, name: str) -> list[PartRow]:
+def stored_under(s: Session, name: str) -> list[Part]:
     """Every part version first stored under ``name`` (current or replaced)."""
-    return list(s.scalars(sa.select(PartRow).where(PartRow.name == name).order_by(PartRow.id)))
+    return lookup.stored_under(_executor(s), name)
 
 
 def versions_of(s: Session, part: str) -> list[PartRow]:
     """What ``runs --part`` and ``parts rm`` mean by ``part``: a hash prefix, that version;
-    a name, the version it points at and every version stored under it."""
+    a name, the version it points at and every version stored under it (as rows of the
+    session, which ``parts rm`` deletes)."""
     if is_hash_request(s, part):
-        return [p for _, p in part_versions(s, part)]
-    rows = {p.id: p for p in stored_under(s, part)}
-    target = s.scalar(sa.select(PartRow).join(PartNameRow, PartNameRow.part_id == PartRow.id)
-                      .where(PartNameRow.name == part))
-    if target is not None:
-        rows[target.id] = target
-    if not rows:
-        part_versions(s, part)  # raises the not-found error
-    return [rows[k] for k in sorted(rows)]
+        wanted = [p.id for _, p in part_versions(s, part)]
+    else:
+        wanted = {p.id for p in stored_under(s, part)}
+        target = s.scalar(sa.select(PartNameRow.part_id).where(PartNameRow.name == part))
+        if target is not None:
+            wanted.add(target)
+        if not wanted:
+            part_versions(s, part)  # raises the not-found error
+    return [s.get(PartRow, k) for k in sorted(wanted)]
 
 
 def is_hash_request(s: Session, part: str) -> bool:
     """Whether ``part`` names a version by hash (it is no part name)."""
-    return s.get(PartNameRow, part) is None and _hash_like(part.lower())
-
-
-def _hash_like(text: str) -> bool:
-    """A content-hash prefix: at least :data:`MIN_HASH_PREFIX` lower-case hex digits."""
-    return len(text) >= MIN_HASH_PREFIX and set(text) <= _HEX
-
-
-def current_name(s: Session, prow: PartRow) -> str:
-    """The first name pointing at a part version, else the name it was stored under."""
-    name = s.scalar(sa.select(PartNameRow.name).where(PartNameRow.part_id == prow.id)
-                    .order_by(PartNameRow.name).limit(1))
-    return name or prow.name
-
-
-def _matches(run: RunRow, distance: float | None, rotations: int | None) -> bool:
-    st = run.settings or {}
-    if distance is not None and not math.isclose(float(st.get("distance", math.nan)), distance,
-                                                 rel_tol=1e-9, abs_tol=1e-12):
-        return False
-    return rotations is None or int(st.get("rotations", -1)) == rotations
+    return s.get(PartNameRow, part) is None and lookup.hash_like(part.lower())
 
 
 def answering_runs(s: Session, part: str | None = None, gripper: str | None = None, *,
                    run: int | None = None, distance: float | None = None,
                    rotations: int | None = None) -> list[Answering]:
-    """The one rule deciding which stored runs answer a request; every command that reads
-    grasps (``query``, ``export``, ``plot``, ``export-scene``, ``stats``) goes through it.
-
-    ``part`` is a name (its current version) or a content-hash prefix (that version, also
-    a replaced one); ``None`` means every current part.  ``gripper`` is a gripper name or
-    ``None`` for all.  Of the runs of each part version × gripper name, optionally only
-    those with grid step ``distance`` and ``rotations``, the newest answers.  ``run`` picks
-    one run by id instead (``part`` and ``gripper``, when given, must agree with it).
-
-    Raises :class:`~gripdb.errors.NotFoundError` when none answers, naming what is missing.
-    """
-    if run is not None:
-        return [_one_run(s, run, part, gripper)]
-    versions = part_versions(s, part)
-    by_id = {prow.id: (name, prow) for name, prow in versions}
-    q = (
-        sa.select(RunRow, AnalysisRow.part_id, GripperRow)
-        .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
-        .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .where(AnalysisRow.part_id.in_(list(by_id)))
-        .order_by(RunRow.id)
-    )
-    if gripper:
-        q = q.where(GripperRow.name == gripper)
-    stored = s.execute(q).all()
-    newest: dict[tuple[int, str], tuple[RunRow, GripperRow]] = {}
-    for r, part_id, g in stored:
-        if _matches(r, distance, rotations):
-            newest[(part_id, g.name)] = (r, g)  # ordered by id: the last is the newest
-    if not newest:
-        what = " and ".join(x for x in (part and f"part {part!r}", gripper and f"gripper {gripper!r}") if x)
-        chosen = ", ".join(x for x in (distance is not None and f"distance {distance:g}",
-                                       rotations is not None and f"rotations {rotations}") if x)
-        if stored and chosen:
-            have = "; ".join(sorted({settings_text(r.settings, r.backend) for r, _, _ in stored}))
-            raise NotFoundError(f"no stored run for {what or 'any part'} with {chosen}",
-                                hint=f"stored: {have}; 'gripdb runs' lists them")
-        raise NotFoundError(f"no stored grasps for {what or 'any part'}",
-                            hint="run 'gripdb ingest' first; 'gripdb runs' lists what is stored")
-    out = [Answering(r, by_id[pid][1], g, by_id[pid][0]) for (pid, _), (r, g) in newest.items()]
-    return sorted(out, key=lambda a: a.run.id)
-
-
-def _one_run(s: Session, run_id: int, part: str | None, gripper: str | None) -> Answering:
-    row = s.execute(
-        sa.select(RunRow, PartRow, GripperRow)
-        .join(AnalysisRow, RunRow.analysis_id == AnalysisRow.id)
-        .join(PartRow, AnalysisRow.part_id == PartRow.id)
-        .join(GripperRow, RunRow.gripper_id == GripperRow.id)
-        .where(RunRow.id == run_id)
-    ).first()
-    if row is None:
-        raise NotFoundError(f"no run {run_id} is stored", hint="'gripdb runs' lists them")
-    r, prow, g = row
-    if part is not None and prow.id not in {v.id for _, v in part_versions(s, part)}:
-        raise SettingsError(f"run {run_id} is of part {current_name(s, prow)!r} "
-                            f"({prow.content_hash[:12]}), not {part!r}", field="run")
-    if gripper is not None and g.name != gripper:
-        raise SettingsError(f"run {run_id} is of gripper {g.name!r}, not {gripper!r}", field="run")
-    return Answering(r, prow, g, current_name(s, prow))
+    """:func:`.lookup.answering_runs` (the one rule deciding which stored runs answer a
+    request) in the session ``s``."""
+    return lookup.answering_runs(_executor(s), part, gripper, run_id=run, distance=distance,
+                                 rotations=rotations)
 
 
 def check_percent(min_overlap: float) -> None:
     """An overlap threshold is a percentage."""
-    if not (0 <= min_overlap <= 100):
-        raise SettingsError(f"the overlap threshold must be within 0..100 %, got {min_overlap}",
-                            field="min_overlap")
+    lookup.check_percent(min_overlap)
 
 
 def check_threshold(runs: list[Answering], min_overlap: float) -> None:
@@ -222,15 +98,7 @@ def check_threshold(runs: list[Answering], min_overlap: float) -> None:
 
 def check_floor(runs: list[Answering], min_overlap: float) -> None:
     """``min_overlap`` reaches the storage floor of every run in ``runs``."""
-    for a in runs:
-        floor = a.run.store_min_overlap
-        # two thresholds compared (the allowance applies to both alike): only the user's
-        # float noise is forgiven
-        if min_overlap < floor - DEFAULT.overlap_eps:
-            raise SettingsError(
-                f"the overlap threshold {min_overlap:g} is below the storage floor {floor:g} "
-                f"of the stored run {a.run.id}", field="min_overlap",
-                hint="re-ingest with a lower storage floor, forced")
+    lookup.check_floor(runs, min_overlap, DEFAULT.overlap_eps)
 
 
 def run_allowances(a: Answering) -> tuple[float, float]:
@@ -253,28 +121,19 @@ def min_overlap_clause(runs: list[Answering], min_overlap: float):
     return MinOverlap().sql(GraspRow, overlap_threshold(runs, min_overlap))
 
 
-#: the grasp columns a query reads, in this order
-GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overlap_a",
-                 "overlap_b", "min_overlap", "width", "collision", *PATCH_FIELDS)
-
-
 #: the dtype of each of :data:`GRASP_COLUMNS` (the others are float64)
 _INT_COLUMNS = {"id": np.int64, "run": np.int64, "pair": np.int64, "reversed": bool,
                 "collision": np.int64}
 
 
 def _grasp_select(run_ids: list[int], where=()):
-    g = GraspRow
-    # a patch column's NULL (not known) reads as NaN
-    return (sa.select(g.id, g.run_id, g.pair_idx, g.reversed, g.x, g.y, g.angle_deg, g.overlap_a,
-                      g.overlap_b, g.min_overlap, g.width, sa.func.coalesce(g.collision, -1),
-                      *(getattr(g, k) for k in PATCH_FIELDS))
-            .where(g.run_id.in_(run_ids), *where))
+    # the select list is grasp_sql's (a patch column's NULL, not known, reads as NaN)
+    return (sa.select(*map(sa.literal_column, grasp_sql.SELECT_COLUMNS)).select_from(GraspRow)
+            .where(sa.text(grasp_sql.runs_in(run_ids)), *where))
 
 
 def _best_first():
-    g = GraspRow
-    return (g.min_overlap.desc(), g.run_id, g.pair_idx, g.id)
+    return (sa.text(grasp_sql.BEST),)
 
 
 def _as_columns(rows) -> dict[str, np.ndarray]:
@@ -342,25 +201,25 @@ def _driver_rows(s: Session, q, chunk: int):
 
 
 def runs_without_patches(s: Session, run_ids: list[int]) -> set[int]:
-    """Which of ``run_ids`` hold grasps but no contact patches (stored before migration
-    0009): one statement, one EXISTS per run on the run's index."""
-    if not run_ids:
-        return set()
-    have = sa.exists().where(GraspRow.run_id == RunRow.id, GraspRow.patch_j_a.is_not(None))
-    return set(s.scalars(sa.select(RunRow.id).where(RunRow.id.in_(run_ids), RunRow.candidate_count > 0,
-                                                    ~have)))
+    """:func:`.lookup.runs_without_patches` in the session ``s``."""
+    return lookup.runs_without_patches(_executor(s), run_ids)
 
 
 def count_grasps(s: Session, run_ids: list[int], where=()) -> int:
     """How many grasps of ``run_ids`` pass ``where`` (one COUNT, on the run index)."""
     return int(s.scalar(sa.select(sa.func.count()).select_from(GraspRow)
-                        .where(GraspRow.run_id.in_(run_ids), *where)))
+                        .where(sa.text(grasp_sql.runs_in(run_ids)), *where)))
 
 
 def collision_free_only():
     """The SQL clause keeping grasps whose body meets nothing (and every grasp of a gripper
     without a body)."""
-    return sa.or_(GraspRow.collision.is_(None), GraspRow.collision == 0)
+    return sa.text(grasp_sql.COLLISION_FREE)
+
+
+def part_mesh(s: Session, part_id: int) -> bytes:
+    """A part version's stored mesh (:func:`.repo.mesh_from_blob` reads it)."""
+    return s.scalar(sa.select(PartRow.mesh).where(PartRow.id == part_id))
 
 
 def resting_poses(s: Session, analysis_id: int) -> list[PoseRow]:

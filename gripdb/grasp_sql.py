@@ -1,0 +1,97 @@
+"""The SQL of a query's grasp selection, as text: which rows of the ``grasps`` table pass
+the threshold and the collision test, their security, their order.  One definition for
+both read paths: :mod:`gripdb.store.reads` wraps these in ``sqlalchemy.text`` (beside a
+plugin filter's own clauses), :mod:`gripdb.quick` runs them on ``sqlite3`` directly.
+
+The numbers in a clause (thresholds, allowances, run ids, security factors) are written
+into its text by :func:`num` and :func:`ids`, which accept only finite floats and
+integers: nothing a user typed reaches SQL but a number, and ``repr`` of a float reads
+back as the same float, so the text says exactly what a bound parameter would.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .records import PATCH_FIELDS
+
+#: the grasp columns a query reads, in this order (``collision`` NULL, no body, reads -1)
+GRASP_COLUMNS = ("id", "run", "pair", "reversed", "x", "y", "angle_deg", "overlap_a",
+                 "overlap_b", "min_overlap", "width", "collision", *PATCH_FIELDS)
+
+#: the select list of :data:`GRASP_COLUMNS`, one expression each
+SELECT_COLUMNS = ("id", "run_id", "pair_idx", "reversed", "x", "y", "angle_deg", "overlap_a",
+                  "overlap_b", "min_overlap", "width", "COALESCE(collision, -1)", *PATCH_FIELDS)
+SELECT_LIST = ", ".join(SELECT_COLUMNS)
+
+#: a query's orders (``best``: the lower overlap first, then run, pair and row)
+ORDERS = ("best", "pair", "width", "security")
+BEST = "min_overlap DESC, run_id, pair_idx, id"
+
+#: the typed NULL of a security no run has (PostgreSQL refuses a bare ``ORDER BY NULL``)
+NULL_FLOAT = "CAST(NULL AS FLOAT)"
+
+#: a grasp whose body meets nothing (and every grasp of a gripper without a body)
+COLLISION_FREE = "(collision IS NULL OR collision = 0)"
+
+
+def num(value) -> str:
+    """A finite number as SQL text that reads back as the same float."""
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"not a finite number: {value!r}")
+    return repr(v)
+
+
+def ids(values) -> str:
+    """Whole numbers (run ids) as a SQL list's inside: ``1, 2, 3``."""
+    return ", ".join(str(int(v)) for v in values)
+
+
+def runs_in(run_ids) -> str:
+    """The rows of the runs ``run_ids`` (none: no row)."""
+    run_ids = list(run_ids)
+    return f"run_id IN ({ids(run_ids)})" if run_ids else "1 = 0"
+
+
+def threshold(percent: float, allowances: dict[int, tuple[float, float]], eps: float) -> str:
+    """Both overlaps reach ``percent`` within their finger's allowance (percentage points)
+    of the row's run (``allowances``: run id → (finger A, finger B)); rows of other runs,
+    and every row when none is given, with ``eps`` on the lower overlap.  Runs with the
+    same allowances share one clause, and each clause bounds ``min_overlap`` so the
+    (run_id, min_overlap) index stays in use."""
+    t = float(percent)
+    if not allowances:
+        return f"min_overlap >= {num(t - eps)}"
+    by_allowance: dict[tuple[float, float], list[int]] = {}
+    for run, (a, b) in allowances.items():
+        by_allowance.setdefault((float(a), float(b)), []).append(run)
+    clauses = [f"(run_id IN ({ids(runs)}) AND min_overlap >= {num(t - max(a, b))} "
+               f"AND overlap_a >= {num(t - a)} AND overlap_b >= {num(t - b)})"
+               for (a, b), runs in by_allowance.items()]
+    clauses.append(f"(run_id NOT IN ({ids(allowances)}) AND min_overlap >= {num(t - eps)})")
+    return "(" + " OR ".join(clauses) + ")"
+
+
+def security(factors: dict[int, float]) -> tuple[str, str]:
+    """The worst-case security and twist security of a row: its run's factor ``k``
+    (``factors``: run id → k; gripdb.security) times ``min(2, twist_lever)`` and times
+    ``twist_lever``; NULL without either."""
+    if not factors:
+        return NULL_FLOAT, NULL_FLOAT
+    k = "(CASE run_id " + " ".join(f"WHEN {int(r)} THEN {num(v)}" for r, v in factors.items()) + " ELSE NULL END)"
+    # (a NULL lever stays NULL: ``twist_lever < 2`` is NULL then, and CASE would take its ELSE)
+    capped = "(CASE WHEN twist_lever IS NULL THEN NULL WHEN twist_lever < 2.0 THEN twist_lever ELSE 2.0 END)"
+    return f"({k} * {capped})", f"({k} * twist_lever)"
+
+
+def order_by(order: str, factors: dict[int, float] | None = None) -> str:
+    """ORDER BY of each of :data:`ORDERS` (ties: best first)."""
+    if order == "security":
+        sec, twist = security(factors or {})
+        return f"{sec} DESC NULLS LAST, {twist} DESC NULLS LAST, {BEST}"
+    if order == "width":
+        return f"width, {BEST}"
+    if order == "pair":
+        return f"run_id, pair_idx, reversed, x, y, angle_deg, {BEST}"
+    return BEST
