@@ -22,14 +22,11 @@ import sqlalchemy as sa
 
 from . import grasp_sql
 from .errors import NotFoundError, SettingsError
-from .frames import contacts, grasp_frames, quaternions
-from .records import Answer, Grasp, RunInfo, output_scale
+from .frames import contacts, dot3, grasp_frames, quaternions
+from .quick import check_options, run_info
+from .records import Answer, Grasp
 from .security import (
     DEFAULT_ACCEL,
-    MAX_ACCEL,
-    SECURITY_CAP,
-    check_grip,
-    check_positive,
     in_pose,
     lever_arm,
     run_basis,
@@ -104,29 +101,11 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
     record; ``stream.runs`` and ``stream.units`` are known at once, ``stream.count`` costs
     one ``COUNT`` when the database does the whole selection.  The stream reads one
     snapshot of the database; use it as a context manager (or exhaust it) to end its read."""
-    if order not in ORDERS:
-        raise SettingsError(f"unknown order {order!r}", field="order",
-                            hint="use one of " + ", ".join(ORDERS))
-    reads.check_percent(min_overlap)  # before the runs are looked up: a usage error first
-    scale = output_scale(units)
-    if limit is not None and not (isinstance(limit, int) and limit >= 0):
-        raise SettingsError(f"the limit must be a number of grasps >= 0, got {limit}", field="limit")
+    scale, accel, grip, min_security = check_options(order, min_overlap, units, limit, approach_cone,
+                                                     resting_pose, accel, grip_force, friction,
+                                                     min_security)
     if not (isinstance(chunk, int) and chunk > 0):
         raise SettingsError(f"the chunk must be a number of grasps > 0, got {chunk}", field="chunk")
-    if approach_cone is not None:
-        if resting_pose is None:
-            raise SettingsError("an approach cone needs a resting pose (straight down in which pose?)",
-                                field="approach_cone")
-        if not (0 <= approach_cone <= 180):
-            raise SettingsError(f"the approach cone must be within 0..180 degrees, got {approach_cone}",
-                                field="approach_cone")
-    if resting_pose is not None and resting_pose < 0:
-        raise SettingsError(f"a resting pose index is >= 0, got {resting_pose}", field="resting_pose")
-    accel = check_positive(accel, "the acceleration factor", MAX_ACCEL, " g", "accel")
-    grip = check_grip(grip_force, friction)
-    if min_security is not None:
-        min_security = check_positive(min_security, "the minimum security", SECURITY_CAP, "",
-                                      "min_security", zero=True)
     stack = ExitStack()
     s = stack.enter_context(store.read())
     try:
@@ -198,7 +177,7 @@ class GraspStream:
         self._stack, self._s, self._answering = stack, session, runs
         self._basis = basis or {}
         self._min_security = min_security
-        self.runs = [_run_info(a, self._basis.get(a.run.id), scale) for a in runs]
+        self.runs = [run_info(a, self._basis.get(a.run.id), scale) for a in runs]
         self.units, self._scale = units, scale
         self._where, self._order, self._limit, self._chunk = where, order, limit, chunk
         self._resting, self._cone = resting_pose, cone
@@ -408,7 +387,7 @@ class GraspStream:
                 key = (code // 2, code % 2)
                 fa, fb = geo.faces(int(key[0]), bool(key[1]))
                 fra, frb = r.frame(fa), r.frame(fb)
-                off_a, off_b = float(fra.normal @ fra.origin), float(frb.normal @ frb.origin)
+                off_a, off_b = float(dot3(fra.normal, fra.origin)), float(dot3(frb.normal, frb.origin))
                 placements = np.column_stack([g["x"][sub], g["y"][sub], np.radians(g["angle_deg"][sub])])
                 fr = grasp_frames(fra, frb.normal, off_b, placements)
                 ca = contacts(fr, geo.jaw_a, fra.normal, off_a)
@@ -445,17 +424,6 @@ class GraspStream:
                           g["patch_r_a"][rows] + g["patch_r_b"][rows])
         for k, v in got.items():
             out[k][rows] = v
-
-
-def _run_info(a: reads.Answering, basis: dict | None = None, scale: float = 1.0) -> RunInfo:
-    sec = None
-    if basis is not None:
-        sec = {k: v for k, v in basis.items() if k != "k"}
-        if "center_mass" in sec:
-            sec["center_mass"] = _rl(np.asarray(sec["center_mass"]) * scale)
-    return RunInfo(run_id=a.run.id, part=a.name, part_hash=a.part.content_hash,
-                   part_units=a.part.units, gripper=a.gripper.name, settings=a.run.settings,
-                   backend=a.run.backend, created_at=a.run.created_at.isoformat(), security=sec)
 
 
 def _by_security(security: np.ndarray, twist: np.ndarray) -> np.ndarray:

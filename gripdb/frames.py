@@ -7,6 +7,15 @@ import numpy as np
 from .contours import Frame
 
 
+def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot products over the last axis of 3-vectors, ``a₀b₀ + a₁b₁ + a₂b₂`` term by term
+    (not ``@``, whose summation order is the BLAS's): a query's quick path
+    (:mod:`gripdb.quick`) lays out a few grasps with the same sums in plain Python, so its
+    records are these, bit for bit."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
 def grasp_frames(
     frame_a: Frame,
     normal_b: np.ndarray,
@@ -25,7 +34,7 @@ def grasp_frames(
     zax = -s * frame_a.e1 + c * frame_a.e2
     yax = np.broadcast_to(-frame_a.normal, xax.shape)
     on_a = frame_a.to_3d(p[:, :2])
-    width = (offset_b - on_a @ normal_b) / (yax @ normal_b)
+    width = (offset_b - dot3(on_a, normal_b)) / dot3(yax, normal_b)
     origin = on_a + 0.5 * width[:, None] * yax
     pose = np.zeros((len(p), 4, 4))
     pose[:, :3, 0], pose[:, :3, 1], pose[:, :3, 2], pose[:, :3, 3] = xax, yax, zax, origin
@@ -46,7 +55,7 @@ def contacts(
         + jaw[None, :, 1:2] * frames["z"][:, None, :]
     )
     y = frames["y"][:, None, :]
-    t = (offset - q @ normal) / (y @ normal)
+    t = (offset - dot3(q, normal)) / dot3(y, normal)
     return q + t[..., None] * y
 
 

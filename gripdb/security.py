@@ -104,8 +104,12 @@ def lever_arm(center_mass: np.ndarray, origins: np.ndarray, axes: np.ndarray) ->
     """Distance (mm) from the centre of mass to each closing axis (the line through
     ``origins`` (k, 3) along the unit ``axes`` (k, 3))."""
     r = np.asarray(center_mass, dtype=np.float64)[None, :] - origins
-    along = np.einsum("ij,ij->i", r, axes)
-    return np.linalg.norm(r - along[:, None] * axes, axis=1)
+    axes = np.asarray(axes, dtype=np.float64)
+    # written out term by term (not einsum and norm, whose summation order is theirs): a
+    # query's quick path (gripdb.quick) computes the same sums in plain Python, bit for bit
+    along = r[:, 0] * axes[:, 0] + r[:, 1] * axes[:, 1] + r[:, 2] * axes[:, 2]
+    d = r - along[:, None] * axes
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
 
 
 def twist_lever(mean_radius_a: np.ndarray, mean_radius_b: np.ndarray, arm: np.ndarray) -> np.ndarray:

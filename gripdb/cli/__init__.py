@@ -32,6 +32,10 @@ from .output import (
 )
 from .output import render_table as render_table
 
+#: the columns of ``gripdb query``'s table
+GRASP_TABLE = ["grasp_id", "part", "gripper", "pair", "face_a", "face_b", "x", "y", "angle_deg",
+               "overlap_a", "overlap_b", "width", "collision_free", "security"]
+
 
 class Context:
     def __init__(self, db: str | None, debug: bool, quiet: bool, init: bool = False):
@@ -276,7 +280,7 @@ def make_cli() -> click.Group:
         By default the newest run of each part's current version answers; --run or
         --distance/--rotations choose another ('gripdb runs' lists them).  PART may also be
         a content hash (prefix), which reaches a replaced version."""
-        from ..answers import iter_query, query
+        from ..quick import answer as quick_answer
 
         options = dict(
             part=part, gripper=gripper, min_overlap=min_overlap, limit=limit,
@@ -286,13 +290,24 @@ def make_cli() -> click.Group:
             approach_cone=approach_cone, run=run, distance=distance, rotations=rotations, units=units,
             min_security=min_security, accel=accel, grip_force=grip_force, friction=friction,
         )
-        if fmt == "table":
+        # a small answer from a SQLite file comes without SQLAlchemy or numpy (gripdb.quick);
+        # any other from gripdb.answers: the same records
+        grasps = quick_answer(obj.db_url, **options)
+        if grasps is not None:
+            if fmt == "table":
+                click.echo(render_table(grasps, GRASP_TABLE))
+            else:
+                write_grasps(fmt, grasps, binary_stdout(), binary=True)
+            count = len(grasps)
+        elif fmt == "table":
+            from ..answers import query
+
             grasps = query(obj.reader, **options)
-            click.echo(render_table(grasps, ["grasp_id", "part", "gripper", "pair", "face_a", "face_b", "x",
-                                             "y", "angle_deg", "overlap_a", "overlap_b", "width",
-                                             "collision_free", "security"]))
+            click.echo(render_table(grasps, GRASP_TABLE))
             count = len(grasps)
         else:
+            from ..answers import iter_query
+
             # json, jsonl and csv are written as the records come, a chunk at a time
             with iter_query(obj.reader, **options) as grasps:
                 count = write_grasps(fmt, grasps, binary_stdout(), binary=True)

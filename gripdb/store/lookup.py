@@ -13,7 +13,7 @@ import datetime as dt
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 from ..errors import NotFoundError, SettingsError
 from ..records import settings_text
@@ -34,101 +34,124 @@ def _opt_float(v):
     return None if v is None else float(v)
 
 
-@dataclass(frozen=True)
 class _Record:
-    """A row as a record: each field read from the column of its name, converted by the
-    field's entry in ``_CONVERT`` (JSON, times, floats)."""
+    """A row as a record: each of ``FIELDS`` read from the column of its name, converted
+    by its entry in ``CONVERT`` (JSON, times, floats).
+
+    Plain classes, not dataclasses: making four dataclasses costs a quick query's start
+    more than its select (their methods are compiled from source at import)."""
+
+    FIELDS: tuple[str, ...] = ()
+    CONVERT: dict = {}
+    __slots__ = ()
 
     @classmethod
     def columns(cls, alias: str) -> str:
-        return ", ".join(f"{alias}.{f.name}" for f in fields(cls))
+        return ", ".join(f"{alias}.{f}" for f in cls.FIELDS)
 
     @classmethod
     def from_row(cls, row) -> _Record:
-        conv = cls._CONVERT
-        return cls(*(conv[f.name](v) if f.name in conv else v
-                     for f, v in zip(fields(cls), row, strict=True)))
+        rec = object.__new__(cls)
+        conv = cls.CONVERT
+        for f, v in zip(cls.FIELDS, row, strict=True):
+            object.__setattr__(rec, f, conv[f](v) if f in conv else v)
+        return rec
+
+    def __eq__(self, other) -> bool:
+        return type(other) is type(self) and all(getattr(self, f) == getattr(other, f) for f in self.FIELDS)
+
+    def __hash__(self) -> int:
+        return hash((type(self), self.id))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(" + ", ".join(f"{f}={getattr(self, f)!r}" for f in self.FIELDS) + ")"
 
 
-@dataclass(frozen=True)
 class Part(_Record):
     """A part version's row (``parts``) without its mesh."""
 
-    id: int
-    content_hash: str
-    units: str
-    name: str
-    source_path: str
-    triangle_count: int
-    bounds: list
-    mass: dict | None
-    density: float | None
-    material: str | None
-    created_at: dt.datetime
+    FIELDS = ("id", "content_hash", "units", "name", "source_path", "triangle_count", "bounds", "mass",
+              "density", "material", "created_at")
+    __slots__ = FIELDS
+    CONVERT = {"bounds": _json, "mass": _json, "density": _opt_float, "created_at": _time}
 
-    _CONVERT = {"bounds": _json, "mass": _json, "density": _opt_float, "created_at": _time}
+    if TYPE_CHECKING:
+        id: int
+        content_hash: str
+        units: str
+        name: str
+        source_path: str
+        triangle_count: int
+        bounds: list
+        mass: dict | None
+        density: float | None
+        material: str | None
+        created_at: dt.datetime
 
 
-@dataclass(frozen=True)
 class Gripper(_Record):
     """A stored gripper's row (``grippers``)."""
 
-    id: int
-    name: str
-    definition_hash: str
-    jaw_a: list
-    jaw_b: list | None
-    opening_min: float
-    opening_max: float
-    source: str
-    body: dict | None
-    pads_hash: str | None
-    grip_force: float | None
-    friction: float | None
-    created_at: dt.datetime
+    FIELDS = ("id", "name", "definition_hash", "jaw_a", "jaw_b", "opening_min", "opening_max", "source",
+              "body", "pads_hash", "grip_force", "friction", "created_at")
+    __slots__ = FIELDS
+    CONVERT = {"jaw_a": _json, "jaw_b": _json, "body": _json, "grip_force": _opt_float,
+               "friction": _opt_float, "created_at": _time}
 
-    _CONVERT = {"jaw_a": _json, "jaw_b": _json, "body": _json, "grip_force": _opt_float,
-                "friction": _opt_float, "created_at": _time}
+    if TYPE_CHECKING:
+        id: int
+        name: str
+        definition_hash: str
+        jaw_a: list
+        jaw_b: list | None
+        opening_min: float
+        opening_max: float
+        source: str
+        body: dict | None
+        pads_hash: str | None
+        grip_force: float | None
+        friction: float | None
+        created_at: dt.datetime
 
 
-@dataclass(frozen=True)
 class Run(_Record):
     """A run's row (``runs``)."""
 
-    id: int
-    analysis_id: int
-    gripper_id: int
-    settings_hash: str
-    settings: dict
-    backend: str
-    code_version: str
-    store_min_overlap: float
-    pair_count: int
-    potential: int
-    suitable: int
-    candidate_count: int
-    seconds: float
-    contact_tol: float | None
-    created_at: dt.datetime
+    FIELDS = ("id", "analysis_id", "gripper_id", "settings_hash", "settings", "backend", "code_version",
+              "store_min_overlap", "pair_count", "potential", "suitable",
+              "candidate_count", "seconds", "contact_tol", "created_at")
+    __slots__ = FIELDS
+    CONVERT = {"settings": _json, "store_min_overlap": float, "seconds": float,
+               "contact_tol": _opt_float, "created_at": _time}
 
-    _CONVERT = {"settings": _json, "store_min_overlap": float, "seconds": float,
-                "contact_tol": _opt_float, "created_at": _time}
+    if TYPE_CHECKING:
+        id: int
+        analysis_id: int
+        gripper_id: int
+        settings_hash: str
+        settings: dict
+        backend: str
+        code_version: str
+        store_min_overlap: float
+        pair_count: int
+        potential: int
+        suitable: int
+        candidate_count: int
+        seconds: float
+        contact_tol: float | None
+        created_at: dt.datetime
 
 
-@dataclass
 class Answering:
     """A run that answers, with its part version and gripper, and the part's name as the
     request knows it (the name that points at the version, else the name it was stored
     under)."""
 
-    run: Run
-    part: Part
-    gripper: Gripper
-    name: str = ""
+    __slots__ = ("run", "part", "gripper", "name")
 
-    def __post_init__(self):
-        if not self.name:
-            self.name = self.part.name
+    def __init__(self, run: Run, part: Part, gripper: Gripper, name: str = ""):
+        self.run, self.part, self.gripper = run, part, gripper
+        self.name = name or part.name
 
 
 _HEX = set("0123456789abcdef")
@@ -206,8 +229,8 @@ _RUN_GRIPPER = (f"SELECT {Run.columns('r')}, {Gripper.columns('g')}, a.part_id F
 
 
 def _run_gripper(row) -> tuple[Run, Gripper, int]:
-    n = len(fields(Run))
-    m = n + len(fields(Gripper))
+    n = len(Run.FIELDS)
+    m = n + len(Gripper.FIELDS)
     return Run.from_row(row[:n]), Gripper.from_row(row[n:m]), row[m]
 
 
@@ -299,11 +322,16 @@ def check_floor(runs: list[Answering], min_overlap: float, eps: float) -> None:
                 hint="re-ingest with a lower storage floor, forced")
 
 
-def surfaces(run: Executor, analysis_id: int) -> tuple[dict[int, tuple[int, int]], dict[int, tuple[dict, list | None]]]:
+def surfaces(run: Executor, analysis_id: int, pair_ids=None) -> tuple[dict[int, tuple[int, int]],
+                                                                  dict[int, tuple[dict, list | None]]]:
     """What laying out an analysis's grasps needs: each pair's surfaces ``{pair: (a, b)}``
-    and each surface in a pair's frame and B-rep faces ``{surface: (frame, brep_faces)}``."""
-    pairs = {int(i): (int(a), int(b)) for i, a, b in run(
-        "SELECT idx, surface_a, surface_b FROM pairs WHERE analysis_id = :aid", {"aid": int(analysis_id)})}
+    and each surface in a pair's frame and B-rep faces ``{surface: (frame, brep_faces)}``;
+    of the pairs ``pair_ids`` only, when given (a few grasps need a few of a large part's
+    hundreds of surfaces)."""
+    sql = "SELECT idx, surface_a, surface_b FROM pairs WHERE analysis_id = :aid"
+    if pair_ids is not None:
+        sql += f" AND idx IN ({', '.join(str(int(i)) for i in sorted(set(pair_ids))) or 'NULL'})"
+    pairs = {int(i): (int(a), int(b)) for i, a, b in run(sql, {"aid": int(analysis_id)})}
     used = sorted({i for p in pairs.values() for i in p})
     out = {}
     if used:

@@ -15,7 +15,6 @@ import re
 import sqlite3
 import stat
 import urllib.parse
-from importlib.resources import files
 
 from ..errors import StoreError
 
@@ -48,6 +47,8 @@ def sqlite_path(url: str | None) -> str | None:
 
 
 def alembic_config():
+    from importlib.resources import files
+
     from alembic.config import Config
 
     cfg = Config()
