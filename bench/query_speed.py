@@ -9,8 +9,9 @@ SQLite uses for the grasp lookup.
 With ``--latency DB --part NAME`` it times ``gripdb query`` as a user runs it instead: a
 fresh process each time (start and imports included), ``--limit 5`` and the whole answer
 as JSONL, best and median wall time of ``--repeat`` runs with the CPU seconds of the best,
-the JSONL's peak RSS, and the floors beside them (an empty Python, the imports alone, the
-select from Python's sqlite3).  ``--big N`` first copies DB's candidates (synthetic rows,
+the JSONL's peak RSS, and the floors beside them (an empty Python, the imports of each
+read path, the select from Python's sqlite3), and the same five records through the full
+read path (gripdb.answers) for the ratio.  ``--big N`` first copies DB's candidates (synthetic rows,
 real runs) until it holds N and times that copy::
 
     python bench/query_speed.py --latency plate.sqlite --part trimesh_counter.unitsmm
@@ -86,15 +87,21 @@ def latency(db: str, part: str, repeat: int, whole: bool = True, threshold: floa
              "--min-overlap", str(threshold)]
     rows = [
         ("`python -c pass`", [sys.executable, "-c", "pass"]),
-        ("imports alone (numpy, sqlalchemy.orm, click, orjson)",
+        ("imports of the quick path (click, sqlite3, orjson)",
+         [sys.executable, "-c", "import click, sqlite3, orjson"]),
+        ("imports of the full path (numpy, sqlalchemy.orm, click, orjson)",
          [sys.executable, "-c", "import numpy, sqlalchemy.orm, click, orjson"]),
-        ("imports a DB-API read path would need (numpy, click, orjson, sqlite3)",
-         [sys.executable, "-c", "import numpy, click, orjson, sqlite3"]),
         ("the select from sqlite3, LIMIT 5 (process)",
          [sys.executable, "-c", f"import sqlite3; sqlite3.connect({db!r}).execute("
                                 f"{mod.select_sql(run_id, threshold, 5)!r}).fetchall()"]),
         ("`query --limit 5`", [*query, "--limit", "5"]),
         ("`query --limit 5 --format jsonl`", [*query, "--limit", "5", "--format", "jsonl"]),
+        ("`query --limit 5 --order security --format json`",
+         [*query, "--limit", "5", "--order", "security", "--format", "json"]),
+        ("the same 5 records through the full path (gripdb.answers, SQLAlchemy and numpy)",
+         [sys.executable, "-c", "import orjson; from gripdb.answers import query; from gripdb.store import "
+                                f"open_store; print(orjson.dumps([g.to_dict() for g in query(open_store("
+                                f"{db!r}, readonly=True), part={part!r}, min_overlap={threshold!r}, limit=5)]))"]),
     ]
     if whole:
         rows.append(("`query --format jsonl` (the whole answer)", [*query, "--format", "jsonl"]))

@@ -1,0 +1,202 @@
+"""A small query's quick path (gripdb.quick): the same records as gripdb.answers, over
+every option it takes; what it imports; when it hands the query on; its errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+from conftest import SAMPLES
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gripdb import quick
+from gripdb.answers import query
+from gripdb.cli import cli
+from gripdb.store import open_store
+from gripdb.store.probe import sqlite_path
+
+BODY = ["--finger", "10x40", "--palm", "30", "--clearance", "0", "--opening", "0..200"]
+
+
+def run(args, code=0):
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == code, (res.output, res.stderr)
+    return res
+
+
+@pytest.fixture(scope="module")
+def catalogue(tmp_path_factory):
+    """The three samples with the paper's jaw and with a gripper with a body (collision
+    codes), object_2 once more at another grid step and in aluminium: seven runs."""
+    db = str(tmp_path_factory.mktemp("quick") / "q.sqlite")
+    run(["-q", "--db", db, "gripper", "add", "bodied", "--rect", "20x30", *BODY])
+    samples = [str(SAMPLES / f"object_{k}.stl") for k in (1, 2, 3)]
+    run(["-q", "--db", db, "ingest", *samples, "-g", "jaw-20x30", "-j", "1"])
+    run(["-q", "--db", db, "ingest", *samples, "-g", "bodied", "-j", "1"])
+    run(["-q", "--db", db, "ingest", samples[1], "-g", "jaw-20x30", "--distance", "2",
+         "--material", "aluminium"])
+    return db
+
+
+def same(a, b, path="") -> None:
+    """Records equal: every value the same, numbers within 1e-12 relative (the two paths
+    compute the same sums; a platform's libm may differ in a last bit of cos and sin)."""
+    if isinstance(a, float) or isinstance(b, float):
+        assert isinstance(a, (int, float)) and isinstance(b, (int, float)), (path, a, b)
+        assert math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12), (path, a, b)
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and list(a) == list(b), (path, a, b)
+        for k in a:
+            same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), (path, len(a), len(b))
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            same(x, y, f"{path}[{i}]")
+    else:
+        assert a == b, (path, a, b)
+
+
+def full(db, **options):
+    with open_store(db, readonly=True) as store:
+        got = query(store, **options)
+        return [g.to_dict() for g in got], [r.to_dict() for r in got.runs]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(part=st.sampled_from([None, "object_1", "object_2", "object_3"]),
+       gripper=st.sampled_from([None, "jaw-20x30", "bodied"]),
+       order=st.sampled_from(["best", "pair", "width", "security"]),
+       limit=st.one_of(st.none(), st.integers(0, 40), st.just(quick.QUICK_MAX)),
+       min_overlap=st.sampled_from([50.0, 75.5, 90.0, 100.0]),
+       units=st.sampled_from(["mm", "m"]), include_colliding=st.booleans(),
+       min_security=st.one_of(st.none(), st.sampled_from([0.0, 0.5, 2.0, 30.0])),
+       accel=st.sampled_from([2.0, 0.5, 7.0]),
+       grip=st.sampled_from([(None, None), (235.0, None), (None, 0.8)]))
+def test_the_quick_records_are_the_full_paths(catalogue, part, gripper, order, limit, min_overlap,
+                                              units, include_colliding, min_security, accel, grip):
+    options = dict(part=part, gripper=gripper, order=order, limit=limit, min_overlap=min_overlap,
+                   units=units, include_colliding=include_colliding, min_security=min_security,
+                   accel=accel, grip_force=grip[0], friction=grip[1])
+    got = quick.answer(catalogue, **options)
+    records, runs = full(catalogue, **options)
+    if got is None:  # handed on: only an answer larger than the quick path takes
+        assert limit is None and len(records) > quick.QUICK_MAX
+        return
+    assert [r.to_dict() for r in got.runs] == runs
+    same(list(got), records)
+    assert len(got) == (len(records) if limit is None else min(limit, len(records)))
+
+
+@pytest.mark.parametrize("extra", [["--run", "3"], ["--distance", "2"], ["--rotations", "6", "-g", "bodied"]])
+def test_runs_chosen_by_id_or_settings_answer_alike(catalogue, extra):
+    quick_out = run(["--db", catalogue, "query", "-p", "object_2", "--limit", "9", "--format", "json",
+                     "--min-overlap", "60", *extra]).output
+    doc = json.loads(quick_out)
+    select = {"--run": "run", "--distance": "distance", "--rotations": "rotations"}
+    opts = {select[k]: (float(v) if k == "--distance" else int(v))
+            for k, v in zip(extra[::2], extra[1::2], strict=True) if k in select}
+    records, runs = full(catalogue, part="object_2", limit=9, min_overlap=60.0,
+                         gripper="bodied" if "bodied" in extra else None, **opts)
+    assert doc["runs"] == runs and doc["count"] == len(records)
+    same(doc["grasps"], records)
+
+
+def test_every_format_is_the_full_paths(catalogue):
+    args = ["--db", catalogue, "query", "-p", "object_3", "--limit", "25", "--min-overlap", "80"]
+    records, _ = full(catalogue, part="object_3", limit=25, min_overlap=80.0)
+    lines = run([*args, "--format", "jsonl"]).output.splitlines()
+    same([json.loads(x) for x in lines], records)
+    csv_text = run([*args, "--format", "csv"]).output
+    from gripdb.records import grasps_csv
+
+    assert csv_text == grasps_csv(records)
+    table = run(args).output
+    assert [int(r.split()[0]) for r in table.splitlines()[2:]] == [r["grasp_id"] for r in records]
+
+
+def test_a_quick_query_imports_neither_sqlalchemy_nor_numpy(catalogue):
+    code = (
+        "import sys, io, contextlib\n"
+        "from gripdb.cli import main\n"
+        f"sys.argv = ['gripdb', '-q', '--db', {catalogue!r}, 'query', '--min-overlap', '90', '--limit', '5',"
+        " '--format', 'json', '--order', 'security']\n"
+        "out = io.StringIO()\n"
+        "try:\n"
+        "    with contextlib.redirect_stdout(out):\n"
+        "        main()\n"
+        "except SystemExit as exc:\n"
+        "    assert exc.code in (0, None), exc.code\n"
+        "assert len(__import__('json').loads(out.getvalue())['grasps']) == 5, out.getvalue()\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'numpy', 'sqlalchemy', 'alembic', 'orjson'}))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"GRIPDB_LOAD_PLUGINS": "", "PATH": "/usr/bin:/bin"})
+    assert res.stdout.strip() == "['orjson']", res.stdout + res.stderr
+
+
+@pytest.mark.parametrize("options", [dict(filters={"spacing": 5.0}), dict(resting_pose=0),
+                                     dict(limit=quick.QUICK_MAX + 1), dict(limit=None)])
+def test_what_the_quick_path_hands_on(catalogue, options):
+    """A filter, a resting pose or a large answer go to gripdb.answers (object_1 has more
+    than QUICK_MAX grasps at 50 %)."""
+    assert quick.answer(catalogue, part="object_1", min_overlap=50.0, **options) is None
+    # and the command line still answers them, through the full path
+    args = {"filters": ["--spacing", "5"], "resting_pose": ["--resting-pose", "0"],
+            "limit": ["--limit", str(options.get("limit"))] if options.get("limit") else []}
+    extra = next(v for k, v in args.items() if k in options)
+    doc = json.loads(run(["--db", catalogue, "query", "-p", "object_1", "--min-overlap", "50",
+                          "--format", "json", *extra]).output)
+    assert doc["count"] > 0
+
+
+def test_other_databases_and_urls_are_handed_on(tmp_path, monkeypatch):
+    assert quick.answer("postgresql://nobody@localhost/none") is None
+    assert quick.answer(f"sqlite:///{tmp_path / 'x.sqlite'}?mode=ro") is None
+    assert quick.answer(str(tmp_path / "missing.sqlite")) is None  # read as empty by the full path
+
+
+def test_sqlite_paths_are_read_as_sqlalchemy_reads_them(monkeypatch):
+    from sqlalchemy.engine import make_url
+
+    for url in ["sqlite:///a%20b.db", "sqlite:////tmp/x.db", "sqlite:///rel/x.db", "sqlite+pysqlite:///x.db"]:
+        assert sqlite_path(url) == make_url(url).database
+    assert sqlite_path("weird?x=1.sqlite") == "weird?x=1.sqlite"  # a plain path, taken literally
+    assert sqlite_path("sqlite://") is None and sqlite_path("sqlite:///:memory:") is None
+    monkeypatch.setenv("GRIPDB_DATABASE", "/tmp/env.sqlite")
+    assert sqlite_path(None) == "/tmp/env.sqlite"
+
+
+@pytest.mark.parametrize("args, code, text", [
+    (["-p", "nothing"], 4, "no part named 'nothing' is stored"),
+    (["-p", "object_1", "--min-overlap", "20"], 2, "below the storage floor"),
+    (["-p", "object_1", "--run", "99"], 4, "no run 99 is stored"),
+    (["-p", "object_1", "--distance", "3"], 4, "with distance 3"),
+    (["-p", "object_1", "--min-security", "-1"], 2, "--min-security"),
+    (["-p", "object_1", "--accel", "0"], 2, "--accel"),
+])
+def test_errors_are_the_full_paths(catalogue, args, code, text):
+    res = CliRunner().invoke(cli, ["--db", catalogue, "query", "--limit", "3", *args])
+    assert res.exit_code == code, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and text in lines[0], res.stderr
+
+
+def test_a_foreign_or_old_database_is_refused_in_one_line(tmp_path):
+    import sqlite3
+
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as con:
+        con.execute("CREATE TABLE notes (x)")
+    res = CliRunner().invoke(cli, ["--db", str(other), "query", "--limit", "3"])
+    assert res.exit_code != 0 and "no gripdb schema" in res.stderr
+    old = tmp_path / "old.sqlite"
+    with sqlite3.connect(old) as con:
+        con.execute("CREATE TABLE alembic_version (version_num VARCHAR(32))")
+        con.execute("INSERT INTO alembic_version VALUES ('0008')")
+    res = CliRunner().invoke(cli, ["--db", str(old), "query", "--limit", "3"])
+    assert res.exit_code != 0 and "older than this gripdb" in res.stderr
