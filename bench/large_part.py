@@ -58,7 +58,7 @@ _STAGES = (
     ("gripdb.mesh", "_wind_bodies_outwards", "  wind bodies outwards", False),
     ("gripdb.faces:PlaneClusterer", "cluster", "cluster faces", True),
     ("gripdb.pipeline", "group_surfaces", "group surfaces", True),
-    ("gripdb.pipeline", "region_for", "contours", False),
+    ("gripdb.pipeline", "regions_for", "contours", False),
     ("gripdb.api", "stable_poses", "resting poses", True),
     ("gripdb.api", "compute_grasps", "grasps", True),
     ("gripdb.api", "_write", "write", True),

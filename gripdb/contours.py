@@ -185,34 +185,84 @@ def _split_at_repeats(ring: list[int]) -> list[list[int]]:
 
 def simplify_ring(ring: np.ndarray, eps: float) -> np.ndarray:
     """Drop vertices that lie on the straight line through their neighbours (within
-    ``eps``): triangulations leave many, and clipping cost grows with vertex count."""
-    r = ring
-    while len(r) > 3:
-        # (np.roll's own overhead was most of a large part's thousands of small rings)
-        prev, nxt = np.concatenate((r[-1:], r[:-1])), np.concatenate((r[1:], r[:1]))
+    ``eps``): triangulations leave many, and clipping cost grows with vertex count.
+    (:func:`simplify_rings` of one ring.)"""
+    return simplify_rings([ring], eps)[0]
+
+
+def simplify_rings(rings: list[np.ndarray], eps: float) -> list[np.ndarray]:
+    """:func:`simplify_ring` of every ring, all rings in one set of array operations per
+    pass: a large part's thousands of small rings each took ~10 passes of ~20 small numpy
+    calls, most of its contour time.  Each pass decides every vertex from its neighbours in
+    its own ring, with the same arithmetic as one ring alone (the same results, bit for
+    bit); a ring leaves the batch when a pass drops nothing or it is down to 3 vertices.
+    (Neither numpy nor shapely does this: shapely's ``simplify`` is Douglas-Peucker, which
+    drops other vertices.)  A ring that loses nothing is returned as it was given."""
+    out = list(rings)
+    lens = np.array([len(r) for r in rings], dtype=np.int64)
+    todo = np.flatnonzero(lens > 3)
+    if not len(todo):
+        return out
+    pts = np.concatenate([rings[k] for k in todo])
+    rid = np.repeat(todo, lens[todo])  # each vertex's ring (sorted)
+    changed = np.zeros(len(rings), dtype=bool)
+    while len(pts):
+        n = len(pts)
+        first = np.ones(n, dtype=bool)
+        first[1:] = rid[1:] != rid[:-1]
+        starts = np.flatnonzero(first)
+        ends = np.append(starts[1:], n) - 1
+        at = np.arange(n)
+        pi, ni = at - 1, at + 1
+        pi[starts], ni[ends] = ends, starts
+        prev, nxt = pts[pi], pts[ni]
         seg = nxt - prev
         length = np.linalg.norm(seg, axis=1)
-        cross = np.abs(seg[:, 0] * (r[:, 1] - prev[:, 1]) - seg[:, 1] * (r[:, 0] - prev[:, 0]))
+        cross = np.abs(seg[:, 0] * (pts[:, 1] - prev[:, 1]) - seg[:, 1] * (pts[:, 0] - prev[:, 0]))
         dev = cross / np.where(length > 0, length, 1.0)
         # on the segment (not a spike back over itself)
-        t = np.einsum("ij,ij->i", r - prev, seg) / np.where(length > 0, length**2, 1.0)
+        t = np.einsum("ij,ij->i", pts - prev, seg) / np.where(length > 0, length**2, 1.0)
         drop = (dev <= eps) & (t > 0) & (t < 1)
-        if not drop.any():
-            break
         # never drop two neighbours in one pass: each decision assumed its neighbours stay;
         # in a run of neighbouring candidates every other one goes (a subdivided straight
-        # edge then halves per pass, instead of losing one vertex per pass)
+        # edge then halves per pass, instead of losing one vertex per pass); runs end at
+        # the end of a ring
         idx = np.flatnonzero(drop)
-        starts = np.ones(len(idx), dtype=bool)
-        starts[1:] = np.diff(idx) > 1
-        run_start = idx[starts][np.cumsum(starts) - 1]
-        keep_drop = (idx - run_start) % 2 == 0
-        if len(idx) > 1 and idx[0] == 0 and idx[-1] == len(r) - 1:
-            keep_drop[-1] = False
-        mask = np.ones(len(r), dtype=bool)
-        mask[idx[keep_drop]] = False
-        r = r[mask]
-    return r
+        mask = np.ones(n, dtype=bool)
+        if len(idx):
+            ring_of = rid[idx]
+            new_ring = np.ones(len(idx), dtype=bool)
+            new_ring[1:] = ring_of[1:] != ring_of[:-1]
+            run = new_ring.copy()
+            run[1:] |= np.diff(idx) > 1
+            run_start = idx[run][np.cumsum(run) - 1]
+            keep_drop = (idx - run_start) % 2 == 0
+            # a ring's run through its last and first vertex: its last vertex stays
+            lo = np.flatnonzero(new_ring)
+            hi = np.append(lo[1:], len(idx)) - 1
+            k = np.searchsorted(starts, idx[lo], side="right") - 1  # the ring among the rings
+            wrap = (hi > lo) & (idx[lo] == starts[k]) & (idx[hi] == ends[k])
+            keep_drop[hi[wrap]] = False
+            mask[idx[keep_drop]] = False
+            changed[ring_of] = True
+        # rings that dropped nothing are done, and so are rings now down to 3 vertices
+        has_drop = np.zeros(len(starts), dtype=bool)
+        if len(idx):
+            has_drop[np.searchsorted(starts, idx, side="right") - 1] = True
+        left = np.add.reduceat(mask, starts)
+        done = (~has_drop | (left <= 3))[np.cumsum(first) - 1]
+        pts, rid = pts[mask], rid[mask]
+        done = done[mask]
+        if done.any():
+            d_pts, d_rid = pts[done], rid[done]
+            if len(d_rid):
+                cut = np.flatnonzero(d_rid[1:] != d_rid[:-1]) + 1
+                for r_k, piece in zip(d_rid[np.append(0, cut)].tolist(), np.split(d_pts, cut),
+                                      strict=True):
+                    if changed[r_k]:
+                        out[r_k] = piece.copy()
+            pts, rid = pts[~done], rid[~done]
+    return out
 
 
 class BoundaryContours:
@@ -227,15 +277,39 @@ class BoundaryContours:
     ) -> list[np.ndarray]:
         """Rings ``[(k, 2), ...]`` of the triangle set ``faces`` in ``frame``: outer rings
         counter-clockwise, holes clockwise; collinear vertices removed."""
-        edges = boundary_edges(faces)
-        ids = unique_ids(edges)
-        pts2d = dict(zip(ids.tolist(), frame.to_2d(vertices[ids]), strict=True))
-        out = []
-        for ring in string_rings(edges, pts2d):
-            r = simplify_ring(np.array([pts2d[v] for v in ring]), eps)
+        return self.rings_many(vertices, [faces], [frame], eps)[0]
+
+    def rings_many(
+        self, vertices: np.ndarray, faces_list: list[np.ndarray], frames: list[Frame], eps: float
+    ) -> list[list[np.ndarray]]:
+        """:meth:`rings` of several triangle sets (each in its own frame), their rings
+        simplified together (:func:`simplify_rings`): the same rings, one batch."""
+        raw, owner = [], []
+        for k, (faces, frame) in enumerate(zip(faces_list, frames, strict=True)):
+            edges = boundary_edges(faces)
+            ids = unique_ids(edges)
+            pts = _Points(ids, frame.to_2d(vertices[ids]))
+            for ring in string_rings(edges, pts):
+                raw.append(pts.of(ring))
+                owner.append(k)
+        out: list[list[np.ndarray]] = [[] for _ in faces_list]
+        for k, r in zip(owner, simplify_rings(raw, eps), strict=True):
             if len(r) >= 3 and abs(signed_area(r)) > eps * eps:
-                out.append(r)
+                out[k].append(r)
         return out
+
+
+class _Points:
+    """The 2-D points of sorted vertex ids: ``pts[v]`` one, ``pts.of(ring)`` a ring's."""
+
+    def __init__(self, ids: np.ndarray, xy: np.ndarray):
+        self.ids, self.xy = ids, xy
+
+    def __getitem__(self, v: int) -> np.ndarray:
+        return self.xy[int(np.searchsorted(self.ids, v))]
+
+    def of(self, ring: list[int]) -> np.ndarray:
+        return self.xy[np.searchsorted(self.ids, ring)]
 
 
 #: alias kept for plugins written against 0.1
@@ -285,10 +359,34 @@ def region_for(
 
     A single triangle's contour is the triangle itself (curved surfaces give tens of
     thousands of them: stringing edges for each would dominate a large part's analysis)."""
-    tri2d = frame.to_2d(vertices[faces])
-    if len(faces) == 1:
-        ring = tri2d[0]
-        return Region(rings=[ring] if abs(signed_area(ring)) > eps * eps else [], triangles=tri2d)
-    extractor = extractor or BoundaryContours()
-    rings = extractor.rings(vertices, faces, frame, eps)
-    return Region(rings=rings, triangles=tri2d)
+    return regions_for(vertices, [faces], [frame], eps, extractor)[0]
+
+
+def regions_for(
+    vertices: np.ndarray,
+    faces_list: list[np.ndarray],
+    frames: list[Frame],
+    eps: float,
+    extractor: stages.ContourExtractor | None = None,
+) -> list[Region]:
+    """:func:`region_for` of several triangle sets, each in its own frame.  The built-in
+    extractor (or a subclass that keeps its ``rings``) does them all in one call,
+    :meth:`BoundaryContours.rings_many`; another one's ``rings`` is called for each."""
+    tri2d = [frame.to_2d(vertices[faces]) for faces, frame in zip(faces_list, frames, strict=True)]
+    multi = [k for k, faces in enumerate(faces_list) if len(faces) != 1]
+    rings: dict[int, list[np.ndarray]] = {}
+    if multi:
+        extractor = extractor or BoundaryContours()
+        if getattr(type(extractor), "rings", None) is BoundaryContours.rings:
+            got = extractor.rings_many(vertices, [faces_list[k] for k in multi], [frames[k] for k in multi], eps)
+        else:
+            got = [extractor.rings(vertices, faces_list[k], frames[k], eps) for k in multi]
+        rings = dict(zip(multi, got, strict=True))
+    out = []
+    for k, t2 in enumerate(tri2d):
+        if k in rings:
+            out.append(Region(rings=rings[k], triangles=t2))
+        else:  # a single triangle
+            ring = t2[0]
+            out.append(Region(rings=[ring] if abs(signed_area(ring)) > eps * eps else [], triangles=t2))
+    return out

@@ -14,7 +14,7 @@ import numpy as np
 from .clipping.base import ClippingBackend, has_patch_moments
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
-from .contours import Frame, projections_apart, region_for, simplify_ring
+from .contours import Frame, projections_apart, regions_for, simplify_ring
 from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
@@ -87,17 +87,18 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     # contours only where a grasp can be: a surface in no pair never holds one (a curved
     # part's thousands of facets are mostly unpaired; they keep ``None``)
     regions: list[Region | None] = [None] * n_s
+    if part.brep is None:  # every surface's contours at once (one batched simplification)
+        got = regions_for(part.vertices, [part.faces[tris_of[i]] for i in paired],
+                          [frames[i] for i in paired], eps, extractor)
+        for i, region in zip(paired, got, strict=True):
+            regions[i] = region
+    else:  # the faces' wires, not the triangles' outline
+        for i in paired:
+            regions[i] = Region(rings=brep_rings(part, faces, surfaces[i], frames[i], eps),
+                                triangles=frames[i].to_2d(part.vertices[part.faces[tris_of[i]]]))
     for i in paired:
-        s = surfaces[i]
-        tri_ids = tris_of[i]
-        if part.brep is not None:  # the faces' wires, not the triangles' outline
-            region = Region(rings=brep_rings(part, faces, s, frames[i], eps),
-                            triangles=frames[i].to_2d(part.vertices[part.faces[tri_ids]]))
-        else:
-            region = region_for(part.vertices, part.faces[tri_ids], frames[i], eps, extractor)
-        if len(s.faces) > 1:
-            region.rings = union_rings(region.rings)
-        regions[i] = region
+        if len(surfaces[i].faces) > 1:
+            regions[i].rings = union_rings(regions[i].rings)
     # a pair whose faces do not overlap when projected can hold no grasp
     kept = []
     apart = projections_apart([(p.a, p.b) for p in pairs], regions, frames)

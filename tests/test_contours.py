@@ -73,3 +73,47 @@ def test_hole_touching_the_outline_at_a_vertex_is_a_hole():
     assert len(rings) == 2
     assert areas[0] == pytest.approx(-hole.area)
     assert areas[1] == pytest.approx(4.0)
+
+
+def _simplify_one_ring(r, eps):
+    """The per-ring loop :func:`gripdb.contours.simplify_rings` batches (its reference)."""
+    while len(r) > 3:
+        prev, nxt = np.concatenate((r[-1:], r[:-1])), np.concatenate((r[1:], r[:1]))
+        seg = nxt - prev
+        length = np.linalg.norm(seg, axis=1)
+        cross = np.abs(seg[:, 0] * (r[:, 1] - prev[:, 1]) - seg[:, 1] * (r[:, 0] - prev[:, 0]))
+        dev = cross / np.where(length > 0, length, 1.0)
+        t = np.einsum("ij,ij->i", r - prev, seg) / np.where(length > 0, length**2, 1.0)
+        drop = (dev <= eps) & (t > 0) & (t < 1)
+        if not drop.any():
+            break
+        idx = np.flatnonzero(drop)
+        starts = np.ones(len(idx), dtype=bool)
+        starts[1:] = np.diff(idx) > 1
+        keep_drop = (idx - idx[starts][np.cumsum(starts) - 1]) % 2 == 0
+        if len(idx) > 1 and idx[0] == 0 and idx[-1] == len(r) - 1:
+            keep_drop[-1] = False
+        mask = np.ones(len(r), dtype=bool)
+        mask[idx[keep_drop]] = False
+        r = r[mask]
+    return r
+
+
+@pytest.mark.parametrize("eps", [1e-9, 1e-3])
+def test_simplify_rings_is_each_ring_simplified_alone(eps):
+    from gripdb.contours import simplify_rings
+
+    rng = np.random.default_rng(7)
+    rings = [np.zeros((0, 2)), np.array([[0.0, 0], [1, 0], [1, 1]])]
+    for _ in range(300):
+        k = int(rng.integers(3, 7))
+        corners = np.c_[np.cos(np.sort(rng.uniform(0, 2 * np.pi, k))), np.sin(np.sort(rng.uniform(0, 2 * np.pi, k)))]
+        pts = [a + s * (b - a) for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True)
+               for s in np.linspace(0, 1, int(rng.integers(1, 12)), endpoint=False)]
+        r = np.roll(np.array(pts) * rng.uniform(0.1, 100), int(rng.integers(0, len(pts))), axis=0)
+        rings.append(r + rng.normal(0, 1e-7, r.shape) if rng.random() < 0.2 else r)
+    got = simplify_rings(rings, eps)
+    for r, g in zip(rings, got, strict=True):
+        want = _simplify_one_ring(r, eps)
+        assert np.array_equal(g, want) and g.dtype == want.dtype
+        assert (g is r) == (want is r)  # a ring that loses nothing is the one given

@@ -209,7 +209,7 @@ def test_placements_are_refused_before_the_contours(tmp_path, monkeypatch):
     def no_contours(*a, **k):
         raise AssertionError("contours were extracted")
 
-    monkeypatch.setattr(pipeline, "region_for", no_contours)
+    monkeypatch.setattr(pipeline, "regions_for", no_contours)
     res = invoke(["--db", str(tmp_path / "g.sqlite"), "ingest", OBJECT_1, *GRIP],
                  env={"GRIPDB_MAX_PLACEMENTS": "1000"})
     assert res.exit_code == EXIT_INPUT, res.output
