@@ -760,10 +760,18 @@ class _Edges:
         starts = np.flatnonzero(start)
         counts = np.diff(np.append(starts, len(k)))
         self.watertight = bool(len(k) and (counts == 2).all())
-        dkey = np.sort(start_v * np.int64(n_vertices) + end_v)
-        self.wound = not bool((dkey[1:] == dkey[:-1]).any())
-        del dkey
+        # wound: no directed edge twice.  Equal directed edges are one undirected edge, so
+        # they sit in one run of the sort above: in a run of two, the edges' start vertices
+        # must differ; only the (rare) longer runs are sorted again, by directed key (a
+        # second sort of every directed edge was a fifth of the cleaning's time)
         two = starts[counts == 2]
+        wound = not bool((start_v[order[two]] == start_v[order[two + 1]]).any())
+        many = counts > 2
+        if wound and many.any():
+            sub = order[np.repeat(many, counts)]
+            dkey = np.sort(start_v[sub] * np.int64(n_vertices) + end_v[sub])
+            wound = not bool((dkey[1:] == dkey[:-1]).any())
+        self.wound = wound
         self.pairs = np.empty((len(two), 2), dtype=np.int64)
         np.floor_divide(order[two], 3, out=self.pairs[:, 0])
         np.floor_divide(order[two + 1], 3, out=self.pairs[:, 1])
