@@ -14,7 +14,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .geometry import sort_keys
+from .geometry import cross3, sort_keys
 from .mesh import Part
 from .tolerances import DEFAULT, Tolerances
 
@@ -50,7 +50,7 @@ class Surface:
 
 def triangle_normals(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit normals ``(n, 3)`` and areas ``(n,)`` of triangles ``(n, 3, 3)``."""
-    cross = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    cross = cross3(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     norm = np.linalg.norm(cross, axis=1)
     safe = np.where(norm > 0, norm, 1.0)
     return cross / safe[:, None], 0.5 * norm
@@ -80,6 +80,19 @@ def _plane_fit(normals, areas, tris):
     return n, d
 
 
+def _fit_flat(group, tris, normals, areas, ptol):
+    """``_plane_fit`` of a group of triangles when every corner lies within ``ptol`` of
+    the fitted plane (the test of :meth:`PlaneClusterer._split_if_curved`), else None."""
+    corners = tris[group].reshape(-1, 3)
+    n = (normals[group] * areas[group][:, None]).sum(axis=0)
+    n /= np.linalg.norm(n)
+    dist = corners @ n
+    d = float(np.mean(dist))
+    if len(group) == 1 or np.abs(dist - d).max() <= ptol:
+        return n, d
+    return None
+
+
 #: triangle pairs checked at once by :meth:`PlaneClusterer.cluster` (bounds its temporaries)
 _PAIR_BLOCK = 1 << 16
 
@@ -100,6 +113,8 @@ class PlaneClusterer:
             adj = edge_adjacency(part.faces)
         if len(adj):
             ok = np.empty(len(adj), dtype=bool)
+            # each triangle's plane offset once (not once per pair it is in)
+            offsets = np.einsum("ij,ij->i", normals, tris[:, 0])
             # in blocks of pairs, each pair's triangles and normals gathered once: a large
             # part's 3 M pairs' corners are 200 MB an array, and the peak memory was here
             for lo in range(0, len(adj), _PAIR_BLOCK):
@@ -107,8 +122,7 @@ class PlaneClusterer:
                 n_i, n_j, t_i, t_j = normals[i], normals[j], tris[i], tris[j]
                 good = np.einsum("ij,ij->i", n_i, n_j) >= cos_max
                 # every corner of one triangle within the tolerance of the other's plane
-                d_i = np.einsum("ij,ij->i", n_i, t_i[:, 0])
-                d_j = np.einsum("ij,ij->i", n_j, t_j[:, 0])
+                d_i, d_j = offsets[i], offsets[j]
                 dist_j = np.abs(np.einsum("ij,ikj->ik", n_i, t_j) - d_i[:, None]).max(axis=1)
                 dist_i = np.abs(np.einsum("ij,ikj->ik", n_j, t_i) - d_j[:, None]).max(axis=1)
                 ok[lo:lo + _PAIR_BLOCK] = good & (dist_i <= ptol) & (dist_j <= ptol)
@@ -124,8 +138,11 @@ class PlaneClusterer:
 
         faces: list[PlanarFace] = []
         for g in groups:
-            for sub in self._split_if_curved(g, tris, normals, areas, adj_pairs=(i, j), ptol=ptol):
-                nrm, off = _plane_fit(normals[sub], areas[sub], tris[sub])
+            fit = _fit_flat(g, tris, normals, areas, ptol)
+            # (a group that fits one plane keeps that fit: the same numbers as fitting again)
+            subs = [g] if fit else self._split_if_curved(g, tris, normals, areas, adj_pairs=(i, j), ptol=ptol)
+            for sub in subs:
+                nrm, off = fit or _plane_fit(normals[sub], areas[sub], tris[sub])
                 faces.append(
                     PlanarFace(len(faces), np.sort(sub), nrm, off, float(areas[sub].sum()))
                 )

@@ -111,6 +111,23 @@ class Region:
         return (wn != 0) | on_edge
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` of ``(..., 3)`` arrays, the same numbers (each component is
+    the same two products and one difference), without the copies of both inputs that
+    ``np.cross`` makes first (``astype``): on a large part's millions of triangles those
+    copies and their fresh pages were most of its time."""
+    a, b = np.asarray(a), np.asarray(b)
+    cp = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a.dtype, b.dtype))
+    tmp = np.empty(cp.shape[:-1], dtype=cp.dtype)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    for k, (p, q, r, s) in enumerate(((a1, b2, a2, b1), (a2, b0, a0, b2), (a0, b1, a1, b0))):
+        np.multiply(p, q, out=cp[..., k])
+        np.multiply(r, s, out=tmp)
+        cp[..., k] -= tmp
+    return cp
+
+
 def unique_ids(ids) -> np.ndarray:
     """The sorted distinct values of an integer array (vertex or triangle ids), as
     ``np.unique(ids)`` gives them, by one sort: numpy 2.3+ finds plain ``np.unique``'s

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
-from .geometry import sort_keys, unique_ids
+from .geometry import cross3, sort_keys, unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -555,7 +555,7 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     faces = _wind_bodies_outwards(vertices, faces, edges)
     n_before = len(faces)
     kept = np.arange(n_before)  # which input triangles survive (a STEP part's B-rep ids follow them)
-    cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    cross = cross3(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     area = np.sqrt(np.einsum("ij,ij->i", cross, cross)) / 2
     f = faces
     keep = area > tol.degenerate_area_rel * diag * diag
@@ -803,7 +803,7 @@ def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges
         closed[body[rep[dup]]] = False
         closed[body[rep[dup + 1]]] = False
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=n_bodies)
+    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, cross3(b, c)), minlength=n_bodies)
     flip = (closed & (volume < 0))[body]
     if flip.any():
         faces = faces.copy()

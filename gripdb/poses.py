@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, SettingsError
-from .geometry import unique_ids
+from .geometry import cross3, unique_ids
 
 #: neighbouring hull triangles whose normals differ by less than this (radians) are one
 #: facet: Qhull leaves the triangles of a plane slightly apart when the input coordinates
@@ -438,7 +438,7 @@ def _solid_centroid(pts: np.ndarray, tris: np.ndarray, diagonal: float,
     # the corners' offsets from ref, subtracted per point before they are gathered per
     # corner (the same numbers; a large part's corners are 6x its points)
     v = (pts - ref)[tris]
-    det = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2]))
+    det = np.einsum("ij,ij->i", v[:, 0], cross3(v[:, 1], v[:, 2]))
     vol6 = det.sum()
     if not abs(vol6) > 6 * _FLAT_REL * diagonal**3:
         return None
