@@ -683,8 +683,14 @@ def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarra
         pos = np.flatnonzero(bad[run])
         sub = order[pos]
         order[pos] = sub[np.lexsort((sub, cols[2][sub], cols[1][sub], cols[0][sub], run[pos]))]
-        del run, bad, pos, sub
-        differ = _rows_differ(cols, order)
+        # only those runs' rows moved: compare each with the row before it again (a run's
+        # first row differs from the run before it, as its hash does)
+        pos = pos[pos > 0]
+        again = np.zeros(len(pos), dtype=bool)
+        for c in cols:
+            again |= c[order[pos]] != c[order[pos - 1]]
+        differ[pos - 1] = again
+        del run, bad, pos, sub, again
     start[1:] = differ
     del cols, differ
     starts = np.flatnonzero(start)
