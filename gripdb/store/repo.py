@@ -8,6 +8,7 @@ import json
 import zipfile
 
 import numpy as np
+import orjson
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
@@ -176,6 +177,14 @@ def _bulk_insert(s: Session, table: str, columns: list[str], rows: list[tuple], 
         conn.exec_driver_sql(sql, rows[k : k + step])
 
 
+def _int_list_json(ids: np.ndarray) -> str:
+    """``json.dumps(ids.tolist())`` of a 1-D integer array, the same text, by orjson's numpy
+    serializer (whose only difference for integers is no space after a comma): a large
+    part's millions of triangle ids took 0.5 s through Python lists."""
+    a = np.ascontiguousarray(ids, dtype=np.int64).reshape(-1)
+    return orjson.dumps(a, option=orjson.OPT_SERIALIZE_NUMPY).decode().replace(",", ", ")
+
+
 def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: PartGeometry) -> AnalysisRow:
     dumps = json.dumps
     row = AnalysisRow(
@@ -191,7 +200,7 @@ def add_analysis(s: Session, part_id: int, settings: AnalysisSettings, geom: Par
     _bulk_insert(s, FaceRow.__tablename__,
                  ["analysis_id", "idx", "surface_idx", "normal", "offset", "area", "triangles"],
                  [(aid, f.index, f.surface, dumps(f.normal.tolist()), float(f.offset), float(f.area),
-                   dumps(f.triangles.tolist())) for f in geom.faces])
+                   _int_list_json(f.triangles)) for f in geom.faces])
     if geom.surfaces:
         # the frames' four vectors as lists, all at once (Frame.as_dict per row was slow)
         vecs = {k: np.array([getattr(fr, k) for fr in geom.frames]).tolist()
