@@ -113,25 +113,39 @@ def estimate_placements(pairs: list[FacePair], bounds: dict[int, tuple], frames:
     over the pairs within the gripper's opening whose boxes overlap when face B's is seen
     in face A's frame.  An upper bound of the exact count (a pair whose boxes overlap but
     whose faces do not is still counted)."""
-    total = 0
+    todo = []
     for p in pairs:
         if not (gripper.opening_min <= p.separation <= gripper.opening_max):
             continue
-        for ia, ib in (((p.a, p.b),) if gripper.symmetric else ((p.a, p.b), (p.b, p.a))):
-            if not _boxes_meet(bounds[ia], bounds[ib], frames[ib], frames[ia]):
-                continue
-            nx, ny = grid_shape(bounds[ia], settings.distance)
+        todo.extend(((p.a, p.b),) if gripper.symmetric else ((p.a, p.b), (p.b, p.a)))
+    if not todo:
+        return 0
+    ia, ib = np.array(todo, dtype=np.int64).T
+    meet = _boxes_meet(np.array([bounds[i] for i in ia], dtype=np.float64).reshape(-1, 4),
+                       np.array([bounds[i] for i in ib], dtype=np.float64).reshape(-1, 4),
+                       [frames[i] for i in ib], [frames[i] for i in ia])
+    total = 0
+    for a, ok in zip(ia.tolist(), meet.tolist(), strict=True):
+        if ok:
+            nx, ny = grid_shape(bounds[a], settings.distance)
             total += nx * ny * settings.rotations
     return total
 
 
-def _boxes_meet(box_a, box_b, frame_b: Frame, frame_a: Frame) -> bool:
-    """Whether face B's box (in its frame), projected into face A's frame, meets face A's
-    box: when not, the faces cannot overlap (the pair is dropped by the analysis)."""
-    xb0, yb0, xb1, yb1 = box_b
-    corners = frame_a.to_2d(frame_b.to_3d(np.array([[xb0, yb0], [xb1, yb0], [xb1, yb1], [xb0, yb1]])))
-    lo, hi = corners.min(axis=0), corners.max(axis=0)
-    return bool(lo[0] < box_a[2] and hi[0] > box_a[0] and lo[1] < box_a[3] and hi[1] > box_a[1])
+def _boxes_meet(box_a: np.ndarray, box_b: np.ndarray, frames_b: list[Frame],
+                frames_a: list[Frame]) -> np.ndarray:
+    """For each row: whether face B's box ``(xmin, ymin, xmax, ymax)`` (in its frame),
+    projected into face A's frame, meets face A's box: when not, the faces cannot overlap
+    (the pair is dropped by the analysis).  All rows at once (a large part has thousands
+    of parallel facets: one small call each was most of the estimate's time)."""
+    o_b, e1_b, e2_b = (np.array([getattr(f, k) for f in frames_b]).reshape(-1, 3) for k in ("origin", "e1", "e2"))
+    o_a, e1_a, e2_a = (np.array([getattr(f, k) for f in frames_a]).reshape(-1, 3) for k in ("origin", "e1", "e2"))
+    xs, ys = box_b[:, [0, 2, 2, 0]], box_b[:, [1, 1, 3, 3]]
+    # Frame.to_3d then Frame.to_2d of B's four corners, every pair at once
+    d = o_b[:, None] + xs[..., None] * e1_b[:, None] + ys[..., None] * e2_b[:, None] - o_a[:, None]
+    u, v = np.einsum("pkj,pj->pk", d, e1_a), np.einsum("pkj,pj->pk", d, e2_a)
+    return ((u.min(axis=1) < box_a[:, 2]) & (u.max(axis=1) > box_a[:, 0])
+            & (v.min(axis=1) < box_a[:, 3]) & (v.max(axis=1) > box_a[:, 1]))
 
 
 def potential_jobs(geom: PartGeometry, gripper, settings: RunSettings
