@@ -538,7 +538,8 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
     vertices, faces = _merge_vertices(vertices, faces, tol_merge_digits())
-    diag = float(np.linalg.norm(np.ptp(vertices[unique_ids(faces)], axis=0)))
+    # (every vertex _merge_vertices returns is referenced: the box of all of them)
+    diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what
@@ -614,6 +615,19 @@ def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
     and ``inverse`` is not needed: one stable lexsort."""
     if len(rows) == 0:
         return np.zeros(0, dtype=np.int64)
+    n = int(rows.max()) + 1
+    if rows.min() >= 0 and n ** rows.shape[1] < 2**63:
+        # the rows as one int64 key each (vertex ids of a part's triangles fit): one stable
+        # argsort instead of a lexsort's one per column
+        key = np.zeros(len(rows), dtype=np.int64)
+        for c in range(rows.shape[1]):
+            key *= np.int64(n)
+            key += rows[:, c]
+        order = np.argsort(key, kind="stable")
+        srt = key[order]
+        start = np.ones(len(rows), dtype=bool)
+        np.not_equal(srt[1:], srt[:-1], out=start[1:])
+        return np.sort(order[start])
     order = np.lexsort(rows.T[::-1])
     srt = rows[order]
     start = np.ones(len(rows), dtype=bool)
@@ -758,7 +772,9 @@ class _Edges:
     def __init__(self, faces: np.ndarray, n_vertices: int):
         start_v = faces.ravel()  # directed edge 3t + j runs from corner j to j + 1 of t
         end_v = np.roll(faces, -1, axis=1).ravel()
-        key = np.minimum(start_v, end_v) * np.int64(n_vertices) + np.maximum(start_v, end_v)
+        key = np.minimum(start_v, end_v)  # (in place: each 6 M-row temporary costs its pages)
+        key *= np.int64(n_vertices)
+        key += np.maximum(start_v, end_v)
         k, order = sort_keys(key, int(n_vertices) ** 2)
         del key
         start = np.ones(len(k), dtype=bool)
