@@ -132,8 +132,14 @@ def unique_ids(ids) -> np.ndarray:
     """The sorted distinct values of an integer array (vertex or triangle ids), as
     ``np.unique(ids)`` gives them, by one sort: numpy 2.3+ finds plain ``np.unique``'s
     values with a hash table that is 20-50 times slower than sorting on millions of ids
-    (7 s against 0.3 s for 6 M ids), and a 2 M-triangle part calls it on every face."""
-    a = np.sort(np.asarray(ids).ravel())
+    (7 s against 0.3 s for 6 M ids), and a 2 M-triangle part calls it on every face; ids
+    that are dense (below twice their count) by ``np.bincount`` instead, one pass."""
+    a = np.asarray(ids).ravel()
+    if (len(a) > 4096 and (a.dtype.kind == "i" or (a.dtype.kind == "u" and a.dtype.itemsize < 8))
+            and a.min() >= 0 and a.max() < 2 * len(a)):
+        # dense ids (a large part's every vertex, 6 corners each): counted, not sorted
+        return np.flatnonzero(np.bincount(a)).astype(a.dtype, copy=False)
+    a = np.sort(a)
     if len(a) < 2:
         return a
     keep = np.empty(len(a), dtype=bool)
