@@ -436,13 +436,25 @@ def _solid_centroid(pts: np.ndarray, tris: np.ndarray, diagonal: float,
     used_pts = pts[unique_ids(tris) if used is None else used]
     ref = 0.5 * (used_pts.min(axis=0) + used_pts.max(axis=0))
     # the corners' offsets from ref, subtracted per point before they are gathered per
-    # corner (the same numbers; a large part's corners are 6x its points)
-    v = (pts - ref)[tris]
-    det = np.einsum("ij,ij->i", v[:, 0], cross3(v[:, 1], v[:, 2]))
+    # corner (the same numbers; a large part's corners are 6x its points), gathered
+    # _CENTROID_BLOCK triangles at a time (all at once they were the peak memory); the
+    # sums are over the whole arrays, as before
+    rel = pts - ref
+    n = len(tris)
+    det, moment = np.empty(n), np.empty((n, 3))
+    for lo in range(0, n, _CENTROID_BLOCK):
+        v = rel[tris[lo:lo + _CENTROID_BLOCK]]
+        d = np.einsum("ij,ij->i", v[:, 0], cross3(v[:, 1], v[:, 2]))
+        det[lo:lo + _CENTROID_BLOCK] = d
+        np.multiply(d[:, None], v.sum(axis=1), out=moment[lo:lo + _CENTROID_BLOCK])
     vol6 = det.sum()
     if not abs(vol6) > 6 * _FLAT_REL * diagonal**3:
         return None
-    return ref + (det[:, None] * v.sum(axis=1)).sum(axis=0) / (4.0 * vol6)
+    return ref + moment.sum(axis=0) / (4.0 * vol6)
+
+
+#: triangles gathered at a time by :func:`_solid_centroid`
+_CENTROID_BLOCK = 200_000
 
 
 def _sample_coms(com, sigma, n, hull: _Hull, seed) -> np.ndarray:
