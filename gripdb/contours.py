@@ -74,7 +74,8 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     if len(directed) == 0:
         return directed
-    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    lo = np.minimum(directed[:, 0], directed[:, 1])  # (not min(axis=1): slow on 2 columns)
+    hi = np.maximum(directed[:, 0], directed[:, 1])
     # one integer key per undirected edge, sorted (np.unique's counts by a hash table are
     # many times slower on numpy 2.3+): an edge is a boundary edge when its key is alone
     n = int(hi.max()) + 1

@@ -80,6 +80,12 @@ def _plane_fit(normals, areas, tris):
     return n, d
 
 
+def _max3(a: np.ndarray) -> np.ndarray:
+    """``a.max(axis=1)`` of an ``(n, 3)`` array, column by column (the reduction over a
+    length-3 axis is ~20x slower)."""
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
 def _fit_flat(group, tris, normals, areas, ptol):
     """``_plane_fit`` of a group of triangles when every corner lies within ``ptol`` of
     the fitted plane (the test of :meth:`PlaneClusterer._split_if_curved`), else None."""
@@ -123,8 +129,8 @@ class PlaneClusterer:
                 good = np.einsum("ij,ij->i", n_i, n_j) >= cos_max
                 # every corner of one triangle within the tolerance of the other's plane
                 d_i, d_j = offsets[i], offsets[j]
-                dist_j = np.abs(np.einsum("ij,ikj->ik", n_i, t_j) - d_i[:, None]).max(axis=1)
-                dist_i = np.abs(np.einsum("ij,ikj->ik", n_j, t_i) - d_j[:, None]).max(axis=1)
+                dist_j = _max3(np.abs(np.einsum("ij,ikj->ik", n_i, t_j) - d_i[:, None]))
+                dist_i = _max3(np.abs(np.einsum("ij,ikj->ik", n_j, t_i) - d_j[:, None]))
                 ok[lo:lo + _PAIR_BLOCK] = good & (dist_i <= ptol) & (dist_j <= ptol)
             i, j = adj[ok, 0], adj[ok, 1]
         else:

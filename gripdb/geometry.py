@@ -128,6 +128,25 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return cp
 
 
+def rows_change(srt: np.ndarray) -> np.ndarray:
+    """``(srt[1:] != srt[:-1]).any(axis=1)`` of an ``(m, k)`` array: whether each row
+    differs from the one before it, one column at a time (numpy's ``any(axis=1)`` over a
+    few columns is many times slower than the columns' own comparisons)."""
+    out = np.zeros(max(len(srt) - 1, 0), dtype=bool)
+    for c in range(srt.shape[1]):
+        col = srt[:, c]
+        out |= col[1:] != col[:-1]
+    return out
+
+
+def corner_sum(tris: np.ndarray) -> np.ndarray:
+    """``tris.sum(axis=1)`` of ``(n, 3, ...)`` corners, ``(t0 + t1) + t2`` as numpy adds
+    them, without its slow reduction over a length-3 axis."""
+    out = tris[:, 0] + tris[:, 1]
+    out += tris[:, 2]
+    return out
+
+
 def unique_ids(ids) -> np.ndarray:
     """The sorted distinct values of an integer array (vertex or triangle ids), as
     ``np.unique(ids)`` gives them, by one sort: numpy 2.3+ finds plain ``np.unique``'s

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
-from .geometry import cross3, sort_keys, unique_ids
+from .geometry import cross3, rows_change, sort_keys, unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -512,8 +512,10 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
     _check_triangle_count(len(faces), limits, path)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("mesh refers to vertices that do not exist", path=path)
-    bad = ~np.isfinite(vertices).all(axis=1)[faces].all(axis=1)
-    if bad.any():
+    finite = np.isfinite(vertices)
+    # (the per-row reductions only when some coordinate is not finite: slow on 6 M rows)
+    bad = None if finite.all() else ~finite.all(axis=1)[faces].all(axis=1)
+    if bad is not None and bad.any():
         raise InputError(
             f"mesh has NaN or infinite coordinates ({int(bad.sum()):,} of {len(faces):,} "
             f"triangles, the first is triangle {int(np.argmax(bad))})",
@@ -631,7 +633,7 @@ def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
     order = np.lexsort(rows.T[::-1])
     srt = rows[order]
     start = np.ones(len(rows), dtype=bool)
-    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    start[1:] = rows_change(srt)
     return np.sort(order[start])
 
 
@@ -741,14 +743,14 @@ def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tup
     del h  # (temporaries freed as soon as they are used: the peak memory is here)
     srt = keys[order]
     start = np.ones(len(keys), dtype=bool)
-    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    start[1:] = rows_change(srt)
     del srt
     collide = bool((start[1:] & (hs[1:] == hs[:-1])).any())
     del hs
     if collide:  # two different rows with one hash: sort the rows themselves
         order = np.lexsort(keys.T[::-1])
         srt = keys[order]
-        start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+        start[1:] = rows_change(srt)
         del srt
     del keys
     group = np.cumsum(start) - 1  # group of each sorted row

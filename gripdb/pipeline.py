@@ -18,7 +18,7 @@ from .contours import Frame, projections_apart, regions_for, simplify_ring
 from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
-from .geometry import Region, signed_area, unique_ids
+from .geometry import Region, corner_sum, signed_area, unique_ids
 from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
@@ -64,7 +64,7 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     for f in faces:
         tri_surface[f.triangles] = f.surface
     used_tris = np.concatenate([f.triangles for f in faces]) if faces else np.zeros(0, np.int64)
-    corners = part.vertices[part.faces[used_tris]].sum(axis=1)
+    corners = corner_sum(part.vertices[part.faces[used_tris]])
     n_s = len(surfaces)
     counts = 3.0 * np.bincount(tri_surface[used_tris], minlength=n_s)
     centroids = np.column_stack([

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, SettingsError
-from .geometry import cross3, unique_ids
+from .geometry import corner_sum, cross3, rows_change, unique_ids
 
 #: neighbouring hull triangles whose normals differ by less than this (radians) are one
 #: facet: Qhull leaves the triangles of a plane slightly apart when the input coordinates
@@ -420,7 +420,7 @@ def _same_points(pts: np.ndarray) -> np.ndarray:
     order = np.argsort(h, kind="stable")
     srt = pts[order]
     new = np.ones(len(pts), dtype=bool)
-    new[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    new[1:] = rows_change(srt)
     hs = h[order]
     if (new[1:] & (hs[1:] == hs[:-1])).any():  # two different points with one key
         return np.unique(pts, axis=0, return_inverse=True)[1].reshape(-1)
@@ -446,7 +446,7 @@ def _solid_centroid(pts: np.ndarray, tris: np.ndarray, diagonal: float,
         v = rel[tris[lo:lo + _CENTROID_BLOCK]]
         d = np.einsum("ij,ij->i", v[:, 0], cross3(v[:, 1], v[:, 2]))
         det[lo:lo + _CENTROID_BLOCK] = d
-        np.multiply(d[:, None], v.sum(axis=1), out=moment[lo:lo + _CENTROID_BLOCK])
+        np.multiply(d[:, None], corner_sum(v), out=moment[lo:lo + _CENTROID_BLOCK])
     vol6 = det.sum()
     if not abs(vol6) > 6 * _FLAT_REL * diagonal**3:
         return None

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SettingsError
-from .geometry import cross3
+from .geometry import corner_sum, cross3
 
 #: standard gravity, m/s²
 G0 = 9.80665
@@ -173,7 +173,7 @@ def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
         volume += float(props["volume"])
         inertia += np.asarray(props["inertia"], dtype=np.float64)
         det = np.einsum("ij,ij->i", tris[:, 0], cross3(tris[:, 1], tris[:, 2]))
-        first += (det[:, None] * tris.sum(axis=1)).sum(axis=0) / 24.0
+        first += (det[:, None] * corner_sum(tris)).sum(axis=0) / 24.0
     if not (volume > 0 and np.isfinite(first).all() and np.isfinite(inertia).all()):
         return None
     c = first / volume  # from the box centre
