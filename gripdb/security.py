@@ -169,7 +169,10 @@ def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
     volume, first, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
     for lo in range(0, len(faces), block):
         tris = pts[faces[lo:lo + block]]
-        props = _tri_mass(tris, density=1.0, center_mass=np.zeros(3))
+        # the edges' cross products trimesh's own ``triangles.cross`` takes (t1 - t0, t2 - t1),
+        # by cross3 (the same numbers, without np.cross's copies)
+        crosses = cross3(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1])
+        props = _tri_mass(tris, crosses=crosses, density=1.0, center_mass=np.zeros(3))
         volume += float(props["volume"])
         inertia += np.asarray(props["inertia"], dtype=np.float64)
         det = np.einsum("ij,ij->i", tris[:, 0], cross3(tris[:, 1], tris[:, 2]))
