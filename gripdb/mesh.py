@@ -13,7 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
-from .geometry import cross3, rows_change, sort_keys, unique_ids
+from .geometry import box, cross3, rows_change, sort_keys, unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -76,7 +76,7 @@ class Part:
 
     @property
     def bounds(self) -> np.ndarray:
-        return np.array([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+        return np.array(box(self.vertices))
 
     @property
     def diagonal(self) -> float:
@@ -541,7 +541,8 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
                          path=path, hint=f"check the units (now {units})")
     vertices, faces = _merge_vertices(vertices, faces, tol_merge_digits())
     # (every vertex _merge_vertices returns is referenced: the box of all of them)
-    diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    lo, hi = box(vertices)
+    diag = float(np.linalg.norm(hi - lo))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what
@@ -586,7 +587,8 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     closed = final.watertight and final.wound
     if not (watertight or final.watertight):
         warns.append("mesh is not watertight; outward normals are a best guess")
-    diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    lo, hi = box(vertices)
+    diag = float(np.linalg.norm(hi - lo))
     if units == "mm" and diag < METRES_SUSPECT_DIAGONAL_MM:
         warns.append(f"part is only {diag:.3g} mm across: looks like metres; pass --units m")
     return Part(

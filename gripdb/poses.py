@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, SettingsError
-from .geometry import corner_sum, cross3, rows_change, unique_ids
+from .geometry import box, corner_sum, cross3, rows_change, unique_ids
 
 #: neighbouring hull triangles whose normals differ by less than this (radians) are one
 #: facet: Qhull leaves the triangles of a plane slightly apart when the input coordinates
@@ -242,7 +242,7 @@ class _Hull:
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import ConvexHull, QhullError
 
-        lo, hi = points.min(axis=0), points.max(axis=0)
+        lo, hi = box(points)
         self.diagonal = float(np.linalg.norm(hi - lo))
         flat = InputError(
             "the part is flat (its convex hull has no volume), so it has no resting pose",
@@ -434,7 +434,8 @@ def _solid_centroid(pts: np.ndarray, tris: np.ndarray, diagonal: float,
     """Centroid of the solid bounded by the triangles ``tris`` (indices into ``pts``,
     either winding); ``used``: the ids of the points they use, if known."""
     used_pts = pts[unique_ids(tris) if used is None else used]
-    ref = 0.5 * (used_pts.min(axis=0) + used_pts.max(axis=0))
+    lo, hi = box(used_pts)
+    ref = 0.5 * (lo + hi)
     # the corners' offsets from ref, subtracted per point before they are gathered per
     # corner (the same numbers; a large part's corners are 6x its points), gathered
     # _CENTROID_BLOCK triangles at a time (all at once they were the peak memory); the

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SettingsError
-from .geometry import corner_sum, cross3
+from .geometry import box, corner_sum, cross3
 
 #: standard gravity, m/s²
 G0 = 9.80665
@@ -163,7 +163,8 @@ def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
     from trimesh.triangles import mass_properties as _tri_mass
 
     pts = np.asarray(vertices, dtype=np.float64)
-    ref = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    lo, hi = box(pts)
+    ref = 0.5 * (lo + hi)
     pts = pts - ref
     faces = np.asarray(faces)
     volume, first, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
