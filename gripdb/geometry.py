@@ -22,7 +22,10 @@ def signed_area(ring: np.ndarray) -> float:
     """Shoelace signed area of one ring; positive when counter-clockwise."""
     ring = np.asarray(ring, dtype=np.float64)
     x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    # (np.roll(v, -1) as a concatenation: the same arrays, without roll's overhead, most of
+    # this call's time on the thousands of small rings of a large part)
+    return 0.5 * float(np.dot(x, np.concatenate((y[1:], y[:1])))
+                       - np.dot(np.concatenate((x[1:], x[:1])), y))
 
 
 def signed_areas(polys: np.ndarray) -> np.ndarray:
