@@ -22,7 +22,10 @@ def signed_area(ring: np.ndarray) -> float:
     """Shoelace signed area of one ring; positive when counter-clockwise."""
     ring = np.asarray(ring, dtype=np.float64)
     x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    # (np.roll(v, -1) as a concatenation: the same arrays, without roll's overhead, most of
+    # this call's time on the thousands of small rings of a large part)
+    return 0.5 * float(np.dot(x, np.concatenate((y[1:], y[:1])))
+                       - np.dot(np.concatenate((x[1:], x[:1])), y))
 
 
 def signed_areas(polys: np.ndarray) -> np.ndarray:
@@ -111,12 +114,64 @@ class Region:
         return (wn != 0) | on_edge
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` of ``(..., 3)`` arrays, the same numbers (each component is
+    the same two products and one difference), without the copies of both inputs that
+    ``np.cross`` makes first (``astype``): on a large part's millions of triangles those
+    copies and their fresh pages were most of its time."""
+    a, b = np.asarray(a), np.asarray(b)
+    cp = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a.dtype, b.dtype))
+    tmp = np.empty(cp.shape[:-1], dtype=cp.dtype)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    for k, (p, q, r, s) in enumerate(((a1, b2, a2, b1), (a2, b0, a0, b2), (a0, b1, a1, b0))):
+        np.multiply(p, q, out=cp[..., k])
+        np.multiply(r, s, out=tmp)
+        cp[..., k] -= tmp
+    return cp
+
+
+def box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(points.min(axis=0), points.max(axis=0))`` of ``(n, k)`` points, column by column:
+    the same values, ~6x faster on a large part's million vertices (numpy's reduction over
+    the long axis of a few columns is slow)."""
+    pts = np.asarray(points)
+    lo = np.array([pts[:, c].min() for c in range(pts.shape[1])], dtype=pts.dtype)
+    hi = np.array([pts[:, c].max() for c in range(pts.shape[1])], dtype=pts.dtype)
+    return lo, hi
+
+
+def rows_change(srt: np.ndarray) -> np.ndarray:
+    """``(srt[1:] != srt[:-1]).any(axis=1)`` of an ``(m, k)`` array: whether each row
+    differs from the one before it, one column at a time (numpy's ``any(axis=1)`` over a
+    few columns is many times slower than the columns' own comparisons)."""
+    out = np.zeros(max(len(srt) - 1, 0), dtype=bool)
+    for c in range(srt.shape[1]):
+        col = srt[:, c]
+        out |= col[1:] != col[:-1]
+    return out
+
+
+def corner_sum(tris: np.ndarray) -> np.ndarray:
+    """``tris.sum(axis=1)`` of ``(n, 3, ...)`` corners, ``(t0 + t1) + t2`` as numpy adds
+    them, without its slow reduction over a length-3 axis."""
+    out = tris[:, 0] + tris[:, 1]
+    out += tris[:, 2]
+    return out
+
+
 def unique_ids(ids) -> np.ndarray:
     """The sorted distinct values of an integer array (vertex or triangle ids), as
     ``np.unique(ids)`` gives them, by one sort: numpy 2.3+ finds plain ``np.unique``'s
     values with a hash table that is 20-50 times slower than sorting on millions of ids
-    (7 s against 0.3 s for 6 M ids), and a 2 M-triangle part calls it on every face."""
-    a = np.sort(np.asarray(ids).ravel())
+    (7 s against 0.3 s for 6 M ids), and a 2 M-triangle part calls it on every face; ids
+    that are dense (below twice their count) by ``np.bincount`` instead, one pass."""
+    a = np.asarray(ids).ravel()
+    if (len(a) > 4096 and (a.dtype.kind == "i" or (a.dtype.kind == "u" and a.dtype.itemsize < 8))
+            and a.min() >= 0 and a.max() < 2 * len(a)):
+        # dense ids (a large part's every vertex, 6 corners each): counted, not sorted
+        return np.flatnonzero(np.bincount(a)).astype(a.dtype, copy=False)
+    a = np.sort(a)
     if len(a) < 2:
         return a
     keep = np.empty(len(a), dtype=bool)

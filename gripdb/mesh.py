@@ -13,7 +13,7 @@ import numpy as np
 
 from . import settings
 from .errors import GripdbError, InputError
-from .geometry import sort_keys, unique_ids
+from .geometry import box, cross3, rows_change, sort_keys, unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -76,7 +76,7 @@ class Part:
 
     @property
     def bounds(self) -> np.ndarray:
-        return np.array([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+        return np.array(box(self.vertices))
 
     @property
     def diagonal(self) -> float:
@@ -512,8 +512,10 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
     _check_triangle_count(len(faces), limits, path)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError("mesh refers to vertices that do not exist", path=path)
-    bad = ~np.isfinite(vertices).all(axis=1)[faces].all(axis=1)
-    if bad.any():
+    finite = np.isfinite(vertices)
+    # (the per-row reductions only when some coordinate is not finite: slow on 6 M rows)
+    bad = None if finite.all() else ~finite.all(axis=1)[faces].all(axis=1)
+    if bad is not None and bad.any():
         raise InputError(
             f"mesh has NaN or infinite coordinates ({int(bad.sum()):,} of {len(faces):,} "
             f"triangles, the first is triangle {int(np.argmax(bad))})",
@@ -538,7 +540,9 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
     vertices, faces = _merge_vertices(vertices, faces, tol_merge_digits())
-    diag = float(np.linalg.norm(np.ptp(vertices[unique_ids(faces)], axis=0)))
+    # (every vertex _merge_vertices returns is referenced: the box of all of them)
+    lo, hi = box(vertices)
+    diag = float(np.linalg.norm(hi - lo))
     if diag == 0:
         raise InputError("mesh is a single point", path=path)
     # wind before dropping degenerate triangles: zero-area slivers at T-junctions are what
@@ -555,7 +559,7 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     faces = _wind_bodies_outwards(vertices, faces, edges)
     n_before = len(faces)
     kept = np.arange(n_before)  # which input triangles survive (a STEP part's B-rep ids follow them)
-    cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    cross = cross3(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     area = np.sqrt(np.einsum("ij,ij->i", cross, cross)) / 2
     f = faces
     keep = area > tol.degenerate_area_rel * diag * diag
@@ -583,7 +587,8 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     closed = final.watertight and final.wound
     if not (watertight or final.watertight):
         warns.append("mesh is not watertight; outward normals are a best guess")
-    diag = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    lo, hi = box(vertices)
+    diag = float(np.linalg.norm(hi - lo))
     if units == "mm" and diag < METRES_SUSPECT_DIAGONAL_MM:
         warns.append(f"part is only {diag:.3g} mm across: looks like metres; pass --units m")
     return Part(
@@ -614,10 +619,23 @@ def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
     and ``inverse`` is not needed: one stable lexsort."""
     if len(rows) == 0:
         return np.zeros(0, dtype=np.int64)
+    n = int(rows.max()) + 1
+    if rows.min() >= 0 and n ** rows.shape[1] < 2**63:
+        # the rows as one int64 key each (vertex ids of a part's triangles fit): one stable
+        # argsort instead of a lexsort's one per column
+        key = np.zeros(len(rows), dtype=np.int64)
+        for c in range(rows.shape[1]):
+            key *= np.int64(n)
+            key += rows[:, c]
+        order = np.argsort(key, kind="stable")
+        srt = key[order]
+        start = np.ones(len(rows), dtype=bool)
+        np.not_equal(srt[1:], srt[:-1], out=start[1:])
+        return np.sort(order[start])
     order = np.lexsort(rows.T[::-1])
     srt = rows[order]
     start = np.ones(len(rows), dtype=bool)
-    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    start[1:] = rows_change(srt)
     return np.sort(order[start])
 
 
@@ -683,8 +701,14 @@ def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarra
         pos = np.flatnonzero(bad[run])
         sub = order[pos]
         order[pos] = sub[np.lexsort((sub, cols[2][sub], cols[1][sub], cols[0][sub], run[pos]))]
-        del run, bad, pos, sub
-        differ = _rows_differ(cols, order)
+        # only those runs' rows moved: compare each with the row before it again (a run's
+        # first row differs from the run before it, as its hash does)
+        pos = pos[pos > 0]
+        again = np.zeros(len(pos), dtype=bool)
+        for c in cols:
+            again |= c[order[pos]] != c[order[pos - 1]]
+        differ[pos - 1] = again
+        del run, bad, pos, sub, again
     start[1:] = differ
     del cols, differ
     starts = np.flatnonzero(start)
@@ -721,14 +745,14 @@ def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tup
     del h  # (temporaries freed as soon as they are used: the peak memory is here)
     srt = keys[order]
     start = np.ones(len(keys), dtype=bool)
-    start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    start[1:] = rows_change(srt)
     del srt
     collide = bool((start[1:] & (hs[1:] == hs[:-1])).any())
     del hs
     if collide:  # two different rows with one hash: sort the rows themselves
         order = np.lexsort(keys.T[::-1])
         srt = keys[order]
-        start[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+        start[1:] = rows_change(srt)
         del srt
     del keys
     group = np.cumsum(start) - 1  # group of each sorted row
@@ -752,7 +776,9 @@ class _Edges:
     def __init__(self, faces: np.ndarray, n_vertices: int):
         start_v = faces.ravel()  # directed edge 3t + j runs from corner j to j + 1 of t
         end_v = np.roll(faces, -1, axis=1).ravel()
-        key = np.minimum(start_v, end_v) * np.int64(n_vertices) + np.maximum(start_v, end_v)
+        key = np.minimum(start_v, end_v)  # (in place: each 6 M-row temporary costs its pages)
+        key *= np.int64(n_vertices)
+        key += np.maximum(start_v, end_v)
         k, order = sort_keys(key, int(n_vertices) ** 2)
         del key
         start = np.ones(len(k), dtype=bool)
@@ -760,10 +786,18 @@ class _Edges:
         starts = np.flatnonzero(start)
         counts = np.diff(np.append(starts, len(k)))
         self.watertight = bool(len(k) and (counts == 2).all())
-        dkey = np.sort(start_v * np.int64(n_vertices) + end_v)
-        self.wound = not bool((dkey[1:] == dkey[:-1]).any())
-        del dkey
+        # wound: no directed edge twice.  Equal directed edges are one undirected edge, so
+        # they sit in one run of the sort above: in a run of two, the edges' start vertices
+        # must differ; only the (rare) longer runs are sorted again, by directed key (a
+        # second sort of every directed edge was a fifth of the cleaning's time)
         two = starts[counts == 2]
+        wound = not bool((start_v[order[two]] == start_v[order[two + 1]]).any())
+        many = counts > 2
+        if wound and many.any():
+            sub = order[np.repeat(many, counts)]
+            dkey = np.sort(start_v[sub] * np.int64(n_vertices) + end_v[sub])
+            wound = not bool((dkey[1:] == dkey[:-1]).any())
+        self.wound = wound
         self.pairs = np.empty((len(two), 2), dtype=np.int64)
         np.floor_divide(order[two], 3, out=self.pairs[:, 0])
         np.floor_divide(order[two + 1], 3, out=self.pairs[:, 1])
@@ -795,7 +829,7 @@ def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges
         closed[body[rep[dup]]] = False
         closed[body[rep[dup + 1]]] = False
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=n_bodies)
+    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, cross3(b, c)), minlength=n_bodies)
     flip = (closed & (volume < 0))[body]
     if flip.any():
         faces = faces.copy()

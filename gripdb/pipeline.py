@@ -14,11 +14,11 @@ import numpy as np
 from .clipping.base import ClippingBackend, has_patch_moments
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
-from .contours import Frame, projections_apart, region_for, simplify_ring
+from .contours import Frame, projections_apart, regions_for, simplify_ring
 from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
-from .geometry import Region, signed_area, unique_ids
+from .geometry import Region, corner_sum, signed_area, unique_ids
 from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
@@ -64,7 +64,7 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     for f in faces:
         tri_surface[f.triangles] = f.surface
     used_tris = np.concatenate([f.triangles for f in faces]) if faces else np.zeros(0, np.int64)
-    corners = part.vertices[part.faces[used_tris]].sum(axis=1)
+    corners = corner_sum(part.vertices[part.faces[used_tris]])
     n_s = len(surfaces)
     counts = 3.0 * np.bincount(tri_surface[used_tris], minlength=n_s)
     centroids = np.column_stack([
@@ -87,17 +87,18 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     # contours only where a grasp can be: a surface in no pair never holds one (a curved
     # part's thousands of facets are mostly unpaired; they keep ``None``)
     regions: list[Region | None] = [None] * n_s
+    if part.brep is None:  # every surface's contours at once (one batched simplification)
+        got = regions_for(part.vertices, [part.faces[tris_of[i]] for i in paired],
+                          [frames[i] for i in paired], eps, extractor)
+        for i, region in zip(paired, got, strict=True):
+            regions[i] = region
+    else:  # the faces' wires, not the triangles' outline
+        for i in paired:
+            regions[i] = Region(rings=brep_rings(part, faces, surfaces[i], frames[i], eps),
+                                triangles=frames[i].to_2d(part.vertices[part.faces[tris_of[i]]]))
     for i in paired:
-        s = surfaces[i]
-        tri_ids = tris_of[i]
-        if part.brep is not None:  # the faces' wires, not the triangles' outline
-            region = Region(rings=brep_rings(part, faces, s, frames[i], eps),
-                            triangles=frames[i].to_2d(part.vertices[part.faces[tri_ids]]))
-        else:
-            region = region_for(part.vertices, part.faces[tri_ids], frames[i], eps, extractor)
-        if len(s.faces) > 1:
-            region.rings = union_rings(region.rings)
-        regions[i] = region
+        if len(surfaces[i].faces) > 1:
+            regions[i].rings = union_rings(regions[i].rings)
     # a pair whose faces do not overlap when projected can hold no grasp
     kept = []
     apart = projections_apart([(p.a, p.b) for p in pairs], regions, frames)

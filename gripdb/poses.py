@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, SettingsError
-from .geometry import unique_ids
+from .geometry import box, corner_sum, cross3, rows_change, unique_ids
 
 #: neighbouring hull triangles whose normals differ by less than this (radians) are one
 #: facet: Qhull leaves the triangles of a plane slightly apart when the input coordinates
@@ -242,7 +242,7 @@ class _Hull:
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import ConvexHull, QhullError
 
-        lo, hi = points.min(axis=0), points.max(axis=0)
+        lo, hi = box(points)
         self.diagonal = float(np.linalg.norm(hi - lo))
         flat = InputError(
             "the part is flat (its convex hull has no volume), so it has no resting pose",
@@ -420,7 +420,7 @@ def _same_points(pts: np.ndarray) -> np.ndarray:
     order = np.argsort(h, kind="stable")
     srt = pts[order]
     new = np.ones(len(pts), dtype=bool)
-    new[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    new[1:] = rows_change(srt)
     hs = h[order]
     if (new[1:] & (hs[1:] == hs[:-1])).any():  # two different points with one key
         return np.unique(pts, axis=0, return_inverse=True)[1].reshape(-1)
@@ -434,15 +434,28 @@ def _solid_centroid(pts: np.ndarray, tris: np.ndarray, diagonal: float,
     """Centroid of the solid bounded by the triangles ``tris`` (indices into ``pts``,
     either winding); ``used``: the ids of the points they use, if known."""
     used_pts = pts[unique_ids(tris) if used is None else used]
-    ref = 0.5 * (used_pts.min(axis=0) + used_pts.max(axis=0))
+    lo, hi = box(used_pts)
+    ref = 0.5 * (lo + hi)
     # the corners' offsets from ref, subtracted per point before they are gathered per
-    # corner (the same numbers; a large part's corners are 6x its points)
-    v = (pts - ref)[tris]
-    det = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2]))
+    # corner (the same numbers; a large part's corners are 6x its points), gathered
+    # _CENTROID_BLOCK triangles at a time (all at once they were the peak memory); the
+    # sums are over the whole arrays, as before
+    rel = pts - ref
+    n = len(tris)
+    det, moment = np.empty(n), np.empty((n, 3))
+    for lo in range(0, n, _CENTROID_BLOCK):
+        v = rel[tris[lo:lo + _CENTROID_BLOCK]]
+        d = np.einsum("ij,ij->i", v[:, 0], cross3(v[:, 1], v[:, 2]))
+        det[lo:lo + _CENTROID_BLOCK] = d
+        np.multiply(d[:, None], corner_sum(v), out=moment[lo:lo + _CENTROID_BLOCK])
     vol6 = det.sum()
     if not abs(vol6) > 6 * _FLAT_REL * diagonal**3:
         return None
-    return ref + (det[:, None] * v.sum(axis=1)).sum(axis=0) / (4.0 * vol6)
+    return ref + moment.sum(axis=0) / (4.0 * vol6)
+
+
+#: triangles gathered at a time by :func:`_solid_centroid`
+_CENTROID_BLOCK = 200_000
 
 
 def _sample_coms(com, sigma, n, hull: _Hull, seed) -> np.ndarray:

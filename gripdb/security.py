@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import box, corner_sum, cross3
 from .loads import (  # the numbers security rests on, importable without numpy
     DEFAULT_ACCEL,
     DEFAULT_FRICTION,
@@ -81,17 +82,21 @@ def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
     from trimesh.triangles import mass_properties as _tri_mass
 
     pts = np.asarray(vertices, dtype=np.float64)
-    ref = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    lo, hi = box(pts)
+    ref = 0.5 * (lo + hi)
     pts = pts - ref
     faces = np.asarray(faces)
     volume, first, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
     for lo in range(0, len(faces), block):
         tris = pts[faces[lo:lo + block]]
-        props = _tri_mass(tris, density=1.0, center_mass=np.zeros(3))
+        # the edges' cross products trimesh's own ``triangles.cross`` takes (t1 - t0, t2 - t1),
+        # by cross3 (the same numbers, without np.cross's copies)
+        crosses = cross3(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1])
+        props = _tri_mass(tris, crosses=crosses, density=1.0, center_mass=np.zeros(3))
         volume += float(props["volume"])
         inertia += np.asarray(props["inertia"], dtype=np.float64)
-        det = np.einsum("ij,ij->i", tris[:, 0], np.cross(tris[:, 1], tris[:, 2]))
-        first += (det[:, None] * tris.sum(axis=1)).sum(axis=0) / 24.0
+        det = np.einsum("ij,ij->i", tris[:, 0], cross3(tris[:, 1], tris[:, 2]))
+        first += (det[:, None] * corner_sum(tris)).sum(axis=0) / 24.0
     if not (volume > 0 and np.isfinite(first).all() and np.isfinite(inertia).all()):
         return None
     c = first / volume  # from the box centre
