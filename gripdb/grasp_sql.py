@@ -57,20 +57,29 @@ def runs_in(run_ids) -> str:
 def threshold(percent: float, allowances: dict[int, tuple[float, float]], eps: float) -> str:
     """Both overlaps reach ``percent`` within their finger's allowance (percentage points)
     of the row's run (``allowances``: run id → (finger A, finger B)); rows of other runs,
-    and every row when none is given, with ``eps`` on the lower overlap.  Runs with the
-    same allowances share one clause, and each clause bounds ``min_overlap`` so the
-    (run_id, min_overlap) index stays in use."""
+    and every row when none is given, with ``eps`` on the lower overlap.
+
+    One bound on ``min_overlap`` for all runs (the largest allowance's) keeps the
+    (run_id, min_overlap) index in use; each finger's own bound is a ``CASE`` on the run
+    (runs with the same allowances share a branch), one expression whatever the number of
+    runs: a chain of one ``OR`` per run would pass SQLite's expression depth of 1000.
+    The bounds are computed here, so every database compares with the same floats."""
     t = float(percent)
     if not allowances:
         return f"min_overlap >= {num(t - eps)}"
     by_allowance: dict[tuple[float, float], list[int]] = {}
     for run, (a, b) in allowances.items():
         by_allowance.setdefault((float(a), float(b)), []).append(run)
-    clauses = [f"(run_id IN ({ids(runs)}) AND min_overlap >= {num(t - max(a, b))} "
-               f"AND overlap_a >= {num(t - a)} AND overlap_b >= {num(t - b)})"
-               for (a, b), runs in by_allowance.items()]
-    clauses.append(f"(run_id NOT IN ({ids(allowances)}) AND min_overlap >= {num(t - eps)})")
-    return "(" + " OR ".join(clauses) + ")"
+    low = max(eps, *(max(a, b) for a, b in by_allowance))
+
+    def bound(finger: int) -> str:
+        whens = " ".join(f"WHEN run_id IN ({ids(runs)}) THEN {num(t - allow[finger])}"
+                         for allow, runs in by_allowance.items())
+        return f"(CASE {whens} ELSE {num(t - eps)} END)"
+
+    # (a run not listed: both overlaps >= t - eps, that is its lower overlap, min_overlap)
+    return (f"(min_overlap >= {num(t - low)} AND overlap_a >= {bound(0)} "
+            f"AND overlap_b >= {bound(1)})")
 
 
 def security(factors: dict[int, float]) -> tuple[str, str]:

@@ -37,7 +37,7 @@ from .store.probe import (
     operational_error,
     sqlite_path,
 )
-from .tolerances import DEFAULT, jaw_allowance
+from .tolerances import DEFAULT, ring_area
 
 #: the most grasps a query answers on the quick path (more: numpy lays them out faster)
 QUICK_MAX = 500
@@ -84,14 +84,6 @@ def run_info(a: lookup.Answering, basis: dict | None = None, scale: float = 1.0)
                    backend=a.run.backend, created_at=a.run.created_at.isoformat(), security=sec)
 
 
-def allowances(runs: list[lookup.Answering]) -> dict[int, tuple[float, float]]:
-    """Each run's overlap allowance per finger (its contact tolerance on each jaw)."""
-    return {a.run.id: (jaw_allowance(a.run.contact_tol, a.gripper.jaw_a),
-                       jaw_allowance(a.run.contact_tol, a.gripper.jaw_a if a.gripper.jaw_b is None
-                                     else a.gripper.jaw_b))
-            for a in runs}
-
-
 class QuickAnswer(Answer):
     """The records (JSON dicts) of a quick query, with ``runs``, ``units`` and ``count``,
     and the chunks :func:`gripdb.cli.output.write_grasps` writes."""
@@ -105,12 +97,14 @@ class QuickAnswer(Answer):
                 "grasps": list(self)}
 
     def dict_chunks(self):
-        yield list(self)
+        if self:  # no block at all for no grasps, as a stream gives none
+            yield list(self)
 
     def json_chunks(self):
         import orjson
 
-        yield [orjson.dumps(d) + b"\n" for d in self]
+        if self:
+            yield [orjson.dumps(d) + b"\n" for d in self]
 
 
 def answer(db: str | None, part: str | None = None, gripper: str | None = None,
@@ -129,15 +123,16 @@ def answer(db: str | None, part: str | None = None, gripper: str | None = None,
     path = sqlite_path(db)
     if path is None:
         return None
-    scale, accel, grip, min_security = check_options(order, min_overlap, units, limit, approach_cone,
-                                                     resting_pose, accel, grip_force, friction,
-                                                     min_security)
+    # the file first, then the settings: the order the full path finds them in
     if not _check_sqlite_file(path):
         return None  # no database yet: the full path reads it as empty
     where = path
     tables, version = _probe_sqlite(path, True, where)
     _foreign(tables, version, where, False, True)
     _schema_state(version, where, True)
+    scale, accel, grip, min_security = check_options(order, min_overlap, units, limit, approach_cone,
+                                                     resting_pose, accel, grip_force, friction,
+                                                     min_security)
     try:
         con = _sqlite_connect(path, True, busy_timeout_ms() / 1000)
     except sqlite3.Error as exc:
@@ -162,7 +157,8 @@ def _answer(con, part, gripper, min_overlap, limit, order, include_colliding, ru
 
     runs = lookup.answering_runs(ex, part, gripper, run_id=run, distance=distance, rotations=rotations)
     lookup.check_floor(runs, min_overlap, DEFAULT.overlap_eps)
-    where = [grasp_sql.threshold(min_overlap, allowances(runs), DEFAULT.overlap_eps)]
+    where = [grasp_sql.threshold(min_overlap, {a.run.id: lookup.run_allowances(a) for a in runs},
+                                 DEFAULT.overlap_eps)]
     if not include_colliding:
         where.append(grasp_sql.COLLISION_FREE)
     bare = lookup.runs_without_patches(ex, [a.run.id for a in runs])
@@ -223,13 +219,6 @@ def _dot(a, b) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _area(ring) -> float:
-    """The shoelace signed area of a ring (gripdb.geometry.signed_area)."""
-    m = len(ring)
-    return 0.5 * (sum(ring[i][0] * ring[(i + 1) % m][1] for i in range(m))
-                  - sum(ring[(i + 1) % m][0] * ring[i][1] for i in range(m)))
-
-
 def _quaternion(x, y, z) -> list[float]:
     """The unit quaternion ``(x, y, z, w)``, ``w >= 0``, of the rotation with columns
     ``x``, ``y``, ``z`` (Markley's method, as gripdb.frames.quaternions computes it)."""
@@ -260,7 +249,7 @@ class _Layout:
         g = a.gripper
         self.jaw_a = [(float(u), float(v)) for u, v in g.jaw_a]
         self.jaw_b = self.jaw_a if g.jaw_b is None else [(float(u), float(v)) for u, v in g.jaw_b]
-        self.area_a, self.area_b = _area(self.jaw_a), _area(self.jaw_b)
+        self.area_a, self.area_b = ring_area(self.jaw_a), ring_area(self.jaw_b)
 
     def record(self, row: tuple, scale: float, units: str) -> dict:
         (gid, rid, pair, rev, x, y, angle, oa, ob, _mo, _w, coll, cu_a, cv_a, j_a, r_a,

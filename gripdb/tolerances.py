@@ -63,13 +63,21 @@ def overlap_allowance(contact_tol: float | None, perimeter: float, area: float) 
     return 100.0 * float(contact_tol) * float(perimeter) / float(area)
 
 
-def jaw_allowance(contact_tol: float | None, jaw) -> float:
-    """:func:`overlap_allowance` of one jaw polygon ``(m, 2)`` (its perimeter and area).
+def ring_area(ring) -> float:
+    """The signed (shoelace) area of a jaw polygon ``(m, 2)``, positive counter-clockwise.
 
-    Plain Python, not numpy: a query's quick path (:mod:`gripdb.quick`) needs it without
-    importing numpy, and a jaw has a few hundred vertices at most."""
+    Plain Python (``math.fsum``), not numpy: a jaw has a few hundred vertices at most, and
+    a query's quick path (:mod:`gripdb.quick`) needs it without importing numpy; both read
+    paths take a patch's area from it (gripdb.store.reads.RunGeometry)."""
+    pts = [(float(p[0]), float(p[1])) for p in ring]
+    nxt = pts[1:] + pts[:1]
+    return 0.5 * math.fsum(ax * by - bx * ay for (ax, ay), (bx, by) in zip(pts, nxt, strict=True))
+
+
+def jaw_allowance(contact_tol: float | None, jaw) -> float:
+    """:func:`overlap_allowance` of one jaw polygon ``(m, 2)`` (its perimeter and
+    :func:`ring_area`), in plain Python as that is."""
     ring = [(float(p[0]), float(p[1])) for p in jaw]
     nxt = ring[1:] + ring[:1]
     perimeter = math.fsum(math.sqrt((bx - ax) ** 2 + (by - ay) ** 2) for (ax, ay), (bx, by) in zip(ring, nxt, strict=True))
-    area = abs(0.5 * math.fsum(ax * by - bx * ay for (ax, ay), (bx, by) in zip(ring, nxt, strict=True)))
-    return overlap_allowance(contact_tol, perimeter, area)
+    return overlap_allowance(contact_tol, perimeter, abs(ring_area(ring)))

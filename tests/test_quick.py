@@ -92,10 +92,17 @@ def test_the_quick_records_are_the_full_paths(catalogue, part, gripper, order, l
     assert len(got) == (len(records) if limit is None else min(limit, len(records)))
 
 
-@pytest.mark.parametrize("extra", [["--run", "3"], ["--distance", "2"], ["--rotations", "6", "-g", "bodied"]])
+def object_2_run(db) -> str:
+    """The id of object_2's first run (with the paper's jaw)."""
+    runs = json.loads(run(["--db", db, "runs", "--format", "json"]).stdout)["runs"]
+    return str(next(r["run"] for r in runs if r["part"] == "object_2"))
+
+
+@pytest.mark.parametrize("extra", [["--run", None], ["--distance", "2"], ["--rotations", "6", "-g", "bodied"]])
 def test_runs_chosen_by_id_or_settings_answer_alike(catalogue, extra):
+    extra = [object_2_run(catalogue) if v is None else v for v in extra]
     quick_out = run(["--db", catalogue, "query", "-p", "object_2", "--limit", "9", "--format", "json",
-                     "--min-overlap", "60", *extra]).output
+                     "--min-overlap", "60", *extra]).stdout
     doc = json.loads(quick_out)
     select = {"--run": "run", "--distance": "distance", "--rotations": "rotations"}
     opts = {select[k]: (float(v) if k == "--distance" else int(v))
@@ -109,14 +116,33 @@ def test_runs_chosen_by_id_or_settings_answer_alike(catalogue, extra):
 def test_every_format_is_the_full_paths(catalogue):
     args = ["--db", catalogue, "query", "-p", "object_3", "--limit", "25", "--min-overlap", "80"]
     records, _ = full(catalogue, part="object_3", limit=25, min_overlap=80.0)
-    lines = run([*args, "--format", "jsonl"]).output.splitlines()
+    lines = run([*args, "--format", "jsonl"]).stdout.splitlines()
     same([json.loads(x) for x in lines], records)
-    csv_text = run([*args, "--format", "csv"]).output
+    csv_text = run([*args, "--format", "csv"]).stdout
     from gripdb.records import grasps_csv
 
     assert csv_text == grasps_csv(records)
-    table = run(args).output
+    table = run(args).stdout
     assert [int(r.split()[0]) for r in table.splitlines()[2:]] == [r["grasp_id"] for r in records]
+
+
+@pytest.mark.parametrize("fmt", ["json", "jsonl", "csv", "table"])
+@pytest.mark.parametrize("args", [
+    ["-p", "object_3", "--limit", "12"],
+    ["--limit", "40", "--order", "security", "--units", "m"],
+    ["-g", "bodied", "--include-colliding", "--limit", "30", "--order", "width", "--min-overlap", "70"],
+    ["-p", "object_2", "--order", "pair", "--min-security", "0.5", "--grip-force", "235"],
+    ["-p", "object_3", "--limit", "3", "--min-security", "1e6"],  # no grasp at all
+    ["-p", "object_1", "--limit", "1", "--min-overlap", "50"],
+])
+def test_the_command_lines_bytes_are_the_full_paths(catalogue, monkeypatch, args, fmt):
+    """stdout, stderr and the exit code of `gripdb query`, quick and forced onto the full path."""
+    cmd = ["--db", catalogue, "query", "--format", fmt, *args]
+    fast = CliRunner().invoke(cli, cmd)
+    monkeypatch.setattr(quick, "answer", lambda *a, **k: None)
+    slow = CliRunner().invoke(cli, cmd)
+    assert (fast.exit_code, fast.stdout_bytes, fast.stderr) == (slow.exit_code, slow.stdout_bytes, slow.stderr)
+    assert fast.exit_code == 0
 
 
 def test_a_quick_query_imports_neither_sqlalchemy_nor_numpy(catalogue):
@@ -150,7 +176,7 @@ def test_what_the_quick_path_hands_on(catalogue, options):
             "limit": ["--limit", str(options.get("limit"))] if options.get("limit") else []}
     extra = next(v for k, v in args.items() if k in options)
     doc = json.loads(run(["--db", catalogue, "query", "-p", "object_1", "--min-overlap", "50",
-                          "--format", "json", *extra]).output)
+                          "--format", "json", *extra]).stdout)
     assert doc["count"] > 0
 
 
@@ -184,6 +210,34 @@ def test_errors_are_the_full_paths(catalogue, args, code, text):
     assert res.exit_code == code, res.output
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and text in lines[0], res.stderr
+
+
+def test_a_bad_file_is_named_before_a_bad_option(tmp_path, monkeypatch):
+    bad = tmp_path / "notes.sqlite"
+    bad.write_bytes(b"not a database at all, just text" * 10)
+    cmd = ["--db", str(bad), "query", "--limit", "5", "--min-overlap", "101"]
+    fast = CliRunner().invoke(cli, cmd)
+    monkeypatch.setattr(quick, "answer", lambda *a, **k: None)
+    slow = CliRunner().invoke(cli, cmd)
+    assert (fast.exit_code, fast.stderr) == (slow.exit_code, slow.stderr)
+    assert fast.exit_code == 5 and "not a SQLite database" in fast.stderr
+
+
+def test_a_threshold_over_thousands_of_allowances_stays_one_expression():
+    """One CASE per finger, not one OR per run: SQLite's expression depth is 1000."""
+    import sqlite3
+
+    from gripdb import grasp_sql
+
+    clause = grasp_sql.threshold(90.0, {i: (0.001 * i, 0.002 * i) for i in range(1, 3001)}, 1e-6)
+    con = sqlite3.connect(":memory:")
+    con.execute("CREATE TABLE grasps (run_id, min_overlap, overlap_a, overlap_b)")
+    rows = [(7, 89.99, 89.993, 89.99), (7, 89.99, 89.99, 89.99), (5000, 90.0, 90.0, 90.0),
+            (5000, 89.99, 89.99, 95.0)]
+    con.executemany("INSERT INTO grasps VALUES (?, ?, ?, ?)", rows)
+    got = con.execute(f"SELECT rowid FROM grasps WHERE {clause} ORDER BY rowid").fetchall()
+    # run 7 allows 0.007 on finger A and 0.014 on B; run 5000 is not listed (1e-6)
+    assert got == [(1,), (3,)]
 
 
 def test_a_foreign_or_old_database_is_refused_in_one_line(tmp_path):

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import NotFoundError, SettingsError
 from ..records import settings_text
+from ..tolerances import jaw_allowance
 
 #: ``run(sql, params)``: the rows of one statement as tuples (named ``:param`` style)
 Executor = Callable[[str, dict], list]
@@ -301,6 +302,14 @@ def runs_without_patches(run: Executor, run_ids: list[int]) -> set[int]:
         f"SELECT r.id FROM runs r WHERE r.id IN ({', '.join(str(int(k)) for k in run_ids)}) "
         "AND r.candidate_count > 0 AND NOT EXISTS (SELECT 1 FROM grasps g WHERE g.run_id = r.id "
         "AND g.patch_j_a IS NOT NULL)", {})}
+
+
+def run_allowances(a: Answering) -> tuple[float, float]:
+    """Each finger's overlap allowance (percentage points) of a run: its contact tolerance
+    times the jaw's perimeter over its area (the fixed ``overlap_eps`` for a run stored
+    before the tolerance was kept)."""
+    jaw_b = a.gripper.jaw_a if a.gripper.jaw_b is None else a.gripper.jaw_b
+    return jaw_allowance(a.run.contact_tol, a.gripper.jaw_a), jaw_allowance(a.run.contact_tol, jaw_b)
 
 
 def check_percent(min_overlap: float) -> None:

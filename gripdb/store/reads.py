@@ -19,9 +19,8 @@ from .. import grasp_sql
 from ..contours import Frame
 from ..errors import NotFoundError
 from ..filters import MinOverlap, OverlapThreshold
-from ..geometry import signed_area
 from ..grasp_sql import GRASP_COLUMNS
-from ..tolerances import DEFAULT, jaw_allowance
+from ..tolerances import DEFAULT, ring_area
 from . import lookup
 from .lookup import Answering, Part
 from .models import (
@@ -102,12 +101,8 @@ def check_floor(runs: list[Answering], min_overlap: float) -> None:
 
 
 def run_allowances(a: Answering) -> tuple[float, float]:
-    """Each finger's overlap allowance (percentage points) of a run: its contact tolerance
-    times the jaw's perimeter over its area (the fixed ``overlap_eps`` for a run stored
-    before the tolerance was kept)."""
-    jaw_a = np.asarray(a.gripper.jaw_a, dtype=np.float64)
-    jaw_b = jaw_a if a.gripper.jaw_b is None else np.asarray(a.gripper.jaw_b, dtype=np.float64)
-    return jaw_allowance(a.run.contact_tol, jaw_a), jaw_allowance(a.run.contact_tol, jaw_b)
+    """:func:`.lookup.run_allowances`: each finger's overlap allowance of a run."""
+    return lookup.run_allowances(a)
 
 
 def overlap_threshold(runs: list[Answering], min_overlap: float) -> OverlapThreshold:
@@ -262,11 +257,11 @@ class RunGeometry:
 
     @property
     def jaw_area_a(self) -> float:
-        return float(signed_area(self.jaw_a))
+        return ring_area(self.jaw_a)
 
     @property
     def jaw_area_b(self) -> float:
-        return float(signed_area(self.jaw_b))
+        return ring_area(self.jaw_b)
 
 
 def run_geometry(s: Session, a: Answering, frames_only: bool = False) -> RunGeometry:
