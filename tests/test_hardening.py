@@ -317,7 +317,7 @@ def test_the_schema_revision_constant_is_the_newest_migration():
     from gripdb.store.db import head_revision
     from gripdb.store.models import SCHEMA_REVISION
 
-    assert SCHEMA_REVISION == head_revision(), "bump SCHEMA_REVISION in store/models.py"
+    assert SCHEMA_REVISION == head_revision(), "bump SCHEMA_REVISION in store/probe.py"
 
 
 # ------------------------------------------------------------------ 4. strict --db
