@@ -80,6 +80,33 @@ def regular_polygon_area(r: float, n: int) -> float:
     return 0.5 * n * r * r * np.sin(2 * np.pi / n)
 
 
+def modules_of_a_query(db: str, args: list[str], lines: int, watch) -> list[str]:
+    """Run ``gripdb --db DB query ARGS`` in a fresh Python process; check that it exits 0
+    with ``lines`` lines on stdout, and return which of the top-level modules ``watch`` it
+    loaded (sorted)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, io, contextlib\n"
+        "from gripdb.cli import main\n"
+        f"sys.argv = ['gripdb', '-q', '--db', {db!r}, 'query', *{list(args)!r}]\n"
+        "out = io.StringIO()\n"
+        "try:\n"
+        "    with contextlib.redirect_stdout(out):\n"
+        "        main()\n"
+        "except SystemExit as exc:\n"
+        "    assert exc.code in (0, None), exc.code\n"
+        f"assert len(out.getvalue().splitlines()) == {lines}, out.getvalue()\n"
+        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(watch)!r})))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"GRIPDB_LOAD_PLUGINS": "", "PATH": "/usr/bin:/bin"})
+    import ast
+
+    return ast.literal_eval(res.stdout.strip())
+
+
 def need_shared(name: str) -> str:
     path = SHARED_MESHES / name
     if not path.exists():

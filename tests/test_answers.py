@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sqlalchemy as sa
 from click.testing import CliRunner
-from conftest import SAMPLES
+from conftest import SAMPLES, modules_of_a_query
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -44,23 +44,10 @@ def _ids(grasps) -> list[int]:
 
 
 def test_a_query_imports_no_mesh_clipping_or_migration_code(two_parts):
-    code = (
-        "import sys, io, contextlib\n"
-        "from gripdb.cli import main\n"
-        f"sys.argv = ['gripdb', '--db', {two_parts!r}, 'query', '--part', 'object_2', '--limit', '5',"
-        " '--format', 'jsonl']\n"
-        "out = io.StringIO()\n"
-        "try:\n"
-        "    with contextlib.redirect_stdout(out):\n"
-        "        main()\n"
-        "except SystemExit as exc:\n"
-        "    assert exc.code in (0, None), exc.code\n"
-        "assert len(out.getvalue().splitlines()) == 5, out.getvalue()\n"
-        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={"GRIPDB_LOAD_PLUGINS": "", "PATH": "/usr/bin:/bin"})
-    assert res.stdout.strip() == "[]", res.stdout + res.stderr
+    # the quick path, and the full one (a limit past the quick path's: object_2 has 30)
+    for limit in ("5", "600"):
+        args = ["--part", "object_2", "--limit", limit, "--format", "jsonl", "--min-overlap", "100"]
+        assert modules_of_a_query(two_parts, args, 30 if limit == "600" else 5, HEAVY) == []
 
 
 @settings(max_examples=60, deadline=None)

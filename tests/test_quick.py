@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 from click.testing import CliRunner
-from conftest import SAMPLES
+from conftest import SAMPLES, modules_of_a_query
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -146,23 +144,9 @@ def test_the_command_lines_bytes_are_the_full_paths(catalogue, monkeypatch, args
 
 
 def test_a_quick_query_imports_neither_sqlalchemy_nor_numpy(catalogue):
-    code = (
-        "import sys, io, contextlib\n"
-        "from gripdb.cli import main\n"
-        f"sys.argv = ['gripdb', '-q', '--db', {catalogue!r}, 'query', '--min-overlap', '90', '--limit', '5',"
-        " '--format', 'json', '--order', 'security']\n"
-        "out = io.StringIO()\n"
-        "try:\n"
-        "    with contextlib.redirect_stdout(out):\n"
-        "        main()\n"
-        "except SystemExit as exc:\n"
-        "    assert exc.code in (0, None), exc.code\n"
-        "assert len(__import__('json').loads(out.getvalue())['grasps']) == 5, out.getvalue()\n"
-        "print(sorted({m.split('.')[0] for m in sys.modules} & {'numpy', 'sqlalchemy', 'alembic', 'orjson'}))\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={"GRIPDB_LOAD_PLUGINS": "", "PATH": "/usr/bin:/bin"})
-    assert res.stdout.strip() == "['orjson']", res.stdout + res.stderr
+    args = ["--min-overlap", "90", "--limit", "5", "--format", "jsonl", "--order", "security"]
+    loaded = modules_of_a_query(catalogue, args, 5, {"numpy", "sqlalchemy", "alembic", "orjson"})
+    assert loaded == ["orjson"]
 
 
 @pytest.mark.parametrize("options", [dict(filters={"spacing": 5.0}), dict(resting_pose=0),
