@@ -173,8 +173,10 @@ def test_other_databases_and_urls_are_handed_on(tmp_path, monkeypatch):
 def test_sqlite_paths_are_read_as_sqlalchemy_reads_them(monkeypatch):
     from sqlalchemy.engine import make_url
 
-    for url in ["sqlite:///a%20b.db", "sqlite:////tmp/x.db", "sqlite:///rel/x.db", "sqlite+pysqlite:///x.db"]:
+    for url in ["sqlite:////tmp/x.db", "sqlite:///rel/x.db", "sqlite+pysqlite:///x.db", "sqlite:///a b.db"]:
         assert sqlite_path(url) == make_url(url).database
+    # SQLAlchemy 2.0 keeps a %-escape in the file name, 2.1 decodes it: the full path decides
+    assert sqlite_path("sqlite:///a%20b.db") is None
     assert sqlite_path("weird?x=1.sqlite") == "weird?x=1.sqlite"  # a plain path, taken literally
     assert sqlite_path("sqlite://") is None and sqlite_path("sqlite:///:memory:") is None
     monkeypatch.setenv("GRIPDB_DATABASE", "/tmp/env.sqlite")

@@ -41,8 +41,10 @@ def sqlite_path(url: str | None) -> str | None:
         return url
     for prefix in ("sqlite:///", "sqlite+pysqlite:///"):
         if url.startswith(prefix):
-            path = urllib.parse.unquote(url[len(prefix):])
-            return path if path and path != ":memory:" and "?" not in url else None
+            path = url[len(prefix):]
+            # (a %-escape is decoded by SQLAlchemy 2.1's URLs, not by 2.0's: such a URL is
+            # left to the full path, whichever version reads it)
+            return path if path and path != ":memory:" and "?" not in url and "%" not in url else None
     return None
 
 
