@@ -23,6 +23,7 @@ import sqlalchemy as sa
 from . import grasp_sql
 from .errors import NotFoundError, SettingsError
 from .frames import contacts, dot3, grasp_frames, quaternions
+from .loads import security_factors
 from .quick import check_options, run_info
 from .records import Answer, Grasp
 from .security import (
@@ -126,8 +127,7 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         basis = {a.run.id: run_basis(a.part, a.gripper, accel, resting_pose, *grip, no_patches=a.run.id in bare)
                  for a in runs}
         if min_security is not None and resting_pose is None:
-            sec = grasp_sql.security(_factors(basis))[0]
-            where.append(sa.text(f"{sec} >= {grasp_sql.num(min_security)}"))
+            where.append(sa.text(grasp_sql.min_security(security_factors(basis), min_security)))
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
                              resting_pose, approach_cone, basis, min_security)
         if in_python or resting_pose is not None:
@@ -155,14 +155,9 @@ def _active_filters(registry, min_overlap, filters: dict | None) -> list:
             for name, value in {"min-overlap": min_overlap, **given}.items()]
 
 
-def _factors(basis: dict[int, dict] | None) -> dict[int, float]:
-    """Each run's security factor ``k`` (runs without security left out)."""
-    return {rid: b["k"] for rid, b in (basis or {}).items() if "k" in b}
-
-
 def _order_by(order: str, basis: dict | None = None) -> list:
     """ORDER BY of each ``order`` (ties: best first): :func:`gripdb.grasp_sql.order_by`."""
-    return [sa.text(grasp_sql.order_by(order, _factors(basis)))]
+    return [sa.text(grasp_sql.order_by(order, security_factors(basis)))]
 
 
 class GraspStream:

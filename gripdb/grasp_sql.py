@@ -94,6 +94,12 @@ def security(factors: dict[int, float]) -> tuple[str, str]:
     return f"({k} * {capped})", f"({k} * twist_lever)"
 
 
+def min_security(factors: dict[int, float], value: float) -> str:
+    """Rows whose worst-case security (:func:`security`) is at least ``value`` (a row
+    without security never passes)."""
+    return f"{security(factors)[0]} >= {num(value)}"
+
+
 def order_by(order: str, factors: dict[int, float] | None = None) -> str:
     """ORDER BY of each of :data:`ORDERS` (ties: best first)."""
     if order == "security":

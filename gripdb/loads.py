@@ -160,3 +160,9 @@ def check_grip(grip_force, friction) -> tuple[float | None, float | None]:
                                                            "grip_force"),
             None if friction is None else check_positive(friction, "the friction coefficient", MAX_FRICTION, "",
                                                          "friction"))
+
+
+def security_factors(basis: dict[int, dict] | None) -> dict[int, float]:
+    """Each run's security factor ``k`` from its :func:`run_basis` (runs without security
+    left out): what the SQL of a security order or minimum takes."""
+    return {rid: b["k"] for rid, b in (basis or {}).items() if "k" in b}

@@ -24,7 +24,15 @@ import sqlite3
 from . import grasp_sql
 from .errors import SettingsError
 from .grasp_sql import ORDERS
-from .loads import DEFAULT_ACCEL, MAX_ACCEL, SECURITY_CAP, check_grip, check_positive, run_basis
+from .loads import (
+    DEFAULT_ACCEL,
+    MAX_ACCEL,
+    SECURITY_CAP,
+    check_grip,
+    check_positive,
+    run_basis,
+    security_factors,
+)
 from .records import Answer, RunInfo, output_scale
 from .store import lookup
 from .store.probe import (
@@ -164,9 +172,9 @@ def _answer(con, part, gripper, min_overlap, limit, order, include_colliding, ru
     bare = lookup.runs_without_patches(ex, [a.run.id for a in runs])
     basis = {a.run.id: run_basis(a.part, a.gripper, accel, None, *grip, no_patches=a.run.id in bare)
              for a in runs}
-    factors = {rid: b["k"] for rid, b in basis.items() if "k" in b}
+    factors = security_factors(basis)
     if min_security is not None:
-        where.append(f"{grasp_sql.security(factors)[0]} >= {grasp_sql.num(min_security)}")
+        where.append(grasp_sql.min_security(factors, min_security))
     n = QUICK_MAX + 1 if limit is None else limit
     if n == 0:
         rows = []
