@@ -4,7 +4,9 @@ these the same way the command line does (the names are also at the package root
 
 from __future__ import annotations
 
+import contextlib
 import os
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
@@ -33,7 +35,7 @@ from .pipeline import (
 )
 from .plugins import Registry, get_registry
 from .pool import fork_map
-from .poses import PoseWarning, down_in_part, stable_poses
+from .poses import down_in_part, stable_poses
 from .records import Answer, Grasp, RunInfo
 from .results import PartGeometry, RunResult
 from .security import DEFAULT_ACCEL, density_of, mass_properties
@@ -466,10 +468,6 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     # read what is stored already; no lock is held while computing
     geom, poses, new_poses, shared = None, None, None, None
     grip = prep.gripper
-    mass = mass_properties(part.vertices, part.faces, part.closed)
-    if mass is None:
-        rep.warnings.append("the mesh is not closed: no mass or centre of mass, so its grasps "
-                            "get no security")
     with store.read() as s:
         prow = repo.find_part(s, part.content_hash, part.units)
         arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
@@ -481,11 +479,20 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             if grip.body is not None:
                 shared = repo.shared_overlaps(s, arow.id, grip, plan.run, prep.backend.name)
                 shared = shared and repo.run_candidates(s, shared)
+    # the mass properties and (for a new analysis, or one stored before gripdb kept
+    # resting poses) the resting poses need only the mesh: on a thread beside the analysis
+    side = _MassAndPoses(part, poses is None)
     if geom is None:  # the placement limit is checked before the contours are made
-        geom = analyse_part(part, prep.registry, plan.analysis,
-                            before_contours=placement_check(grip, plan.run, prep.limits))
-    if poses is None:  # a new analysis, or one stored before gripdb kept resting poses
-        poses = new_poses = _resting_poses(part, rep)
+        with side.beside():
+            geom = analyse_part(part, prep.registry, plan.analysis,
+                                before_contours=placement_check(grip, plan.run, prep.limits))
+    mass, notes = side.result()
+    if mass is None:
+        rep.warnings.append("the mesh is not closed: no mass or centre of mass, so its grasps "
+                            "get no security")
+    rep.warnings.extend(notes)
+    if poses is None:
+        poses = new_poses = side.poses
     rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
     if not geom.pairs:
         rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
@@ -550,20 +557,56 @@ class _Repoint:
     t_done: float = 0.0
 
 
-def _resting_poses(part: Part, rep: IngestReport) -> list:
-    """The part's resting poses; what they had to assume becomes a warning of the report,
-    and a part with none (a flat one) gets a warning and no poses."""
-    import warnings
+class _MassAndPoses:
+    """A part's mass properties and, if ``poses``, its resting poses, computed on a
+    thread of their own while :meth:`beside` is entered (a large part's analysis: numpy
+    lets the GIL go in its loops, so the two share the machine's cores), else when
+    :meth:`result` is asked for.  The poses use the mass's centre of mass; what they had
+    to assume is a note (no ``warnings.catch_warnings``: it is process-wide state)."""
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", PoseWarning)
+    #: triangles below which a thread costs more than it saves
+    THREAD_MIN = 100_000
+
+    def __init__(self, part: Part, poses: bool):
+        self.part, self.want_poses = part, poses
+        self.mass, self.poses, self.notes = None, [], []
+        self._done = False
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+
+    def _run(self) -> None:
         try:
-            poses = stable_poses(part.vertices, part.faces, closed=part.closed)
-        except GripdbError as exc:
-            rep.warnings.append(f"no resting poses: {exc.message}")
-            return []
-    rep.warnings.extend(str(w.message) for w in caught if issubclass(w.category, PoseWarning))
-    return poses
+            part = self.part
+            self.mass = mass_properties(part.vertices, part.faces, part.closed)
+            if self.want_poses:
+                try:
+                    self.poses = stable_poses(
+                        part.vertices, part.faces, closed=part.closed, notes=self.notes,
+                        solid_centroid=None if self.mass is None else self.mass.center_mass)
+                except GripdbError as exc:  # a flat part has none
+                    self.notes.append(f"no resting poses: {exc.message}")
+        except BaseException as exc:  # raised again by result(), on the caller's thread
+            self._error = exc
+        self._done = True
+
+    @contextlib.contextmanager
+    def beside(self):
+        if len(self.part.faces) >= self.THREAD_MIN and (os.cpu_count() or 1) > 1:
+            self._thread = threading.Thread(target=self._run, name="gripdb-mass", daemon=True)
+            self._thread.start()
+        try:
+            yield self
+        finally:
+            if self._thread is not None:
+                self._thread.join()
+
+    def result(self):
+        """``(mass, notes)``; the poses are :attr:`poses`."""
+        if not self._done:
+            self._run()
+        if self._error is not None:
+            raise self._error
+        return self.mass, self.notes
 
 
 def _hash_file(path: str) -> str | None:

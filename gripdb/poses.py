@@ -113,6 +113,8 @@ def stable_poses(
     threshold: float = 1e-3,
     seed: int = 0,
     closed: bool | None = None,
+    solid_centroid: np.ndarray | None = None,
+    notes: list[str] | None = None,
 ) -> list[RestingPose]:
     """Stable resting poses of a part on a horizontal table, most probable first.
 
@@ -142,6 +144,15 @@ def stable_poses(
     closed : bool, optional
         Whether the mesh is closed (every edge used twice, once each way round), when the
         caller knows it (:attr:`gripdb.mesh.Part.closed`); by default it is checked here.
+    solid_centroid : (3,) float, optional
+        The closed mesh's solid centroid, when the caller has it already (the centre of
+        mass of :func:`gripdb.security.mass_properties`): the default centre of mass is
+        then not integrated a second time.  Ignored for a mesh that is not closed, and
+        checked against the convex hull as the one computed here is.
+    notes : list of str, optional
+        Where what the poses had to assume (the hull's centroid for an open mesh) is
+        appended instead of a :class:`PoseWarning`: a caller on a thread of its own needs
+        it, as ``warnings.catch_warnings`` changes process-wide state.
 
     Returns
     -------
@@ -178,7 +189,7 @@ def stable_poses(
             )
         source = "given"
     else:
-        com, source = _mesh_com(pts, tris, hull, closed, used)
+        com, source = _mesh_com(pts, tris, hull, closed, used, solid_centroid, notes)
 
     if sigma > 0:
         coms = _sample_coms(com, sigma, int(n_samples), hull, seed)
@@ -367,15 +378,20 @@ class _Hull:
 
 
 def _mesh_com(pts: np.ndarray, tris: np.ndarray, hull: _Hull,
-              closed: bool | None = None, used: np.ndarray | None = None) -> tuple[np.ndarray, str]:
+              closed: bool | None = None, used: np.ndarray | None = None,
+              known: np.ndarray | None = None,
+              notes: list[str] | None = None) -> tuple[np.ndarray, str]:
     """The closed mesh's solid centroid, or the hull's (with a warning) when it has none;
     ``closed``: whether the mesh is closed, if known (else :func:`_closed` tells);
-    ``used``: the ids of the points ``tris`` uses, if known."""
+    ``used``: the ids of the points ``tris`` uses, if known; ``known``: the solid
+    centroid, if known (a 2 M-triangle part's integral is a second of work); ``notes``:
+    where the warning goes instead, if given."""
     why = None
     if not (_closed(pts, tris) if closed is None else closed):
         why = "the mesh is not watertight (or not consistently wound)"
     else:
-        com = _solid_centroid(pts, tris, hull.diagonal, used)
+        com = (np.asarray(known, dtype=np.float64).reshape(3) if known is not None
+               else _solid_centroid(pts, tris, hull.diagonal, used))
         if com is None:
             why = "the mesh encloses no volume"
         elif not hull.strictly_inside(com[None])[0]:
@@ -383,11 +399,11 @@ def _mesh_com(pts: np.ndarray, tris: np.ndarray, hull: _Hull,
         else:
             return com, "mesh"
     com = hull.centroid()
-    warnings.warn(
-        f"{why}: resting poses use the centroid of its convex hull as the centre of mass",
-        PoseWarning,
-        stacklevel=3,
-    )
+    note = f"{why}: resting poses use the centroid of its convex hull as the centre of mass"
+    if notes is not None:
+        notes.append(note)
+    else:
+        warnings.warn(note, PoseWarning, stacklevel=3)
     return com, "hull"
 
 

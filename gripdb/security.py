@@ -95,7 +95,8 @@ def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
         props = _tri_mass(tris, crosses=crosses, density=1.0, center_mass=np.zeros(3))
         volume += float(props["volume"])
         inertia += np.asarray(props["inertia"], dtype=np.float64)
-        det = np.einsum("ij,ij->i", tris[:, 0], cross3(tris[:, 1], tris[:, 2]))
+        # det(a, b, c) = a · (b × c) = a · ((b - a) × (c - b)): the crosses already made
+        det = np.einsum("ij,ij->i", tris[:, 0], crosses)
         first += (det[:, None] * corner_sum(tris)).sum(axis=0) / 24.0
     if not (volume > 0 and np.isfinite(first).all() and np.isfinite(inertia).all()):
         return None

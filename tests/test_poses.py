@@ -186,6 +186,35 @@ def test_same_as_trimesh_where_networkx_is_installed():
 # ------------------------------------------------------------- open and degenerate meshes
 
 
+@pytest.mark.parametrize("name", ["object_1", "object_2", "object_3"])
+def test_a_known_solid_centroid_gives_the_same_poses(name):
+    """The centre of mass of the part's mass properties, handed in, is what the poses
+    would integrate (to rounding); a point outside the hull is still refused for it."""
+    from gripdb.security import mass_properties
+
+    part = load_part(str(SAMPLES / f"{name}.stl"))
+    own = stable_poses(part.vertices, part.faces, closed=True)
+    com = mass_properties(part.vertices, part.faces, True).center_mass
+    given = stable_poses(part.vertices, part.faces, closed=True, solid_centroid=com)
+    assert [p.com_source for p in given] == ["mesh"] * len(own)
+    assert [p.index for p in given] == [p.index for p in own]
+    np.testing.assert_allclose([p.probability for p in given], [p.probability for p in own], atol=1e-9)
+    np.testing.assert_allclose(given[0].center_mass, own[0].center_mass, atol=1e-9)
+    far = np.asarray(com) + 1e4
+    notes: list[str] = []
+    hull = stable_poses(part.vertices, part.faces, closed=True, solid_centroid=far, notes=notes)
+    assert {p.com_source for p in hull} == {"hull"} and "outside its convex hull" in notes[0]
+
+
+def test_notes_take_the_warning_of_an_open_mesh(recwarn):
+    box = trimesh.creation.box(extents=(40.0, 30.0, 20.0))
+    notes: list[str] = []
+    poses = stable_poses(box.vertices, box.faces[:-2], notes=notes)
+    assert {p.com_source for p in poses} == {"hull"}
+    assert len(notes) == 1 and "not watertight" in notes[0]
+    assert not [w for w in recwarn if issubclass(w.category, PoseWarning)]
+
+
 def test_open_box_uses_the_hull_centroid_with_a_warning():
     box = trimesh.creation.box(extents=(40.0, 30.0, 20.0))
     closed = stable_poses(box.vertices, box.faces)

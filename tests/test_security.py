@@ -432,3 +432,38 @@ def test_mass_properties_in_blocks_are_trimeshs(sample):
         np.testing.assert_allclose(np.array(got.center_mass) - shift, ref["center_mass"], atol=1e-9)
         np.testing.assert_allclose(got.inertia, ref["inertia"], rtol=1e-9, atol=1e-9 * np.abs(ref["inertia"]).max())
     assert mass_properties(mesh.vertices, mesh.faces, False) is None
+
+
+@pytest.mark.parametrize("opened", [False, True])
+def test_mass_and_poses_beside_the_analysis_are_the_serial_ones(tmp_path, opened, monkeypatch):
+    """A large part's mass and resting poses run on a thread beside its analysis: the
+    same stored mass, poses and warnings as computed after it, for a closed part and for
+    an open one (whose poses note the hull's centroid, without the warnings module)."""
+    import sqlalchemy as sa
+
+    from gripdb.store import models, open_store
+
+    mesh = plate_with_hole().subdivide()
+    if opened:
+        mesh.update_faces(np.arange(len(mesh.faces)) != 0)
+    path = write_mesh(mesh, tmp_path / "part.stl")
+    got = {}
+    for threaded in (True, False):
+        monkeypatch.setattr(api._MassAndPoses, "THREAD_MIN", 0 if threaded else 10**12)
+        started = []
+        real = api.threading.Thread.start
+        monkeypatch.setattr(api.threading.Thread, "start", lambda t: (started.append(t.name), real(t)))
+        store = open_store(f"sqlite:///{tmp_path / f'{threaded}.sqlite'}")
+        rep = api.ingest(store, path, "jaw-20x30")
+        assert ("gripdb-mass" in started) == threaded
+        with store.read() as s:
+            masses = [m for (m,) in s.execute(sa.select(models.PartRow.mass))]
+        got[threaded] = (rep.warnings, api.poses(store, "part"), masses)
+        store.dispose()
+    assert got[True] == got[False]
+    warnings, poses, masses = got[True]
+    assert poses and all(p["probability"] > 0 for p in poses)
+    if opened:
+        assert any("convex hull" in w for w in warnings) and masses == [{"closed": False}]
+    else:
+        assert not any("convex hull" in w for w in warnings) and masses[0]["closed"]
