@@ -101,15 +101,15 @@ def latency(db: str, part: str, repeat: int, whole: bool = True, threshold: floa
                                 f"open_store; print(orjson.dumps([g.to_dict() for g in query(open_store("
                                 f"{db!r}, readonly=True), part={part!r}, min_overlap={threshold!r}, limit=5)]))"]),
     ]
-    if whole:  # (not on a grown copy: these sort or read every row of the part)
-        rows.append(("`query --limit 5 --order security --format json` (sorts the part's rows)",
-                     [*query, "--limit", "5", "--order", "security", "--format", "json"]))
+    rows.append(("`query --limit 5 --order security --format json` (one run: on its lever index)",
+                 [*query, "--limit", "5", "--order", "security", "--format", "json"]))
+    if whole:  # (not on a grown copy: it reads every row of the part)
         rows.append(("`query --format jsonl` (the whole answer)", [*query, "--format", "jsonl"]))
     print(f"database: {db} ({stored:,} stored candidates; part {part}, run {run_id})\n")
     print("| what | best s | median s | CPU s (best run) | peak MB |\n|---|---|---|---|---|")
     for label, cmd in rows:
         whole = "whole" in label
-        best, med, cpu = _timed(cmd, max(1, repeat // 4) if whole or "sorts" in label else repeat)
+        best, med, cpu = _timed(cmd, max(1, repeat // 4) if whole else repeat)
         mb = f"{_peak_mb(cmd):.0f}" if whole else ""
         print(f"| {label} | {best:.3f} | {med:.3f} | {cpu:.3f} | {mb} |")
 

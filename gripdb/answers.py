@@ -117,7 +117,9 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         where = [] if include_colliding else [reads.collision_free_only()]
         in_python = []
         # the threshold carries each run's overlap allowances (its contact tolerance)
-        for f, value in _active_filters(registry, reads.overlap_threshold(runs, min_overlap), filters):
+        # (by security over one run, the order's own index is walked: grasp_sql.threshold)
+        indexed = not (resting_pose is None and grasp_sql.walks_lever(order, runs))
+        for f, value in _active_filters(registry, reads.overlap_threshold(runs, min_overlap, indexed), filters):
             clause = f.sql(reads.GraspRow, value)
             if clause is None:
                 in_python.append((f, value))
@@ -155,9 +157,9 @@ def _active_filters(registry, min_overlap, filters: dict | None) -> list:
             for name, value in {"min-overlap": min_overlap, **given}.items()]
 
 
-def _order_by(order: str, basis: dict | None = None) -> list:
+def _order_by(order: str, basis: dict | None = None, run_ids=None) -> list:
     """ORDER BY of each ``order`` (ties: best first): :func:`gripdb.grasp_sql.order_by`."""
-    return [sa.text(grasp_sql.order_by(order, security_factors(basis)))]
+    return [sa.text(grasp_sql.order_by(order, security_factors(basis), run_ids))]
 
 
 class GraspStream:
@@ -244,6 +246,13 @@ class GraspStream:
         """The worst-case security and twist security of rows as SQL orders them
         (:func:`gripdb.grasp_sql.security`: ``k·min(2, L)`` and ``k·L``, not capped), NaN where unknown."""
         sec, twist = np.full(len(cols["id"]), np.nan), np.full(len(cols["id"]), np.nan)
+        if grasp_sql.walks_lever(self._order, self._run_ids()):
+            # one run: SQL orders by the lever itself (the same order as k·min(2, L), then
+            # k·L, but for products that round alike: grasp_sql.order_by)
+            b = next(iter(self._basis.values()), {})
+            if b.get("k") is not None and b["k"] > 0:
+                sec[:] = twist[:] = cols["twist_lever"]
+            return sec, twist
         for rid, b in self._basis.items():
             rows = np.flatnonzero(cols["run"] == rid)
             if "k" in b and len(rows):
@@ -297,7 +306,7 @@ class GraspStream:
                 blocks = [self._best_of_each_run()]
             else:
                 blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._where,
-                                                  _order_by(self._order, self._basis),
+                                                  _order_by(self._order, self._basis, self._run_ids()),
                                                   self._limit, self._chunk)
             for cols in blocks:
                 if len(cols["id"]):

@@ -45,6 +45,9 @@ class OverlapThreshold:
 
     percent: float
     allowances: dict[int, tuple[float, float]] = field(default_factory=dict)
+    #: False: the SQL's bound on ``min_overlap`` is not looked up in an index (a query
+    #: ordered by security over one run walks another: gripdb.grasp_sql.threshold)
+    indexed: bool = True
 
     def __float__(self) -> float:
         return float(self.percent)
@@ -95,8 +98,9 @@ class MinOverlap(Filter):
 
     def sql(self, table, value):
         # the text both read paths use (gripdb.grasp_sql), on the grasps table
-        allowances = value.allowances if isinstance(value, OverlapThreshold) else {}
-        return sa.text(grasp_sql.threshold(float(value), allowances, DEFAULT.overlap_eps))
+        known = isinstance(value, OverlapThreshold)
+        return sa.text(grasp_sql.threshold(float(value), value.allowances if known else {},
+                                           DEFAULT.overlap_eps, indexed=value.indexed if known else True))
 
 
 def _per_group(keys: np.ndarray) -> list[np.ndarray]:

@@ -28,6 +28,10 @@ SELECT_LIST = ", ".join(SELECT_COLUMNS)
 ORDERS = ("best", "pair", "width", "security")
 BEST = "min_overlap DESC, run_id, pair_idx, id"
 
+#: the index a run's grasps are read from by security (:func:`order_by`): (run_id,
+#: twist_lever), walked backwards; migration 0010
+LEVER_INDEX = "ix_grasps_run_lever"
+
 #: the typed NULL of a security no run has (PostgreSQL refuses a bare ``ORDER BY NULL``)
 NULL_FLOAT = "CAST(NULL AS FLOAT)"
 
@@ -54,7 +58,8 @@ def runs_in(run_ids) -> str:
     return f"run_id IN ({ids(run_ids)})" if run_ids else "1 = 0"
 
 
-def threshold(percent: float, allowances: dict[int, tuple[float, float]], eps: float) -> str:
+def threshold(percent: float, allowances: dict[int, tuple[float, float]], eps: float,
+              indexed: bool = True) -> str:
     """Both overlaps reach ``percent`` within their finger's allowance (percentage points)
     of the row's run (``allowances``: run id → (finger A, finger B)); rows of other runs,
     and every row when none is given, with ``eps`` on the lower overlap.
@@ -63,10 +68,17 @@ def threshold(percent: float, allowances: dict[int, tuple[float, float]], eps: f
     (run_id, min_overlap) index in use; each finger's own bound is a ``CASE`` on the run
     (runs with the same allowances share a branch), one expression whatever the number of
     runs: a chain of one ``OR`` per run would pass SQLite's expression depth of 1000.
-    The bounds are computed here, so every database compares with the same floats."""
+    The bounds are computed here, so every database compares with the same floats.
+
+    ``indexed`` False writes that bound ``+min_overlap``: the same test, which SQLite
+    does not look up in an index, so that a query ordered by security walks
+    :data:`LEVER_INDEX` in its order (see :func:`order_by`) instead of reading every row
+    above the threshold and sorting them (0.3 ms against 250 ms for the best 5 of the
+    plate's 231,896; ``python bench/query_speed.py --latency``)."""
     t = float(percent)
+    low_col = "min_overlap" if indexed else "+min_overlap"
     if not allowances:
-        return f"min_overlap >= {num(t - eps)}"
+        return f"{low_col} >= {num(t - eps)}"
     by_allowance: dict[tuple[float, float], list[int]] = {}
     for run, (a, b) in allowances.items():
         by_allowance.setdefault((float(a), float(b)), []).append(run)
@@ -78,7 +90,7 @@ def threshold(percent: float, allowances: dict[int, tuple[float, float]], eps: f
         return f"(CASE {whens} ELSE {num(t - eps)} END)"
 
     # (a run not listed: both overlaps >= t - eps, that is its lower overlap, min_overlap)
-    return (f"(min_overlap >= {num(t - low)} AND overlap_a >= {bound(0)} "
+    return (f"({low_col} >= {num(t - low)} AND overlap_a >= {bound(0)} "
             f"AND overlap_b >= {bound(1)})")
 
 
@@ -100,10 +112,28 @@ def min_security(factors: dict[int, float], value: float) -> str:
     return f"{security(factors)[0]} >= {num(value)}"
 
 
-def order_by(order: str, factors: dict[int, float] | None = None) -> str:
-    """ORDER BY of each of :data:`ORDERS` (ties: best first)."""
+def walks_lever(order: str, run_ids) -> bool:
+    """Whether a query in ``order`` over the runs ``run_ids`` is ordered on
+    :data:`LEVER_INDEX` (by security, one run): its threshold is then written with
+    ``indexed=False`` (:func:`threshold`)."""
+    return order == "security" and len(list(run_ids)) == 1
+
+
+def order_by(order: str, factors: dict[int, float] | None = None, run_ids=None) -> str:
+    """ORDER BY of each of :data:`ORDERS` (ties: best first).
+
+    By security, over one run (``run_ids``) of factor ``k`` > 0: ``k·min(2, L)`` descending,
+    then ``k·L``, is the order of the twist lever ``L`` itself, descending (NULL last), so
+    the ORDER BY is ``twist_lever DESC`` and SQLite reads it from :data:`LEVER_INDEX`
+    (a run without a factor has no security: best first).  Over several runs, the
+    factors differ: the products themselves, by a ``CASE`` on the run."""
     if order == "security":
-        sec, twist = security(factors or {})
+        factors = factors or {}
+        if run_ids is not None and walks_lever(order, run_ids):
+            (rid,) = list(run_ids)
+            k = factors.get(int(rid))
+            return f"twist_lever DESC NULLS LAST, {BEST}" if k is not None and k > 0 else BEST
+        sec, twist = security(factors)
         return f"{sec} DESC NULLS LAST, {twist} DESC NULLS LAST, {BEST}"
     if order == "width":
         return f"width, {BEST}"

@@ -165,8 +165,9 @@ def _answer(con, part, gripper, min_overlap, limit, order, include_colliding, ru
 
     runs = lookup.answering_runs(ex, part, gripper, run_id=run, distance=distance, rotations=rotations)
     lookup.check_floor(runs, min_overlap, DEFAULT.overlap_eps)
+    # (by security over one run, the order's own index is walked: grasp_sql.threshold)
     where = [grasp_sql.threshold(min_overlap, {a.run.id: lookup.run_allowances(a) for a in runs},
-                                 DEFAULT.overlap_eps)]
+                                 DEFAULT.overlap_eps, indexed=not grasp_sql.walks_lever(order, runs))]
     if not include_colliding:
         where.append(grasp_sql.COLLISION_FREE)
     bare = lookup.runs_without_patches(ex, [a.run.id for a in runs])
@@ -184,7 +185,8 @@ def _answer(con, part, gripper, min_overlap, limit, order, include_colliding, ru
         rows.sort(key=lambda r: (-r[9], r[1], r[2], r[0]))
         rows = rows[:n]
     else:
-        rows = _rows(ex, [a.run.id for a in runs], where, grasp_sql.order_by(order, factors), n)
+        run_ids = [a.run.id for a in runs]
+        rows = _rows(ex, run_ids, where, grasp_sql.order_by(order, factors, run_ids), n)
     if limit is None and len(rows) > QUICK_MAX:
         return None
     wanted: dict[int, set[int]] = {}  # run → the pairs its rows are on

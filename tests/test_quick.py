@@ -240,3 +240,32 @@ def test_a_foreign_or_old_database_is_refused_in_one_line(tmp_path):
         con.execute("INSERT INTO alembic_version VALUES ('0008')")
     res = CliRunner().invoke(cli, ["--db", str(old), "query", "--limit", "3"])
     assert res.exit_code != 0 and "older than this gripdb" in res.stderr
+
+
+@pytest.mark.parametrize("min_overlap", [50.0, 90.0, 100.0])
+def test_one_runs_security_order_walks_its_index_in_the_products_order(catalogue, min_overlap):
+    """By security over one run, SQLite reads (run_id, twist_lever) backwards, no sort of
+    the run's rows; the ids come in the order of k·min(2, L), then k·L, then best first,
+    computed here in Python from the stored levers (ties of the products aside: the lever
+    itself breaks them)."""
+    import sqlite3
+
+    from gripdb import grasp_sql
+
+    con = sqlite3.connect(f"file:{catalogue}?mode=ro", uri=True)
+    rid, k = 1, 0.37
+    where = grasp_sql.threshold(min_overlap, {}, 1e-6, indexed=False)
+    sql = (f"SELECT id FROM grasps WHERE run_id = {rid} AND {where} "
+           f"ORDER BY {grasp_sql.order_by('security', {rid: k}, [rid])} LIMIT 5")
+    plan = " ".join(row[3] for row in con.execute("EXPLAIN QUERY PLAN " + sql))
+    assert grasp_sql.LEVER_INDEX in plan and "RIGHT PART" in plan, plan
+    rows = con.execute(f"SELECT id, twist_lever, min_overlap, pair_idx FROM grasps WHERE run_id = {rid} "
+                       f"AND min_overlap >= {min_overlap - 1e-6}").fetchall()
+    assert rows and all(r[1] is not None for r in rows)
+    want = sorted(rows, key=lambda r: (-k * min(2.0, r[1]), -k * r[1], -r[1], -r[2], r[3], r[0]))
+    got = [i for (i,) in con.execute(sql.replace(" LIMIT 5", ""))]
+    assert got == [r[0] for r in want]
+    assert [i for (i,) in con.execute(sql)] == got[:5]
+    # a run without a factor (no security): best first
+    assert grasp_sql.order_by("security", {}, [rid]) == grasp_sql.BEST
+    con.close()

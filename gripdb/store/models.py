@@ -241,3 +241,7 @@ class GraspRow(Base):
 
 #: a query's best-first order as it is (ORDER BY ... LIMIT reads only the rows it returns)
 Index("ix_grasps_run_best", GraspRow.run_id, GraspRow.min_overlap.desc(), GraspRow.pair_idx, GraspRow.id)
+#: a run's grasps by twist lever, which is their order by security (walked backwards: the
+#: largest first, NULL last; gripdb.grasp_sql.order_by): ORDER BY ... LIMIT reads only the
+#: rows it returns (migration 0010)
+Index("ix_grasps_run_lever", GraspRow.run_id, GraspRow.twist_lever)

@@ -21,7 +21,7 @@ from ..errors import StoreError
 #: the alembic revision of gripdb's models (``tests/test_store.py`` holds it to the newest
 #: migration): a read compares the database's ``alembic_version`` with it in one select,
 #: without loading alembic
-SCHEMA_REVISION = "0009"
+SCHEMA_REVISION = "0010"
 
 DEFAULT_PATH = "gripdb.sqlite"
 

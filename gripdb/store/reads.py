@@ -105,9 +105,10 @@ def run_allowances(a: Answering) -> tuple[float, float]:
     return lookup.run_allowances(a)
 
 
-def overlap_threshold(runs: list[Answering], min_overlap: float) -> OverlapThreshold:
-    """The ``min-overlap`` filter's value for ``runs``: the threshold and their allowances."""
-    return OverlapThreshold(float(min_overlap), {a.run.id: run_allowances(a) for a in runs})
+def overlap_threshold(runs: list[Answering], min_overlap: float, indexed: bool = True) -> OverlapThreshold:
+    """The ``min-overlap`` filter's value for ``runs``: the threshold and their allowances
+    (``indexed``: see :func:`gripdb.grasp_sql.threshold`)."""
+    return OverlapThreshold(float(min_overlap), {a.run.id: run_allowances(a) for a in runs}, indexed)
 
 
 def min_overlap_clause(runs: list[Answering], min_overlap: float):
