@@ -447,12 +447,12 @@ def test_mass_and_poses_beside_the_analysis_are_the_serial_ones(tmp_path, opened
     if opened:
         mesh.update_faces(np.arange(len(mesh.faces)) != 0)
     path = write_mesh(mesh, tmp_path / "part.stl")
-    got = {}
+    got, started = {}, []
+    real = api.threading.Thread.start
+    monkeypatch.setattr(api.threading.Thread, "start", lambda t: (started.append(t.name), real(t)))
     for threaded in (True, False):
         monkeypatch.setattr(api._MassAndPoses, "THREAD_MIN", 0 if threaded else 10**12)
-        started = []
-        real = api.threading.Thread.start
-        monkeypatch.setattr(api.threading.Thread, "start", lambda t: (started.append(t.name), real(t)))
+        started.clear()
         store = open_store(f"sqlite:///{tmp_path / f'{threaded}.sqlite'}")
         rep = api.ingest(store, path, "jaw-20x30")
         assert ("gripdb-mass" in started) == threaded

@@ -14,14 +14,55 @@ from gripdb.store.db import head_revision
 from gripdb.store.models import Base, GraspRow, RunRow
 
 
-def test_migrating_an_empty_database_gives_the_models_schema(store):
+def _sqlite_schema(path) -> dict:
+    """Each table's columns (by name: a migration appends its columns), foreign keys and
+    indexes (with their columns), as SQLite reports them."""
+    con = sqlite3.connect(path)
+    out = {}
+    for (t,) in con.execute("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name"):
+        cols = sorted(r[1:] for r in con.execute(f"PRAGMA table_xinfo('{t}')"))
+        fks = sorted(r[2:] for r in con.execute(f"PRAGMA foreign_key_list('{t}')"))
+        idx = sorted((r[1], r[2], r[3], tuple(x[2:] for x in con.execute(f"PRAGMA index_xinfo('{r[1]}')")))
+                     for r in con.execute(f"PRAGMA index_list('{t}')"))
+        out[t] = (cols, fks, idx)
+    con.close()
+    return out
+
+
+def test_migrating_an_empty_database_gives_the_models_schema(tmp_path):
+    """A new SQLite file is made from the models and stamped (no alembic loaded); the
+    migrations run from nothing give the same tables, columns, keys and indexes, and
+    both are the models' (alembic's comparison)."""
+    import subprocess
+    import sys
+
+    from alembic import command
     from alembic.autogenerate import compare_metadata
     from alembic.runtime.migration import MigrationContext
 
-    with store.engine.connect() as conn:
-        ctx = MigrationContext.configure(conn, opts={"render_as_batch": True})
-        assert compare_metadata(ctx, Base.metadata) == []
-        assert ctx.get_current_revision() == head_revision()
+    from gripdb.store.db import alembic_config
+
+    made = tmp_path / "made.sqlite"
+    code = ("import sys; from gripdb.store import open_store; open_store(sys.argv[1]).dispose(); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'alembic'))")
+    out = subprocess.run([sys.executable, "-c", code, f"sqlite:///{made}"], check=True,
+                         capture_output=True, text=True).stdout
+    assert out.strip() == "[]"
+    migrated = tmp_path / "migrated.sqlite"
+    engine = sa.create_engine(f"sqlite:///{migrated}")
+    cfg = alembic_config()
+    with engine.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.upgrade(cfg, "head")
+    engine.dispose()
+    assert _sqlite_schema(made) == _sqlite_schema(migrated)
+    for path in (made, migrated):
+        store = open_store(f"sqlite:///{path}")
+        with store.engine.connect() as conn:
+            ctx = MigrationContext.configure(conn, opts={"render_as_batch": True})
+            assert compare_metadata(ctx, Base.metadata) == []
+            assert ctx.get_current_revision() == head_revision()
+        store.dispose()
 
 
 def test_a_database_newer_than_the_code_is_refused(tmp_path):

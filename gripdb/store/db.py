@@ -80,6 +80,35 @@ def _empty_engine() -> sa.Engine:
     return engine
 
 
+#: alembic's own table, as ``alembic stamp`` creates it
+_ALEMBIC_VERSION = ("CREATE TABLE alembic_version (version_num VARCHAR(32) NOT NULL, "
+                    "CONSTRAINT alembic_version_pkc PRIMARY KEY (version_num))")
+
+
+def _created(write_engine: sa.Engine, where: str) -> bool:
+    """Give a SQLite file with nothing in it the newest schema: the models' tables
+    (``create_all``) and alembic's revision row, in one ``BEGIN IMMEDIATE`` transaction.
+    This is alembic's own recipe for a new database ("create_all, then stamp head"),
+    written out so that a first ingest loads no alembic (0.5 s of imports) and runs no
+    chain of migrations (0.7 s): the migrations' data steps have no rows to change in an
+    empty file, and tests/test_database.py checks that the two schemas are the same.
+    False when the file holds anything (another writer got there first, or it is not
+    empty): alembic takes over."""
+    from .models import Base
+
+    try:
+        with write_engine.begin() as conn:
+            if conn.exec_driver_sql("SELECT count(*) FROM sqlite_master").scalar():
+                return False
+            Base.metadata.create_all(conn)
+            conn.exec_driver_sql(_ALEMBIC_VERSION)
+            conn.exec_driver_sql("INSERT INTO alembic_version (version_num) VALUES (?)", (SCHEMA_REVISION,))
+    except sa.exc.DatabaseError as exc:
+        write_engine.dispose()
+        raise operational_error(exc, where) from exc
+    return True
+
+
 @dataclass
 class Store:
     url: str | URL
@@ -175,6 +204,8 @@ def open_store(url: str | URL | None = None, migrate: bool = True, *, readonly: 
         write_engine = engine if readonly else _sqlite_engine(path, immediate=True)
         if readonly or known:
             return Store(url=url, engine=engine, write_engine=write_engine, readonly=readonly)
+        if migrate and _created(write_engine, where):
+            return Store(url=url, engine=engine, write_engine=write_engine)
     else:
         args = {"options": "-c default_transaction_read_only=on"} if readonly else {}
         try:
