@@ -375,6 +375,38 @@ def test_a_database_left_with_a_wal_is_checked_first(seeded, monkeypatch):
     assert calls == [True]
 
 
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the -shm lock is read on Linux only")
+def test_a_wal_another_process_has_open_is_not_a_crash(seeded):
+    """While another process has the database open (a writer mid-ingest), its WAL has
+    frames: a read does not take that for an unclean close (no quick_check of the whole
+    file on every query); the same WAL left by a process that died is checked."""
+    import subprocess
+
+    from gripdb.store import probe
+
+    holder = ("import sqlite3, sys, time; c = sqlite3.connect(sys.argv[1]); "
+              "c.execute('PRAGMA journal_mode=WAL'); c.execute('PRAGMA wal_autocheckpoint=0'); "
+              "c.execute('UPDATE runs SET seconds = seconds + 1'); c.commit(); "
+              "print('open', flush=True); sys.stdin.read()")
+    p = subprocess.Popen([sys.executable, "-c", holder, str(seeded)], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "open"
+        assert Path(f"{seeded}-wal").stat().st_size > 0
+        assert probe.wal_in_use(str(seeded))
+        assert not probe._needs_check(str(seeded), True)
+        assert probe._needs_check(str(seeded), False)  # (a write checks anyway)
+    finally:
+        p.stdin.close()
+        p.wait()
+        p.stdout.close()
+    killer = holder.replace("print('open', flush=True); sys.stdin.read()", "import os; os._exit(0)")
+    subprocess.run([sys.executable, "-c", killer, str(seeded)], check=True)
+    assert Path(f"{seeded}-wal").stat().st_size > 0
+    assert not probe.wal_in_use(str(seeded))
+    assert probe._needs_check(str(seeded), True)
+
 @pytest.mark.parametrize("kind", ["folder", "fifo", "unreadable", "dangling"])
 def test_a_db_that_is_not_a_file_is_one_line(tmp_path, kind):
     db = tmp_path / "x.sqlite"

@@ -159,17 +159,47 @@ def _check_sqlite_file(path: str) -> bool:
 
 def _needs_check(path: str, readonly: bool = True) -> bool:
     """Run ``PRAGMA quick_check`` on this open?  Always when the file was not closed
-    cleanly (a WAL with frames or a rollback journal is left behind by a process that
-    ended inside a write, or by one still writing); and on every open for writing unless
-    ``GRIPDB_QUICK_CHECK=unclean`` (about 6 ms per MB: 0.33 s on a 54 MB database, whose
-    ingests take seconds), so a write never goes on into a corrupt file."""
+    cleanly (a WAL with frames or a rollback journal left behind by a process that ended
+    inside a write; a WAL that another process has open is a live one, not that); and on
+    every open for writing unless ``GRIPDB_QUICK_CHECK=unclean`` (about 6 ms per MB: 0.33 s
+    on a 54 MB database, whose ingests take seconds), so a write never goes on into a
+    corrupt file."""
     for ext in ("-wal", "-journal"):
         try:
-            if os.path.getsize(path + ext) > 0:
+            if os.path.getsize(path + ext) > 0 and not (ext == "-wal" and wal_in_use(path)):
                 return True
         except OSError:
             pass
     return not readonly and os.environ.get("GRIPDB_QUICK_CHECK", "write") != "unclean"
+
+
+def wal_in_use(path: str) -> bool:
+    """Whether another process has the WAL database ``path`` open: each connection holds a
+    shared lock on the DMS byte (offset 128) of the ``-shm`` file for as long as it is open
+    (https://www.sqlite.org/walformat.html, "the DMS lock"), which ``F_GETLK`` sees.  A
+    reader would otherwise take a writer's live WAL for a crash's and check the whole
+    file on every query (seconds on a catalogue's gigabyte).  Linux only (the ``flock``
+    layout below is Linux's); elsewhere, and when the ``-shm`` file cannot be read: False,
+    and the file is checked.  The locks of this process's own connections are not seen."""
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    import fcntl
+    import struct
+
+    try:
+        fd = os.open(path + "-shm", os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
+        return False
+    try:
+        layout = "hhqqi"  # struct flock: l_type, l_whence, l_start, l_len, l_pid
+        got = fcntl.fcntl(fd, fcntl.F_GETLK, struct.pack(layout, fcntl.F_WRLCK, os.SEEK_SET, 128, 1, 0))
+        return struct.unpack(layout, got)[0] != fcntl.F_UNLCK
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
 
 
 def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str | None]:
