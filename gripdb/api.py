@@ -434,6 +434,8 @@ class _Computed:
     t_done: float = 0.0
     #: the part's mass properties, stored form (gripdb.security.MassProperties.as_dict)
     mass: dict | None = None
+    #: the part's stored mesh (gripdb.store.repo.mesh_blob), made for a part not stored yet
+    blob: bytes | None = None
 
 
 def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: float,
@@ -470,6 +472,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     grip = prep.gripper
     with store.read() as s:
         prow = repo.find_part(s, part.content_hash, part.units)
+        new_part = prow is None
         arow = prow and repo.find_analysis(s, prow.id, plan.analysis)
         if arow:
             geom = repo.load_geometry(s, arow, prow)
@@ -479,9 +482,10 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             if grip.body is not None:
                 shared = repo.shared_overlaps(s, arow.id, grip, plan.run, prep.backend.name)
                 shared = shared and repo.run_candidates(s, shared)
-    # the mass properties and (for a new analysis, or one stored before gripdb kept
-    # resting poses) the resting poses need only the mesh: on a thread beside the analysis
-    side = _MassAndPoses(part, poses is None)
+    # the mass properties, (for a new analysis, or one stored before gripdb kept resting
+    # poses) the resting poses and (for a new part) its compressed mesh need only the
+    # mesh: on a thread beside the analysis
+    side = _MassAndPoses(part, poses is None, blob=new_part)
     if geom is None:  # the placement limit is checked before the contours are made
         with side.beside():
             geom = analyse_part(part, prep.registry, plan.analysis,
@@ -518,7 +522,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
             f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
     return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter(),
-                     mass={"closed": False} if mass is None else mass.as_dict())
+                     mass={"closed": False} if mass is None else mass.as_dict(), blob=side.blob)
 
 
 def part_contact_tol(part: Part) -> float:
@@ -558,18 +562,20 @@ class _Repoint:
 
 
 class _MassAndPoses:
-    """A part's mass properties and, if ``poses``, its resting poses, computed on a
-    thread of their own while :meth:`beside` is entered (a large part's analysis: numpy
-    lets the GIL go in its loops, so the two share the machine's cores), else when
-    :meth:`result` is asked for.  The poses use the mass's centre of mass; what they had
-    to assume is a note (no ``warnings.catch_warnings``: it is process-wide state)."""
+    """A part's mass properties, if ``poses`` its resting poses and if ``blob`` its
+    stored mesh (compressed), computed on a thread of their own while :meth:`beside` is
+    entered (a large part's analysis: numpy and zlib let the GIL go in their loops, so
+    the two share the machine's cores), else when :meth:`result` is asked for.  The poses
+    use the mass's centre of mass; what they had to assume is a note (no
+    ``warnings.catch_warnings``: it is process-wide state)."""
 
     #: triangles below which a thread costs more than it saves
     THREAD_MIN = 100_000
 
-    def __init__(self, part: Part, poses: bool):
-        self.part, self.want_poses = part, poses
+    def __init__(self, part: Part, poses: bool, blob: bool = False):
+        self.part, self.want_poses, self.want_blob = part, poses, blob
         self.mass, self.poses, self.notes = None, [], []
+        self.blob: bytes | None = None
         self._done = False
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
@@ -577,6 +583,8 @@ class _MassAndPoses:
     def _run(self) -> None:
         try:
             part = self.part
+            if self.want_blob:
+                self.blob = repo.mesh_blob(part)
             self.mass = mass_properties(part.vertices, part.faces, part.closed)
             if self.want_poses:
                 try:
@@ -653,7 +661,7 @@ def _write_run(store: Store, prep: _Prepared, c: _Computed, t0: float) -> Ingest
         prow = repo.find_part(s, c.part.content_hash, c.part.units)
         new = prow is None
         if new:
-            prow = repo.add_part(s, c.part, c.mass)
+            prow = repo.add_part(s, c.part, c.mass, c.blob)
         if prow.mass is None:  # a part stored before gripdb computed mass properties
             prow.mass = c.mass
         _set_material(prow, plan, rep)

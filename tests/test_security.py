@@ -436,8 +436,8 @@ def test_mass_properties_in_blocks_are_trimeshs(sample):
 
 @pytest.mark.parametrize("opened", [False, True])
 def test_mass_and_poses_beside_the_analysis_are_the_serial_ones(tmp_path, opened, monkeypatch):
-    """A large part's mass and resting poses run on a thread beside its analysis: the
-    same stored mass, poses and warnings as computed after it, for a closed part and for
+    """A large part's mass, resting poses and compressed mesh are made on a thread beside
+    its analysis: the same stored mass, poses, mesh and warnings as made after it, for a closed part and for
     an open one (whose poses note the hull's centroid, without the warnings module)."""
     import sqlalchemy as sa
 
@@ -458,10 +458,12 @@ def test_mass_and_poses_beside_the_analysis_are_the_serial_ones(tmp_path, opened
         assert ("gripdb-mass" in started) == threaded
         with store.read() as s:
             masses = [m for (m,) in s.execute(sa.select(models.PartRow.mass))]
-        got[threaded] = (rep.warnings, api.poses(store, "part"), masses)
+            blobs = [b for (b,) in s.execute(sa.select(models.PartRow.mesh))]
+        got[threaded] = (rep.warnings, api.poses(store, "part"), masses, blobs)
         store.dispose()
     assert got[True] == got[False]
-    warnings, poses, masses = got[True]
+    warnings, poses, masses, blobs = got[True]
+    assert len(blobs) == 1 and len(blobs[0]) > 1000
     assert poses and all(p["probability"] > 0 for p in poses)
     if opened:
         assert any("convex hull" in w for w in warnings) and masses == [{"closed": False}]

@@ -36,7 +36,7 @@ from .models import (
 )
 
 
-def _mesh_blob(part: Part) -> bytes:
+def mesh_blob(part: Part) -> bytes:
     """The cleaned mesh as an ``.npz`` (what :func:`mesh_from_blob` and ``np.load`` read).
     Written by hand rather than with ``np.savez_compressed``, which offers no compression
     level: its default level took 2 s for a 2M-triangle part, level 1 takes 0.4 s for a
@@ -58,9 +58,10 @@ def find_part(s: Session, content_hash: str, units: str) -> PartRow | None:
     return s.scalar(sa.select(PartRow).where(PartRow.content_hash == content_hash, PartRow.units == units))
 
 
-def add_part(s: Session, part: Part, mass: dict | None = None) -> PartRow:
+def add_part(s: Session, part: Part, mass: dict | None = None, blob: bytes | None = None) -> PartRow:
     """A new part version; ``mass`` its mass properties' stored form
-    (:meth:`gripdb.security.MassProperties.as_dict`, ``{"closed": False}`` when open)."""
+    (:meth:`gripdb.security.MassProperties.as_dict`, ``{"closed": False}`` when open);
+    ``blob`` its :func:`mesh_blob`, if made already."""
     row = PartRow(
         content_hash=part.content_hash,
         units=part.units,
@@ -68,7 +69,7 @@ def add_part(s: Session, part: Part, mass: dict | None = None) -> PartRow:
         source_path=part.path,
         triangle_count=len(part.faces),
         bounds=part.bounds.tolist(),
-        mesh=_mesh_blob(part),
+        mesh=mesh_blob(part) if blob is None else blob,
         mass=mass,
     )
     s.add(row)
