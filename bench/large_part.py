@@ -4,13 +4,21 @@
     python bench/large_part.py --triangles 500000 --keep /tmp/plate.stl
     python bench/large_part.py --profile          # also the top of cProfile's table
     python bench/large_part.py --stages           # also each stage's wall, CPU and peak RSS
+    python bench/large_part.py --keep /tmp/plate2m.stl --against ../old-checkout --rounds 3
 
 Makes a plate with holes (manifold3d), subdivides it (trimesh) until it has at least
 ``--triangles`` triangles, writes it as a binary STL in a temporary folder, then ingests
 it with ``jaw-20x30`` into a fresh SQLite database in a *child* process and prints that
 child's wall time, CPU time (user + system: the steadier figure on a shared machine) and
-peak resident memory (``ru_maxrss``).  The mesh is never written
+peak resident memory (``ru_maxrss``), and the CPU time the machine's hypervisor gave to
+others meanwhile ("steal", from /proc/stat: on a shared virtual machine, wall seconds
+with steal in them are not this code's).  The mesh is never written
 into the repository.  Machine-dependent: run on an idle machine.
+
+``--against DIR`` runs the same ingest with the gripdb of another checkout (``DIR`` on
+``PYTHONPATH``; its compiled kernels built or copied in) in alternation with this one,
+``--rounds`` times each, and prints the ratio of the medians: the figure that travels
+between machines.
 """
 
 from __future__ import annotations
@@ -59,7 +67,10 @@ _STAGES = (
     ("gripdb.faces:PlaneClusterer", "cluster", "cluster faces", True),
     ("gripdb.pipeline", "group_surfaces", "group surfaces", True),
     ("gripdb.pipeline", "regions_for", "contours", False),
-    ("gripdb.api", "stable_poses", "resting poses", True),
+    # (on a thread beside the analysis for a large part: no peak of their own)
+    ("gripdb.api", "mass_properties", "mass properties", False),
+    ("gripdb.api", "stable_poses", "resting poses", False),
+    ("gripdb.store.repo", "mesh_blob", "compress the mesh", False),
     ("gripdb.api", "compute_grasps", "grasps", True),
     ("gripdb.api", "_write", "write", True),
 )
@@ -133,6 +144,52 @@ def _child(path: str, db: str, profile: bool, stages: bool = False) -> None:
                       "stages": timed}))
 
 
+def _steal() -> float:
+    """CPU seconds stolen from this machine so far (all CPUs; /proc/stat), NaN elsewhere."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def _ingest(path: str, db: str, flags: list[str], checkout: str | None = None) -> tuple[dict, float, float]:
+    """One child ingest into a new database ``db``: (its JSON line, wall s, steal s);
+    ``checkout``: another gripdb checkout to import instead of this one."""
+    env = dict(os.environ)
+    if checkout:
+        env["PYTHONPATH"] = os.path.abspath(checkout) + os.pathsep + env.get("PYTHONPATH", "")
+    for suffix in ("", "-wal", "-shm"):
+        if os.path.exists(db + suffix):
+            os.unlink(db + suffix)
+    s0, t0 = _steal(), time.perf_counter()
+    out = subprocess.run([sys.executable, __file__, "--child", path, db, *flags],
+                         check=True, capture_output=True, text=True, env=env)
+    wall, steal = time.perf_counter() - t0, _steal() - s0
+    if "--profile" in flags:
+        sys.stderr.write(out.stderr)
+    return json.loads(out.stdout.strip().splitlines()[-1]), wall, steal
+
+
+def _against(path: str, tmp: str, other: str, rounds: int) -> None:
+    """This checkout and ``other`` in alternation, ``rounds`` each; one line per run and
+    the ratios of the medians."""
+    import statistics
+
+    runs: dict[str, list[tuple[float, float, float]]] = {"this": [], "other": []}
+    for _ in range(rounds):
+        for which, checkout in (("other", other), ("this", None)):
+            got, wall, steal = _ingest(path, os.path.join(tmp, f"{which}.sqlite"), [], checkout)
+            runs[which].append((wall, got["cpu_seconds"], got["peak_mb"]))
+            print(f"{which:5s} process {wall:6.1f} s wall, {got['cpu_seconds']:6.1f} s CPU, "
+                  f"peak {got['peak_mb']:5.0f} MB, steal {steal:5.1f} s; stored {got['stored']:,}", flush=True)
+    med = {k: [statistics.median(r[i] for r in v) for i in range(3)] for k, v in runs.items()}
+    print(f"median: this {med['this'][0]:.1f} s wall / {med['this'][1]:.1f} s CPU / {med['this'][2]:.0f} MB, "
+          f"other {med['other'][0]:.1f} / {med['other'][1]:.1f} / {med['other'][2]:.0f}; this/other: "
+          f"wall {med['this'][0] / med['other'][0]:.2f}x, CPU {med['this'][1] / med['other'][1]:.2f}x")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--triangles", type=int, default=2_000_000)
@@ -140,6 +197,9 @@ def main(argv=None) -> None:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--stages", action="store_true",
                     help="also each stage's wall, CPU and peak RSS (the peak since the stage began)")
+    ap.add_argument("--against", default=None, metavar="DIR",
+                    help="also ingest with the gripdb of the checkout DIR, alternated, and print the ratio")
+    ap.add_argument("--rounds", type=int, default=3, help="with --against: runs of each")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -151,17 +211,14 @@ def main(argv=None) -> None:
             n = make_plate(args.triangles, path)
         else:
             n = (os.path.getsize(path) - 84) // 50
-        t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, __file__, "--child", path, os.path.join(tmp, "db.sqlite"),
-                              *(["--profile"] if args.profile else []),
-                              *(["--stages"] if args.stages else [])],
-                             check=True, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
-        if args.profile:
-            sys.stderr.write(out.stderr)
-        got = json.loads(out.stdout.strip().splitlines()[-1])
+        if args.against:
+            _against(path, tmp, args.against, max(1, args.rounds))
+            return
+        got, wall, steal = _ingest(path, os.path.join(tmp, "db.sqlite"),
+                                   [*(["--profile"] if args.profile else []),
+                                    *(["--stages"] if args.stages else [])])
         print(f"triangles {n:,}: ingest {got['seconds']:.1f} s (process {wall:.1f} s incl. start, "
-              f"{got['cpu_seconds']:.1f} s of CPU), "
+              f"{got['cpu_seconds']:.1f} s of CPU, {steal:.1f} s stolen), "
               f"peak RSS {got['peak_mb']:.0f} MB; faces {got['faces']}, pairs {got['pairs']}, "
               f"potential {got['potential']:,}, stored {got['stored']:,}")
         if got["stages"]:

@@ -67,3 +67,22 @@ def test_bench_ingest_reports_each_whole_ingest_in_its_own_process(tmp_path):
         assert (w["potential"], w["stored"]) == (here.potential, here.stored)
         assert 20 < w["peak RSS MB"] < 4096 and w["seconds"] > 0
     store.dispose()
+
+
+def test_the_large_part_bench_against_another_checkout(tmp_path):
+    """bench/large_part.py --against: both checkouts' runs, alternated, and the ratio of
+    their medians (here this checkout against itself, on a small plate)."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    mesh = tmp_path / "plate.stl"
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "large_part.py"), "--triangles", "3000",
+                          "--keep", str(mesh), "--against", str(ROOT), "--rounds", "1"],
+                         check=True, capture_output=True, text=True, timeout=600).stdout
+    lines = out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == ["other", "this", "median:"], out
+    stored = {ln.split("stored ")[1] for ln in lines[:2]}
+    assert len(stored) == 1 and stored != {"0"}  # the same ingest, both times
+    assert "this/other: wall" in lines[2] and "x, CPU" in lines[2]
