@@ -407,6 +407,29 @@ def test_a_wal_another_process_has_open_is_not_a_crash(seeded):
     assert not probe.wal_in_use(str(seeded))
     assert probe._needs_check(str(seeded), True)
 
+
+def test_asking_whether_a_wal_is_in_use_keeps_this_processs_locks(seeded):
+    """The probe reads the kernel's lock table and opens no file of the database: closing
+    a descriptor of the -shm file would drop this process's own connections' locks, and
+    another process could then write through a transaction held open here."""
+    from gripdb.store import probe
+
+    con = sqlite3.connect(seeded, isolation_level=None, timeout=0)
+    try:
+        con.execute("PRAGMA journal_mode=WAL")
+        con.execute("BEGIN IMMEDIATE")
+        con.execute("UPDATE runs SET seconds = seconds + 1")
+        assert not probe.wal_in_use(str(seeded))  # (this process's own locks do not count)
+        probe._needs_check(str(seeded), True)
+        other = subprocess.run(
+            [sys.executable, "-c", "import sqlite3, sys; c = sqlite3.connect(sys.argv[1], timeout=0, "
+             "isolation_level=None); c.execute('BEGIN IMMEDIATE')", str(seeded)],
+            capture_output=True, text=True)
+        assert other.returncode != 0 and "locked" in other.stderr, other.stderr
+        con.execute("COMMIT")
+    finally:
+        con.close()
+
 @pytest.mark.parametrize("kind", ["folder", "fifo", "unreadable", "dangling"])
 def test_a_db_that_is_not_a_file_is_one_line(tmp_path, kind):
     db = tmp_path / "x.sqlite"

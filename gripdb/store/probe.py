@@ -160,7 +160,9 @@ def _check_sqlite_file(path: str) -> bool:
 def _needs_check(path: str, readonly: bool = True) -> bool:
     """Run ``PRAGMA quick_check`` on this open?  Always when the file was not closed
     cleanly (a WAL with frames or a rollback journal left behind by a process that ended
-    inside a write; a WAL that another process has open is a live one, not that); and on
+    inside a write; a WAL that another process has open is a live one, not that, so a
+    dead writer's WAL is not checked while another process still has the file open: the
+    first to open it after the crash was checked, if it was gripdb); and on
     every open for writing unless ``GRIPDB_QUICK_CHECK=unclean`` (about 6 ms per MB: 0.33 s
     on a 54 MB database, whose ingests take seconds), so a write never goes on into a
     corrupt file."""
@@ -176,30 +178,36 @@ def _needs_check(path: str, readonly: bool = True) -> bool:
 def wal_in_use(path: str) -> bool:
     """Whether another process has the WAL database ``path`` open: each connection holds a
     shared lock on the DMS byte (offset 128) of the ``-shm`` file for as long as it is open
-    (https://www.sqlite.org/walformat.html, "the DMS lock"), which ``F_GETLK`` sees.  A
-    reader would otherwise take a writer's live WAL for a crash's and check the whole
-    file on every query (seconds on a catalogue's gigabyte).  Linux only (the ``flock``
-    layout below is Linux's); elsewhere, and when the ``-shm`` file cannot be read: False,
-    and the file is checked.  The locks of this process's own connections are not seen."""
-    import sys
+    (https://www.sqlite.org/walformat.html, "the DMS lock").  A reader would otherwise take
+    a writer's live WAL for a crash's and check the whole file on every query (seconds on
+    a catalogue's gigabyte).
 
-    if not sys.platform.startswith("linux"):
-        return False
-    import fcntl
-    import struct
-
+    Read from the kernel's table of locks (``/proc/locks``), never by opening the ``-shm``
+    file: closing any descriptor of a file drops every POSIX lock this process holds on it,
+    its own SQLite connections' included (SQLite's "How To Corrupt", 2.2).  Locks of this
+    process are not counted.  Linux only; elsewhere, and when the table cannot be read:
+    False, and the file is checked."""
     try:
-        fd = os.open(path + "-shm", os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        st = os.stat(path + "-shm")
+        with open("/proc/locks", encoding="ascii", errors="replace") as fh:
+            table = fh.read()
     except OSError:
         return False
-    try:
-        layout = "hhqqi"  # struct flock: l_type, l_whence, l_start, l_len, l_pid
-        got = fcntl.fcntl(fd, fcntl.F_GETLK, struct.pack(layout, fcntl.F_WRLCK, os.SEEK_SET, 128, 1, 0))
-        return struct.unpack(layout, got)[0] != fcntl.F_UNLCK
-    except OSError:
-        return False
-    finally:
-        os.close(fd)
+    me = str(os.getpid())
+    dev = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    for line in table.splitlines():
+        # "N: POSIX ADVISORY READ PID MAJ:MIN:INODE START END" ("->" marks a blocked
+        # request, not a held lock)
+        f = line.split()
+        if len(f) < 8 or f[1] != "POSIX" or f[5] != dev or f[4] == me:
+            continue
+        try:
+            start, end = int(f[6]), (float("inf") if f[7] == "EOF" else int(f[7]))
+        except ValueError:
+            continue
+        if start <= 128 <= end:
+            return True
+    return False
 
 
 def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str | None]:
