@@ -116,22 +116,34 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         # rows read, through the (run_id, min_overlap) index; the others run on the rows
         where = [] if include_colliding else [reads.collision_free_only()]
         in_python = []
+        threshold_at = None  # where the threshold's clause is in ``where``
         # the threshold carries each run's overlap allowances (its contact tolerance)
-        # (by security over one run, the order's own index is walked: grasp_sql.threshold)
-        indexed = not (resting_pose is None and grasp_sql.walks_lever(order, runs))
-        for f, value in _active_filters(registry, reads.overlap_threshold(runs, min_overlap, indexed), filters):
+        for f, value in _active_filters(registry, reads.overlap_threshold(runs, min_overlap), filters):
             clause = f.sql(reads.GraspRow, value)
             if clause is None:
                 in_python.append((f, value))
             else:
+                if getattr(f, "name", None) == "min-overlap":
+                    threshold_at = len(where)
                 where.append(clause)
         bare = reads.runs_without_patches(s, [a.run.id for a in runs])
         basis = {a.run.id: run_basis(a.part, a.gripper, accel, resting_pose, *grip, no_patches=a.run.id in bare)
                  for a in runs}
         if min_security is not None and resting_pose is None:
             where.append(sa.text(grasp_sql.min_security(security_factors(basis), min_security)))
+        # by security over one run, a small limit is read by walking the order's own index:
+        # the select's threshold not looked up in the best-first one (the COUNT keeps it)
+        select_where = where
+        if (threshold_at is not None and not in_python and resting_pose is None
+                and s.get_bind().dialect.name == "sqlite"
+                and grasp_sql.walks_lever(order, [a.run.id for a in runs], security_factors(basis), limit)):
+            from .filters import MinOverlap
+
+            select_where = list(where)
+            select_where[threshold_at] = MinOverlap().sql(
+                reads.GraspRow, reads.overlap_threshold(runs, min_overlap, indexed=False))
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
-                             resting_pose, approach_cone, basis, min_security)
+                             resting_pose, approach_cone, basis, min_security, select_where)
         if in_python or resting_pose is not None:
             stream._select(in_python)
         return stream
@@ -170,13 +182,15 @@ class GraspStream:
     def __init__(self, stack: ExitStack, session, runs: list[reads.Answering], units: str,
                  scale: float, where: list, order: str, limit: int | None, chunk: int,
                  resting_pose: int | None, cone: float | None, basis: dict | None = None,
-                 min_security: float | None = None):
+                 min_security: float | None = None, select_where: list | None = None):
         self._stack, self._s, self._answering = stack, session, runs
         self._basis = basis or {}
         self._min_security = min_security
         self.runs = [run_info(a, self._basis.get(a.run.id), scale) for a in runs]
         self.units, self._scale = units, scale
         self._where, self._order, self._limit, self._chunk = where, order, limit, chunk
+        #: the ordered select's where (``where`` with another plan's threshold, or itself)
+        self._select_where = where if select_where is None else select_where
         self._resting, self._cone = resting_pose, cone
         self._run_cache: dict[int, _RunLayout] = {}
         #: the selected rows' columns when numpy selected them (None: SQL does it all)
@@ -246,7 +260,7 @@ class GraspStream:
         """The worst-case security and twist security of rows as SQL orders them
         (:func:`gripdb.grasp_sql.security`: ``k·min(2, L)`` and ``k·L``, not capped), NaN where unknown."""
         sec, twist = np.full(len(cols["id"]), np.nan), np.full(len(cols["id"]), np.nan)
-        if grasp_sql.walks_lever(self._order, self._run_ids()):
+        if len(self._answering) == 1:
             # one run: SQL orders by the lever itself (the same order as k·min(2, L), then
             # k·L, but for products that round alike: grasp_sql.order_by)
             b = next(iter(self._basis.values()), {})
@@ -305,7 +319,7 @@ class GraspStream:
                     and self._limit <= self._chunk:
                 blocks = [self._best_of_each_run()]
             else:
-                blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._where,
+                blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._select_where,
                                                   _order_by(self._order, self._basis, self._run_ids()),
                                                   self._limit, self._chunk)
             for cols in blocks:

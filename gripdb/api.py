@@ -561,6 +561,14 @@ class _Repoint:
     t_done: float = 0.0
 
 
+def _cpus() -> int:
+    """The CPUs this process may run on (its affinity, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 class _MassAndPoses:
     """A part's mass properties, if ``poses`` its resting poses and if ``blob`` its
     stored mesh (compressed), computed on a thread of their own while :meth:`beside` is
@@ -588,9 +596,12 @@ class _MassAndPoses:
             self.mass = mass_properties(part.vertices, part.faces, part.closed)
             if self.want_poses:
                 try:
-                    self.poses = stable_poses(
-                        part.vertices, part.faces, closed=part.closed, notes=self.notes,
-                        solid_centroid=None if self.mass is None else self.mass.center_mass)
+                    # (numpy's error state is this thread's own: the poses' degenerate
+                    # cases are tested, not warned about, as when they were caught here)
+                    with np.errstate(all="ignore"):
+                        self.poses = stable_poses(
+                            part.vertices, part.faces, closed=part.closed, notes=self.notes,
+                            solid_centroid=None if self.mass is None else self.mass.center_mass)
                 except GripdbError as exc:  # a flat part has none
                     self.notes.append(f"no resting poses: {exc.message}")
         except BaseException as exc:  # raised again by result(), on the caller's thread
@@ -599,11 +610,14 @@ class _MassAndPoses:
 
     @contextlib.contextmanager
     def beside(self):
-        if len(self.part.faces) >= self.THREAD_MIN and (os.cpu_count() or 1) > 1:
+        if len(self.part.faces) >= self.THREAD_MIN and _cpus() > 1:
             self._thread = threading.Thread(target=self._run, name="gripdb-mass", daemon=True)
             self._thread.start()
         try:
             yield self
+        except KeyboardInterrupt:
+            self._thread = None  # (a daemon: not waited for, the process is ending)
+            raise
         finally:
             if self._thread is not None:
                 self._thread.join()

@@ -112,11 +112,25 @@ def min_security(factors: dict[int, float], value: float) -> str:
     return f"{security(factors)[0]} >= {num(value)}"
 
 
-def walks_lever(order: str, run_ids) -> bool:
-    """Whether a query in ``order`` over the runs ``run_ids`` is ordered on
-    :data:`LEVER_INDEX` (by security, one run): its threshold is then written with
-    ``indexed=False`` (:func:`threshold`)."""
-    return order == "security" and len(list(run_ids)) == 1
+#: the largest LIMIT read by walking :data:`LEVER_INDEX` (:func:`walks_lever`): a walk
+#: reads rows until ``limit`` of them pass, so a threshold few rows reach makes it read
+#: most of the run; past this, the range of the best-first index and a sort are the
+#: safer plan
+LEVER_WALK_MAX = 1000
+
+
+def walks_lever(order: str, run_ids, factors: dict[int, float] | None, limit: int | None) -> bool:
+    """Whether a SQLite select in ``order`` over the runs ``run_ids`` with at most
+    ``limit`` rows is read by walking :data:`LEVER_INDEX` (by security, one run that has a
+    security factor, a limit of at most :data:`LEVER_WALK_MAX`): its threshold is then
+    written with ``indexed=False`` (:func:`threshold`).  Not for a ``COUNT`` (which wants
+    the threshold's range) nor on PostgreSQL, whose planner cannot use an index for
+    ``+min_overlap`` either and chooses its own plan."""
+    run_ids = list(run_ids)
+    if not (order == "security" and len(run_ids) == 1 and limit is not None and limit <= LEVER_WALK_MAX):
+        return False
+    k = (factors or {}).get(int(run_ids[0]))
+    return k is not None and k > 0
 
 
 def order_by(order: str, factors: dict[int, float] | None = None, run_ids=None) -> str:
@@ -129,9 +143,9 @@ def order_by(order: str, factors: dict[int, float] | None = None, run_ids=None) 
     factors differ: the products themselves, by a ``CASE`` on the run."""
     if order == "security":
         factors = factors or {}
-        if run_ids is not None and walks_lever(order, run_ids):
-            (rid,) = list(run_ids)
-            k = factors.get(int(rid))
+        run_ids = None if run_ids is None else list(run_ids)
+        if run_ids is not None and len(run_ids) == 1:
+            k = factors.get(int(run_ids[0]))
             return f"twist_lever DESC NULLS LAST, {BEST}" if k is not None and k > 0 else BEST
         sec, twist = security(factors)
         return f"{sec} DESC NULLS LAST, {twist} DESC NULLS LAST, {BEST}"

@@ -146,9 +146,10 @@ def stable_poses(
         caller knows it (:attr:`gripdb.mesh.Part.closed`); by default it is checked here.
     solid_centroid : (3,) float, optional
         The closed mesh's solid centroid, when the caller has it already (the centre of
-        mass of :func:`gripdb.security.mass_properties`): the default centre of mass is
-        then not integrated a second time.  Ignored for a mesh that is not closed, and
-        checked against the convex hull as the one computed here is.
+        mass of :func:`gripdb.security.mass_properties`, which is ``None`` for a mesh
+        enclosing no volume): the default centre of mass is then not integrated a second
+        time.  Ignored for a mesh that is not closed; checked to lie strictly inside the
+        convex hull, as the one computed here is.
     notes : list of str, optional
         Where what the poses had to assume (the hull's centroid for an open mesh) is
         appended instead of a :class:`PoseWarning`: a caller on a thread of its own needs

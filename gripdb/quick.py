@@ -165,18 +165,19 @@ def _answer(con, part, gripper, min_overlap, limit, order, include_colliding, ru
 
     runs = lookup.answering_runs(ex, part, gripper, run_id=run, distance=distance, rotations=rotations)
     lookup.check_floor(runs, min_overlap, DEFAULT.overlap_eps)
-    # (by security over one run, the order's own index is walked: grasp_sql.threshold)
-    where = [grasp_sql.threshold(min_overlap, {a.run.id: lookup.run_allowances(a) for a in runs},
-                                 DEFAULT.overlap_eps, indexed=not grasp_sql.walks_lever(order, runs))]
-    if not include_colliding:
-        where.append(grasp_sql.COLLISION_FREE)
     bare = lookup.runs_without_patches(ex, [a.run.id for a in runs])
     basis = {a.run.id: run_basis(a.part, a.gripper, accel, None, *grip, no_patches=a.run.id in bare)
              for a in runs}
     factors = security_factors(basis)
+    n = QUICK_MAX + 1 if limit is None else limit
+    # (by security over one run, the order's own index is walked: grasp_sql.walks_lever)
+    walk = grasp_sql.walks_lever(order, [a.run.id for a in runs], factors, n)
+    where = [grasp_sql.threshold(min_overlap, {a.run.id: lookup.run_allowances(a) for a in runs},
+                                 DEFAULT.overlap_eps, indexed=not walk)]
+    if not include_colliding:
+        where.append(grasp_sql.COLLISION_FREE)
     if min_security is not None:
         where.append(grasp_sql.min_security(factors, min_security))
-    n = QUICK_MAX + 1 if limit is None else limit
     if n == 0:
         rows = []
     elif order == "best" and len(runs) > 1:

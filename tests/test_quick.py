@@ -243,17 +243,22 @@ def test_a_foreign_or_old_database_is_refused_in_one_line(tmp_path):
 
 
 @pytest.mark.parametrize("min_overlap", [50.0, 90.0, 100.0])
-def test_one_runs_security_order_walks_its_index_in_the_products_order(catalogue, min_overlap):
+def test_one_runs_security_order_walks_its_index_in_the_products_order(catalogue, min_overlap, tmp_path):
     """By security over one run, SQLite reads (run_id, twist_lever) backwards, no sort of
     the run's rows; the ids come in the order of k·min(2, L), then k·L, then best first,
     computed here in Python from the stored levers (ties of the products aside: the lever
-    itself breaks them)."""
+    itself breaks them), rows without a lever (NULL: every tenth here) last."""
+    import shutil
     import sqlite3
 
     from gripdb import grasp_sql
 
-    con = sqlite3.connect(f"file:{catalogue}?mode=ro", uri=True)
+    db = tmp_path / "copy.sqlite"
+    shutil.copy(catalogue, db)
+    con = sqlite3.connect(db)
     rid, k = 1, 0.37
+    con.execute(f"UPDATE grasps SET twist_lever = NULL WHERE run_id = {rid} AND id % 10 = 3")
+    con.commit()
     where = grasp_sql.threshold(min_overlap, {}, 1e-6, indexed=False)
     sql = (f"SELECT id FROM grasps WHERE run_id = {rid} AND {where} "
            f"ORDER BY {grasp_sql.order_by('security', {rid: k}, [rid])} LIMIT 5")
@@ -261,11 +266,46 @@ def test_one_runs_security_order_walks_its_index_in_the_products_order(catalogue
     assert grasp_sql.LEVER_INDEX in plan and "RIGHT PART" in plan, plan
     rows = con.execute(f"SELECT id, twist_lever, min_overlap, pair_idx FROM grasps WHERE run_id = {rid} "
                        f"AND min_overlap >= {min_overlap - 1e-6}").fetchall()
-    assert rows and all(r[1] is not None for r in rows)
-    want = sorted(rows, key=lambda r: (-k * min(2.0, r[1]), -k * r[1], -r[1], -r[2], r[3], r[0]))
+    assert rows and any(r[1] is None for r in rows) and any(r[1] is not None for r in rows)
+    inf = float("inf")  # (a NULL lever: no security, after every known one)
+    want = sorted(rows, key=lambda r: (inf, inf, inf, -r[2], r[3], r[0]) if r[1] is None
+                  else (-k * min(2.0, r[1]), -k * r[1], -r[1], -r[2], r[3], r[0]))
     got = [i for (i,) in con.execute(sql.replace(" LIMIT 5", ""))]
     assert got == [r[0] for r in want]
     assert [i for (i,) in con.execute(sql)] == got[:5]
     # a run without a factor (no security): best first
     assert grasp_sql.order_by("security", {}, [rid]) == grasp_sql.BEST
     con.close()
+
+
+def test_the_lever_index_is_walked_only_for_a_small_limit_of_one_secure_run():
+    """Walking reads rows until the limit passes the threshold: not for a whole answer, a
+    large limit, several runs or a run without security (the best-first range is)."""
+    from gripdb import grasp_sql
+
+    walks = grasp_sql.walks_lever
+    assert walks("security", [4], {4: 0.5}, 5) and walks("security", [4], {4: 0.5}, grasp_sql.LEVER_WALK_MAX)
+    assert not walks("security", [4], {4: 0.5}, None)
+    assert not walks("security", [4], {4: 0.5}, grasp_sql.LEVER_WALK_MAX + 1)
+    assert not walks("security", [4, 5], {4: 0.5, 5: 0.5}, 5)
+    assert not walks("security", [4], {}, 5) and not walks("best", [4], {4: 0.5}, 5)
+    assert "+min_overlap" in grasp_sql.threshold(90.0, {4: (0.1, 0.2)}, 1e-6, indexed=False)
+    assert "+min_overlap" not in grasp_sql.threshold(90.0, {4: (0.1, 0.2)}, 1e-6)
+
+
+def test_the_full_path_walks_the_lever_index_for_its_select_not_its_count(catalogue):
+    from gripdb.answers import iter_query
+
+    with open_store(catalogue, readonly=True) as store:
+        for limit, walks in ((5, True), (None, False), (5000, False)):
+            with iter_query(store, part="object_2", gripper="jaw-20x30", distance=2.0, order="security",
+                            min_overlap=90.0, limit=limit) as stream:
+                text = [str(c) for c in stream._select_where]
+                assert any("+min_overlap" in t for t in text) == walks
+                assert not any("+min_overlap" in str(c) for c in stream._where)  # (the COUNT's)
+                n = stream.count
+                records = [g for block in stream.chunks() for g in block]
+            assert len(records) == n
+        same([g.to_dict() for g in records][:5], full(catalogue, part="object_2", gripper="jaw-20x30",
+                                                      distance=2.0, order="security", min_overlap=90.0,
+                                                      limit=5)[0])

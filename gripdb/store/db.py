@@ -91,7 +91,7 @@ def _created(write_engine: sa.Engine, where: str) -> bool:
     This is alembic's own recipe for a new database ("create_all, then stamp head"),
     written out so that a first ingest loads no alembic (0.5 s of imports) and runs no
     chain of migrations (0.7 s): the migrations' data steps have no rows to change in an
-    empty file, and tests/test_database.py checks that the two schemas are the same.
+    empty file, and tests/test_store.py checks that the two schemas are the same.
     False when the file holds anything (another writer got there first, or it is not
     empty): alembic takes over."""
     from .models import Base
