@@ -187,10 +187,12 @@ def ingest_table(manifest: Path, work: Path, items: int, postgres: str | None, r
 
 
 def grow(src: str, dst: str, big: int) -> int:
-    """Copy ``src`` and double its grasp rows (in their own runs) until ``big`` rows."""
+    """Copy ``src`` and double its grasp rows (in their own runs) until ``big`` rows: every
+    column but the id copied (the contact patches and twist levers too: a run's rows all
+    have them, or none, as a stored run's do)."""
     shutil.copyfile(src, dst)
     con = sqlite3.connect(dst)
-    cols = "run_id, pair_idx, reversed, x, y, angle_deg, overlap_a, overlap_b, min_overlap, width, collision"
+    cols = ", ".join(r[1] for r in con.execute("PRAGMA table_info(grasps)") if r[1] != "id")
     n = con.execute("SELECT count(*) FROM grasps").fetchone()[0]
     while n < big:
         take = min(n, big - n)
