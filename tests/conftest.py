@@ -80,6 +80,24 @@ def regular_polygon_area(r: float, n: int) -> float:
     return 0.5 * n * r * r * np.sin(2 * np.pi / n)
 
 
+def migrated_to(path, revision: str = "head") -> str:
+    """A new SQLite file at ``path`` through the migrations up to ``revision`` (alembic's
+    own chain, not the models' schema a new file gets from gripdb): its URL."""
+    import sqlalchemy as sa
+    from alembic import command
+
+    from gripdb.store.db import alembic_config
+
+    url = f"sqlite:///{path}"
+    engine = sa.create_engine(url)
+    cfg = alembic_config()
+    with engine.begin() as conn:
+        cfg.attributes["connection"] = conn
+        command.upgrade(cfg, revision)
+    engine.dispose()
+    return url
+
+
 def modules_of_a_query(db: str, args: list[str], lines: int, watch) -> list[str]:
     """Run ``gripdb --db DB query ARGS`` in a fresh Python process; check that it exits 0
     with ``lines`` lines on stdout, and return which of the top-level modules ``watch`` it

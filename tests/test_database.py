@@ -16,7 +16,7 @@ import time
 import pytest
 import sqlalchemy as sa
 from click.testing import CliRunner
-from conftest import SAMPLES, box_mesh, write_mesh
+from conftest import SAMPLES, box_mesh, migrated_to, write_mesh
 
 from gripdb.cli import cli
 from gripdb.errors import StoreError
@@ -163,19 +163,8 @@ def test_a_locked_database_gives_a_clear_error(tmp_path, monkeypatch):
 
 def _database_at(tmp_path, revision: str):
     """A SQLite file migrated to ``revision`` only: (its path, its URL)."""
-    from alembic import command
-
-    from gripdb.store.db import alembic_config
-
     db = tmp_path / "old.sqlite"
-    url = f"sqlite:///{db}"
-    e = sa.create_engine(url)
-    cfg = alembic_config()
-    with e.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.upgrade(cfg, revision)
-    e.dispose()
-    return db, url
+    return db, migrated_to(db, revision)
 
 
 def test_the_first_migration_with_data_upgrades_and_keeps_it(tmp_path):

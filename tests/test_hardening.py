@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from conftest import SAMPLES, box_mesh, write_mesh
+from conftest import SAMPLES, box_mesh, migrated_to, write_mesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -294,18 +294,8 @@ def test_a_read_of_a_missing_database_creates_nothing(tmp_path):
 
 
 def test_an_older_schema_on_a_read_says_how_to_upgrade(tmp_path):
-    import sqlalchemy as sa
-    from alembic import command
-
-    from gripdb.store.db import alembic_config
-
     db = tmp_path / "old.sqlite"
-    e = sa.create_engine(f"sqlite:///{db}")
-    cfg = alembic_config()
-    with e.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.upgrade(cfg, "0003")
-    e.dispose()
+    migrated_to(db, "0003")
     before = db.read_bytes()
     one_error(invoke(["--db", str(db), "parts"]), 5, "older than this gripdb", "gripdb migrate")
     assert db.read_bytes() == before

@@ -5,7 +5,7 @@ import sqlite3
 import numpy as np
 import pytest
 import sqlalchemy as sa
-from conftest import box_mesh, write_mesh
+from conftest import box_mesh, migrated_to, write_mesh
 
 from gripdb import api
 from gripdb.errors import StoreError
@@ -36,11 +36,8 @@ def test_migrating_an_empty_database_gives_the_models_schema(tmp_path):
     import subprocess
     import sys
 
-    from alembic import command
     from alembic.autogenerate import compare_metadata
     from alembic.runtime.migration import MigrationContext
-
-    from gripdb.store.db import alembic_config
 
     made = tmp_path / "made.sqlite"
     code = ("import sys; from gripdb.store import open_store; open_store(sys.argv[1]).dispose(); "
@@ -49,12 +46,7 @@ def test_migrating_an_empty_database_gives_the_models_schema(tmp_path):
                          capture_output=True, text=True).stdout
     assert out.strip() == "[]"
     migrated = tmp_path / "migrated.sqlite"
-    engine = sa.create_engine(f"sqlite:///{migrated}")
-    cfg = alembic_config()
-    with engine.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.upgrade(cfg, "head")
-    engine.dispose()
+    migrated_to(migrated)
     assert _sqlite_schema(made) == _sqlite_schema(migrated)
     for path in (made, migrated):
         store = open_store(f"sqlite:///{path}")
