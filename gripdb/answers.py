@@ -12,6 +12,7 @@ are laid out for the kept rows only, ``chunk`` at a time.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -116,7 +117,7 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         # rows read, through the (run_id, min_overlap) index; the others run on the rows
         where = [] if include_colliding else [reads.collision_free_only()]
         in_python = []
-        threshold_at = None  # where the threshold's clause is in ``where``
+        threshold_at = None  # where the threshold's clause is in ``where``, and its filter's value
         # the threshold carries each run's overlap allowances (its contact tolerance)
         for f, value in _active_filters(registry, reads.overlap_threshold(runs, min_overlap), filters):
             clause = f.sql(reads.GraspRow, value)
@@ -124,7 +125,7 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
                 in_python.append((f, value))
             else:
                 if getattr(f, "name", None) == "min-overlap":
-                    threshold_at = len(where)
+                    threshold_at = (len(where), f, value)
                 where.append(clause)
         bare = reads.runs_without_patches(s, [a.run.id for a in runs])
         basis = {a.run.id: run_basis(a.part, a.gripper, accel, resting_pose, *grip, no_patches=a.run.id in bare)
@@ -135,13 +136,12 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         # the select's threshold not looked up in the best-first one (the COUNT keeps it)
         select_where = where
         if (threshold_at is not None and not in_python and resting_pose is None
+                and isinstance(threshold_at[2], reads.OverlapThreshold)
                 and s.get_bind().dialect.name == "sqlite"
                 and grasp_sql.walks_lever(order, [a.run.id for a in runs], security_factors(basis), limit)):
-            from .filters import MinOverlap
-
+            at, f, value = threshold_at  # (the value the filter got: a caller's may replace it)
             select_where = list(where)
-            select_where[threshold_at] = MinOverlap().sql(
-                reads.GraspRow, reads.overlap_threshold(runs, min_overlap, indexed=False))
+            select_where[at] = f.sql(reads.GraspRow, dataclasses.replace(value, indexed=False))
         stream = GraspStream(stack, s, runs, units, scale, where, order, limit, chunk,
                              resting_pose, approach_cone, basis, min_security, select_where)
         if in_python or resting_pose is not None:

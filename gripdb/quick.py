@@ -171,7 +171,7 @@ def _answer(con, part, gripper, min_overlap, limit, order, include_colliding, ru
     factors = security_factors(basis)
     n = QUICK_MAX + 1 if limit is None else limit
     # (by security over one run, the order's own index is walked: grasp_sql.walks_lever)
-    walk = grasp_sql.walks_lever(order, [a.run.id for a in runs], factors, n)
+    walk = grasp_sql.walks_lever(order, [a.run.id for a in runs], factors, limit)
     where = [grasp_sql.threshold(min_overlap, {a.run.id: lookup.run_allowances(a) for a in runs},
                                  DEFAULT.overlap_eps, indexed=not walk)]
     if not include_colliding:

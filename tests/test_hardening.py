@@ -399,9 +399,10 @@ def test_a_wal_another_process_has_open_is_not_a_crash(seeded):
 
 
 def test_asking_whether_a_wal_is_in_use_keeps_this_processs_locks(seeded):
-    """The probe reads the kernel's lock table and opens no file of the database: closing
-    a descriptor of the -shm file would drop this process's own connections' locks, and
-    another process could then write through a transaction held open here."""
+    """The checks of an open read the kernel's lock table, ask ``access`` and let SQLite
+    read the header, opening no file of the database themselves: closing a descriptor of
+    it would drop this process's own connections' locks, and another process could then
+    write through a transaction held open here."""
     from gripdb.store import probe
 
     con = sqlite3.connect(seeded, isolation_level=None, timeout=0)
@@ -411,12 +412,39 @@ def test_asking_whether_a_wal_is_in_use_keeps_this_processs_locks(seeded):
         con.execute("UPDATE runs SET seconds = seconds + 1")
         assert not probe.wal_in_use(str(seeded))  # (this process's own locks do not count)
         probe._needs_check(str(seeded), True)
+        # nor do the other checks of an open: the header read, the writable test
+        assert probe._check_sqlite_file(str(seeded)) and not probe._unwritable(str(seeded))
         other = subprocess.run(
             [sys.executable, "-c", "import sqlite3, sys; c = sqlite3.connect(sys.argv[1], timeout=0, "
              "isolation_level=None); c.execute('BEGIN IMMEDIATE')", str(seeded)],
             capture_output=True, text=True)
         assert other.returncode != 0 and "locked" in other.stderr, other.stderr
         con.execute("COMMIT")
+    finally:
+        con.close()
+
+
+def test_the_checks_of_an_open_keep_this_processs_lock_on_the_file(tmp_path):
+    """Another process that opens and closes the file after the checks must still see
+    this process's connection (its shared lock on the file): it neither checkpoints nor
+    deletes the WAL under it, and a later write here is not lost."""
+    from gripdb.store import probe
+
+    db = str(tmp_path / "w.sqlite")
+    con = sqlite3.connect(db, isolation_level=None)
+    try:
+        con.execute("PRAGMA journal_mode=WAL")
+        con.execute("PRAGMA wal_autocheckpoint=0")
+        con.execute("CREATE TABLE t (a)")
+        con.execute("INSERT INTO t VALUES (1)")
+        assert probe._check_sqlite_file(db) and not probe._unwritable(db)
+        count = ("import sqlite3, sys; c = sqlite3.connect(sys.argv[1]); "
+                 "print(c.execute('SELECT count(*) FROM t').fetchone()[0]); c.close()")
+        assert subprocess.run([sys.executable, "-c", count, db], check=True, capture_output=True,
+                              text=True).stdout.strip() == "1"
+        con.execute("INSERT INTO t VALUES (2)")
+        assert subprocess.run([sys.executable, "-c", count, db], check=True, capture_output=True,
+                              text=True).stdout.strip() == "2"
     finally:
         con.close()
 

@@ -309,3 +309,26 @@ def test_the_full_path_walks_the_lever_index_for_its_select_not_its_count(catalo
         same([g.to_dict() for g in records][:5], full(catalogue, part="object_2", gripper="jaw-20x30",
                                                       distance=2.0, order="security", min_overlap=90.0,
                                                       limit=5)[0])
+
+
+def test_a_walk_keeps_the_threshold_the_filter_got_and_a_whole_answer_does_not_walk(catalogue, monkeypatch):
+    """A caller's own ``min-overlap`` filter value replaces the threshold: the walked
+    select uses that value, as the COUNT does; the quick path walks only for a limit."""
+    from gripdb import grasp_sql
+    from gripdb.answers import iter_query
+
+    kw = dict(part="object_2", gripper="jaw-20x30", distance=2.0, order="security")
+    with open_store(catalogue, readonly=True) as store:
+        with iter_query(store, min_overlap=100.0, limit=40, filters={"min-overlap": 60.0}, **kw) as stream:
+            n = stream.count
+            ids = [g.grasp_id for block in stream.chunks() for g in block]
+        with iter_query(store, min_overlap=60.0, limit=40, **kw) as stream:
+            assert ids == [g.grasp_id for block in stream.chunks() for g in block]
+        assert len(ids) == n == 40
+    seen = []
+    real = grasp_sql.threshold
+    monkeypatch.setattr(grasp_sql, "threshold", lambda *a, **k: seen.append(k.get("indexed", True)) or real(*a, **k))
+    for limit in (None, 5):
+        seen.clear()
+        quick.answer(catalogue, min_overlap=90.0, limit=limit, **kw)
+        assert seen == [limit is None]

@@ -94,12 +94,16 @@ def _wal_bytes(path: str) -> int:
 
 
 def _unwritable(path: str) -> bool:
-    """Can the database file not be opened for writing (a read-only file or mount)?"""
+    """Can the database file not be opened for writing (a read-only file or mount)?
+    Asked with ``access`` and ``statvfs``, never by opening it: closing any descriptor of
+    the file drops every POSIX lock this process holds on it, its own SQLite
+    connections' included (SQLite's "How To Corrupt", 2.2)."""
     try:
-        os.close(os.open(path, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0)))
-        return False
+        if os.statvfs(path).f_flag & os.ST_RDONLY:
+            return True
     except OSError as exc:
         return exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS)
+    return not os.access(path, os.W_OK)
 
 
 def operational_error(exc: Exception, where: str) -> StoreError:
@@ -146,14 +150,19 @@ def _check_sqlite_file(path: str) -> bool:
         raise StoreError("is not a regular file (a FIFO or device), not a database file", path=path)
     if st.st_size == 0:
         return False
+    # the header read by SQLite itself, not by open() and close(): closing any descriptor of
+    # the file drops every POSIX lock this process holds on it, its own SQLite connections'
+    # included (SQLite's "How To Corrupt", 2.2), and SQLite keeps its descriptors while it
+    # holds locks
     try:
-        with open(path, "rb") as fh:
-            head = fh.read(16)
-    except OSError as exc:
-        raise StoreError(f"cannot read the database file: {exc.strerror or exc}", path=path) from None
-    if head != b"SQLite format 3\x00":
-        raise StoreError("not a SQLite database", path=path,
-                         hint="use another database file, or move this one away")
+        _sqlite_connect(path, True, 0).close()
+    except sqlite3.DatabaseError as exc:
+        if "not a database" in str(exc):
+            raise StoreError("not a SQLite database", path=path,
+                             hint="use another database file, or move this one away") from None
+        if "unable to open" in str(exc):
+            raise StoreError("cannot read the database file", path=path,
+                             hint="check that it and its folder are readable") from None
     return True
 
 
@@ -193,7 +202,10 @@ def wal_in_use(path: str) -> bool:
             table = fh.read()
     except OSError:
         return False
-    me = str(os.getpid())
+    try:  # (this process's pid as /proc, and so /proc/locks, numbers it)
+        me = os.readlink("/proc/self")
+    except OSError:
+        me = str(os.getpid())
     dev = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
     for line in table.splitlines():
         # "N: POSIX ADVISORY READ PID MAJ:MIN:INODE START END" ("->" marks a blocked
