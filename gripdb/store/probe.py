@@ -9,7 +9,6 @@ through them directly, so a small query starts without either library.
 
 from __future__ import annotations
 
-import errno
 import os
 import re
 import sqlite3
@@ -94,15 +93,10 @@ def _wal_bytes(path: str) -> int:
 
 
 def _unwritable(path: str) -> bool:
-    """Can the database file not be opened for writing (a read-only file or mount)?
-    Asked with ``access`` and ``statvfs``, never by opening it: closing any descriptor of
-    the file drops every POSIX lock this process holds on it, its own SQLite
+    """Can the database file not be opened for writing (a read-only file or mount: ``access``
+    says EROFS for the latter)?  Asked with ``access``, never by opening it: closing any
+    descriptor of the file drops every POSIX lock this process holds on it, its own SQLite
     connections' included (SQLite's "How To Corrupt", 2.2)."""
-    try:
-        if os.statvfs(path).f_flag & os.ST_RDONLY:
-            return True
-    except OSError as exc:
-        return exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS)
     return not os.access(path, os.W_OK)
 
 
@@ -131,7 +125,9 @@ def _corrupt(where: str, detail: str) -> StoreError:
 
 
 def _check_sqlite_file(path: str) -> bool:
-    """Refuse a ``--db`` path that is not a SQLite file; True when the file has content."""
+    """Refuse a ``--db`` path that is not a file gripdb may open as a database; True when
+    the file has content (whether that is SQLite, :func:`_probe_sqlite`'s connection
+    finds)."""
     folder = os.path.dirname(os.path.abspath(path))
     try:
         st = os.stat(path)
@@ -148,22 +144,7 @@ def _check_sqlite_file(path: str) -> bool:
         raise StoreError("is a folder, not a database file", path=path)
     if not stat.S_ISREG(st.st_mode):
         raise StoreError("is not a regular file (a FIFO or device), not a database file", path=path)
-    if st.st_size == 0:
-        return False
-    # the header read by SQLite itself, not by open() and close(): closing any descriptor of
-    # the file drops every POSIX lock this process holds on it, its own SQLite connections'
-    # included (SQLite's "How To Corrupt", 2.2), and SQLite keeps its descriptors while it
-    # holds locks
-    try:
-        _sqlite_connect(path, True, 0).close()
-    except sqlite3.DatabaseError as exc:
-        if "not a database" in str(exc):
-            raise StoreError("not a SQLite database", path=path,
-                             hint="use another database file, or move this one away") from None
-        if "unable to open" in str(exc):
-            raise StoreError("cannot read the database file", path=path,
-                             hint="check that it and its folder are readable") from None
-    return True
+    return st.st_size > 0
 
 
 def _needs_check(path: str, readonly: bool = True) -> bool:
@@ -222,14 +203,24 @@ def wal_in_use(path: str) -> bool:
     return False
 
 
+def _probe_error(exc: sqlite3.Error, where: str) -> StoreError:
+    """A probe's failure: a file whose header is not SQLite's is "not a SQLite database"
+    (SQLite reads the header: gripdb opens no descriptor of the file, whose closing would
+    drop this process's own connections' locks on it), the rest :func:`operational_error`."""
+    if "not a database" in str(exc):
+        return StoreError("not a SQLite database", path=where,
+                          hint="use another database file, or move this one away")
+    return operational_error(exc, where)
+
+
 def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str | None]:
-    """One plain connection before any engine (so nothing is switched or created): the
-    file's tables, its ``alembic_version`` and, when it was not closed cleanly, ``PRAGMA
-    quick_check``."""
+    """One plain connection before any engine (so nothing is switched or created): that
+    the file is SQLite, its tables, its ``alembic_version`` and, when it was not closed
+    cleanly, ``PRAGMA quick_check``."""
     try:
         con = _sqlite_connect(path, readonly, busy_timeout_ms() / 1000)
     except sqlite3.Error as exc:
-        raise operational_error(exc, where) from None
+        raise _probe_error(exc, where) from None
     try:
         if not readonly and _unwritable(path):
             raise StoreError("database is read-only", path=where,
@@ -245,7 +236,7 @@ def _probe_sqlite(path: str, readonly: bool, where: str) -> tuple[set[str], str 
                 raise _corrupt(where, "quick_check: " + "; ".join(rows[:3]))
         return tables, version
     except sqlite3.Error as exc:
-        raise operational_error(exc, where) from None
+        raise _probe_error(exc, where) from None
     finally:
         con.close()
 
