@@ -130,15 +130,16 @@ def iter_query(store: Store, part: str | None = None, gripper: str | None = None
         bare = reads.runs_without_patches(s, [a.run.id for a in runs])
         basis = {a.run.id: run_basis(a.part, a.gripper, accel, resting_pose, *grip, no_patches=a.run.id in bare)
                  for a in runs}
+        factors = security_factors(basis)
         if min_security is not None and resting_pose is None:
-            where.append(sa.text(grasp_sql.min_security(security_factors(basis), min_security)))
+            where.append(sa.text(grasp_sql.min_security(factors, min_security)))
         # by security over one run, a small limit is read by walking the order's own index:
         # the select's threshold not looked up in the best-first one (the COUNT keeps it)
         select_where = where
         if (threshold_at is not None and not in_python and resting_pose is None
                 and isinstance(threshold_at[2], reads.OverlapThreshold)
                 and s.get_bind().dialect.name == "sqlite"
-                and grasp_sql.walks_lever(order, [a.run.id for a in runs], security_factors(basis), limit)):
+                and grasp_sql.walks_lever(order, [a.run.id for a in runs], factors, limit)):
             at, f, value = threshold_at  # (the value the filter got: a caller's may replace it)
             select_where = list(where)
             select_where[at] = f.sql(reads.GraspRow, dataclasses.replace(value, indexed=False))
@@ -263,8 +264,7 @@ class GraspStream:
         if len(self._answering) == 1:
             # one run: SQL orders by the lever itself (the same order as k·min(2, L), then
             # k·L, but for products that round alike: grasp_sql.order_by)
-            b = next(iter(self._basis.values()), {})
-            if b.get("k") is not None and b["k"] > 0:
+            if grasp_sql.by_lever(self._run_ids(), security_factors(self._basis)):
                 sec[:] = twist[:] = cols["twist_lever"]
             return sec, twist
         for rid, b in self._basis.items():

@@ -119,6 +119,16 @@ def min_security(factors: dict[int, float], value: float) -> str:
 LEVER_WALK_MAX = 1000
 
 
+def by_lever(run_ids, factors: dict[int, float] | None) -> bool:
+    """Whether the security order of the runs ``run_ids`` is the order of the twist lever
+    itself: one run, of factor ``k`` > 0 (:func:`order_by`)."""
+    run_ids = list(run_ids)
+    if len(run_ids) != 1:
+        return False
+    k = (factors or {}).get(int(run_ids[0]))
+    return k is not None and k > 0
+
+
 def walks_lever(order: str, run_ids, factors: dict[int, float] | None, limit: int | None) -> bool:
     """Whether a SQLite select in ``order`` over the runs ``run_ids`` with at most
     ``limit`` rows is read by walking :data:`LEVER_INDEX` (by security, one run that has a
@@ -126,11 +136,8 @@ def walks_lever(order: str, run_ids, factors: dict[int, float] | None, limit: in
     written with ``indexed=False`` (:func:`threshold`).  Not for a ``COUNT`` (which wants
     the threshold's range) nor on PostgreSQL, whose planner cannot use an index for
     ``+min_overlap`` either and chooses its own plan."""
-    run_ids = list(run_ids)
-    if not (order == "security" and len(run_ids) == 1 and limit is not None and limit <= LEVER_WALK_MAX):
-        return False
-    k = (factors or {}).get(int(run_ids[0]))
-    return k is not None and k > 0
+    return (order == "security" and limit is not None and limit <= LEVER_WALK_MAX
+            and by_lever(run_ids, factors))
 
 
 def order_by(order: str, factors: dict[int, float] | None = None, run_ids=None) -> str:
@@ -142,12 +149,10 @@ def order_by(order: str, factors: dict[int, float] | None = None, run_ids=None) 
     (a run without a factor has no security: best first).  Over several runs, the
     factors differ: the products themselves, by a ``CASE`` on the run."""
     if order == "security":
-        factors = factors or {}
         run_ids = None if run_ids is None else list(run_ids)
         if run_ids is not None and len(run_ids) == 1:
-            k = factors.get(int(run_ids[0]))
-            return f"twist_lever DESC NULLS LAST, {BEST}" if k is not None and k > 0 else BEST
-        sec, twist = security(factors)
+            return f"twist_lever DESC NULLS LAST, {BEST}" if by_lever(run_ids, factors) else BEST
+        sec, twist = security(factors or {})
         return f"{sec} DESC NULLS LAST, {twist} DESC NULLS LAST, {BEST}"
     if order == "width":
         return f"width, {BEST}"
