@@ -561,8 +561,9 @@ class _Repoint:
     t_done: float = 0.0
 
 
-def _cpus() -> int:
-    """The CPUs this process may run on (its affinity, not the machine's count)."""
+def cpus() -> int:
+    """The CPUs this process may run on (its affinity, not the machine's count): the
+    default ``jobs`` of an ingest, and whether a large part's mass gets a thread."""
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -610,7 +611,7 @@ class _MassAndPoses:
 
     @contextlib.contextmanager
     def beside(self):
-        if len(self.part.faces) >= self.THREAD_MIN and _cpus() > 1:
+        if len(self.part.faces) >= self.THREAD_MIN and cpus() > 1:
             self._thread = threading.Thread(target=self._run, name="gripdb-mass", daemon=True)
             self._thread.start()
         try:

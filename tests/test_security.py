@@ -452,7 +452,7 @@ def test_mass_and_poses_beside_the_analysis_are_the_serial_ones(tmp_path, opened
     monkeypatch.setattr(api.threading.Thread, "start", lambda t: (started.append(t.name), real(t)))
     for threaded in (True, False):
         monkeypatch.setattr(api._MassAndPoses, "THREAD_MIN", 0 if threaded else 10**12)
-        monkeypatch.setattr(api, "_cpus", lambda: 2)  # (also on a runner of one CPU)
+        monkeypatch.setattr(api, "cpus", lambda: 2)  # (also on a runner of one CPU)
         started.clear()
         store = open_store(f"sqlite:///{tmp_path / f'{threaded}.sqlite'}")
         rep = api.ingest(store, path, "jaw-20x30")

@@ -8,7 +8,6 @@ non-zero exit code; ``--debug`` shows the traceback instead.
 
 from __future__ import annotations
 
-import os
 import sys
 
 import click
@@ -159,7 +158,7 @@ def make_cli() -> click.Group:
         from ..settings import IngestPlan, RunSettings
 
         if jobs is None:
-            jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+            jobs = api.cpus()
         catalogue = manifest is not None or executor == "dask" or scheduler is not None
         if not parts and manifest is None:
             raise SettingsError("give PARTS (files, folders, patterns) or a manifest", field="manifest")
