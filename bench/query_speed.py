@@ -62,13 +62,39 @@ def _timed(cmd: list[str], repeat: int, out=subprocess.DEVNULL) -> tuple[float, 
 
 
 def _peak_mb(cmd: list[str]) -> float:
-    """Peak RSS (MB) of ``cmd``, measured by a helper process of its own."""
-    code = ("import resource, subprocess, sys, json\n"
-            "subprocess.run(json.loads(sys.argv[1]), check=True, stdout=subprocess.DEVNULL,"
-            " stderr=subprocess.DEVNULL)\n"
-            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
-    return int(subprocess.run([sys.executable, "-c", code, json.dumps(cmd)], check=True,
-                              capture_output=True, text=True).stdout) / 1024
+    """Peak RSS (MB) of ``cmd`` and its own children together (a large JSONL answer is
+    made by two processes), sampled every 20 ms from /proc; elsewhere the peak of the
+    largest process, measured by a helper process of its own."""
+    if not Path("/proc/self/task").exists():
+        code = ("import resource, subprocess, sys, json\n"
+                "subprocess.run(json.loads(sys.argv[1]), check=True, stdout=subprocess.DEVNULL,"
+                " stderr=subprocess.DEVNULL)\n"
+                "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
+        return int(subprocess.run([sys.executable, "-c", code, json.dumps(cmd)], check=True,
+                                  capture_output=True, text=True).stdout) / 1024
+
+    def rss_kb(pid: int) -> int:
+        try:
+            with open(f"/proc/{pid}/status") as fh:
+                return next((int(line.split()[1]) for line in fh if line.startswith("VmRSS")), 0)
+        except OSError:
+            return 0
+
+    def children(pid: int) -> list[int]:
+        try:
+            with open(f"/proc/{pid}/task/{pid}/children") as fh:
+                return [int(k) for k in fh.read().split()]
+        except OSError:
+            return []
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, rss_kb(proc.pid) + sum(rss_kb(k) for k in children(proc.pid)))
+        time.sleep(0.02)
+    if proc.returncode:
+        raise subprocess.CalledProcessError(proc.returncode, cmd)
+    return peak / 1024
 
 
 def latency(db: str, part: str, repeat: int, whole: bool = True, threshold: float = 90.0) -> None:
@@ -103,15 +129,26 @@ def latency(db: str, part: str, repeat: int, whole: bool = True, threshold: floa
     ]
     rows.append(("`query --limit 5 --order security --format json` (one run: on its lever index)",
                  [*query, "--limit", "5", "--order", "security", "--format", "json"]))
-    if whole:  # (not on a grown copy: it reads every row of the part)
-        rows.append(("`query --format jsonl` (the whole answer)", [*query, "--format", "jsonl"]))
     print(f"database: {db} ({stored:,} stored candidates; part {part}, run {run_id})\n")
     print("| what | best s | median s | CPU s (best run) | peak MB |\n|---|---|---|---|---|")
     for label, cmd in rows:
-        whole = "whole" in label
-        best, med, cpu = _timed(cmd, max(1, repeat // 4) if whole else repeat)
-        mb = f"{_peak_mb(cmd):.0f}" if whole else ""
-        print(f"| {label} | {best:.3f} | {med:.3f} | {cpu:.3f} | {mb} |")
+        best, med, cpu = _timed(cmd, repeat)
+        print(f"| {label} | {best:.3f} | {med:.3f} | {cpu:.3f} |  |")
+    if whole:  # (not on a grown copy: it reads every row of the part)
+        # one process and two, alternated run by run (this machine's speed drifts)
+        pair = {"`query --format jsonl -j 1` (the whole answer, one process)": [*query, "--format", "jsonl", "-j", "1"],
+                "`query --format jsonl` (the whole answer; two processes)": [*query, "--format", "jsonl"]}
+        runs: dict[str, list] = {k: [] for k in pair}
+        for _ in range(max(1, repeat // 4)):
+            for label, cmd in pair.items():
+                runs[label].append(_timed(cmd, 1))
+        for label, cmd in pair.items():
+            best = min(runs[label])
+            med = statistics.median(r[0] for r in runs[label])
+            print(f"| {label} | {best[0]:.3f} | {med:.3f} | {best[2]:.3f} | {_peak_mb(cmd):.0f} |")
+        one, two = (statistics.median(r[0] for r in v) for v in runs.values())
+        print(f"\nthe whole answer in two processes: {two / one:.2f}× the time of one "
+              f"(medians of {len(runs[next(iter(pair))])} alternated runs)")
 
 
 def main(argv=None) -> int:

@@ -25,6 +25,7 @@ from . import grasp_sql
 from .errors import NotFoundError, SettingsError
 from .frames import contacts, dot3, grasp_frames, quaternions
 from .loads import security_factors
+from .pool import beside_map
 from .quick import check_options, run_info
 from .records import Answer, Grasp
 from .security import (
@@ -302,11 +303,23 @@ class GraspStream:
     def json_chunks(self) -> Iterator[list[bytes]]:
         """The records' JSON (what ``orjson.dumps`` makes of :meth:`dict_chunks`'s dicts,
         byte for byte), one newline-terminated line each, a list of up to ``chunk`` at a
-        time: the JSON and JSONL writers' input, made without the dicts."""
+        time, made without the dicts."""
         return self._formatted(lambda layout: _json_lines(layout, self._scale, self.units))
 
-    def _formatted(self, make) -> Iterator[list]:
-        """``make(layout)`` of each block of rows, in order."""
+    def json_blocks(self, beside: bool = False) -> Iterator[tuple[bytes, int]]:
+        """:meth:`json_chunks`'s lines joined, a block at a time, with how many they are:
+        the JSON and JSONL writers' input.  ``beside``: a large answer's blocks (from the
+        third on) are laid out and written partly by a forked process beside this one
+        while this one reads the next (:func:`gripdb.pool.beside_map`); the caller's
+        choice (the command line's), as forking is the caller's to allow."""
+        def make(layout) -> tuple[bytes, int]:
+            lines = _json_lines(layout, self._scale, self.units)
+            return b"".join(lines), len(lines)
+
+        return self._formatted(make, beside)
+
+    def _formatted(self, make, beside: bool = False) -> Iterator[list]:
+        """``make(layout)`` of each block of rows, in order (``beside``: :meth:`json_blocks`)."""
         if self._started:
             raise RuntimeError("a grasp stream is read once")
         self._started = True
@@ -322,8 +335,13 @@ class GraspStream:
                 blocks = reads.iter_grasp_columns(self._s, self._run_ids(), self._select_where,
                                                   _order_by(self._order, self._basis, self._run_ids()),
                                                   self._limit, self._chunk)
-            for cols in blocks:
-                if len(cols["id"]):
+            blocks_ = (cols for cols in blocks if len(cols["id"]))
+            if beside and self._cols is None:
+                for rid in self._run_ids():
+                    self._run(rid)  # every read of the layout's now: none in the helper
+                yield from beside_map(_made, blocks_, state=(self, make))
+            else:
+                for cols in blocks_:
                     yield make(self._layout(cols))
         except BaseException as exc:
             if hasattr(blocks, "close"):
@@ -450,6 +468,12 @@ def _by_security(security: np.ndarray, twist: np.ndarray) -> np.ndarray:
     s = np.where(np.isnan(security), -np.inf, security)
     t = np.where(np.isnan(twist), -np.inf, twist)
     return np.lexsort((np.arange(len(s)), -t, -s))
+
+
+def _made(state: tuple, cols: dict) -> list:
+    """A block of rows laid out and made (the helper of :meth:`GraspStream._formatted`)."""
+    stream, make = state
+    return make(stream._layout(cols))
 
 
 @dataclass

@@ -34,6 +34,9 @@ from .pipeline import (
     placement_check,
 )
 from .plugins import Registry, get_registry
+from .pool import (
+    cpus as cpus,  # the default jobs of an ingest; whether a large part's mass gets a thread
+)
 from .pool import fork_map
 from .poses import down_in_part, stable_poses
 from .records import Answer, Grasp, RunInfo
@@ -559,15 +562,6 @@ class _Repoint:
     units: str
     t0: float
     t_done: float = 0.0
-
-
-def cpus() -> int:
-    """The CPUs this process may run on (its affinity, not the machine's count): the
-    default ``jobs`` of an ingest, and whether a large part's mass gets a thread."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 class _MassAndPoses:

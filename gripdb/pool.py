@@ -7,6 +7,10 @@ is sent the index of its next item and only the result travels back.  A worker d
 the process that started it (Linux ``PR_SET_PDEATHSIG``), so a killed ingest leaves none
 behind holding its output pipes.  Closing the generator early stops the workers.
 
+:func:`beside_map` is the other shape: items that arrive one by one (a large answer's
+blocks of rows), each computed either here or by one forked helper process, and yielded
+in their order.
+
 Hand-written over :mod:`multiprocessing` primitives rather than
 ``concurrent.futures.ProcessPoolExecutor``: when a worker of that pool dies, every pending
 item fails with ``BrokenProcessPool`` and the pool cannot say which item killed it; here
@@ -29,6 +33,14 @@ from .errors import WorkerLost
 _SHARED: dict[str, Any] = {}
 
 
+def cpus() -> int:
+    """The CPUs this process may run on (its affinity, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def _describe_exit(code: int | None) -> str:
     if code is not None and code < 0:
         try:
@@ -38,7 +50,8 @@ def _describe_exit(code: int | None) -> str:
     return f"exited with code {code}"
 
 
-def _worker(conn, parent: int, setup: Callable[[Any], None] | None) -> None:
+def _die_with(parent: int) -> None:
+    """Make this forked process die with ``parent`` (Linux ``PR_SET_PDEATHSIG``)."""
     try:
         import ctypes
 
@@ -47,6 +60,10 @@ def _worker(conn, parent: int, setup: Callable[[Any], None] | None) -> None:
         pass
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
+
+
+def _worker(conn, parent: int, setup: Callable[[Any], None] | None) -> None:
+    _die_with(parent)
     if setup is not None:
         setup(_SHARED["state"])
     fn, state, items = _SHARED["fn"], _SHARED["state"], _SHARED["items"]
@@ -151,3 +168,212 @@ def fork_map(fn: Callable[[Any, Any], Any], items: Iterable, jobs: int, *, state
             proc.join()
             conn.close()
         _SHARED.clear()
+
+
+def beside_map(fn: Callable[[Any, Any], Any], items: Iterable, *, state: Any = None,
+               start_after: int = 2, depth: int = 4) -> Iterator[Any]:
+    """``fn(state, item)`` of every item, yielded in the items' order, with one forked
+    helper process beside this one once more than ``start_after`` items have come (a
+    short run never forks): an item goes to the helper while fewer than ``depth`` wait
+    there, else it is computed here -- so the work shares itself out whatever the items
+    cost to make here (a database read) and to compute.
+
+    The helper inherits ``fn`` and ``state`` (set up before this is called: it must not
+    use what cannot cross a fork, such as a database connection); items and results are
+    pickled through pipes.  It ignores Ctrl-C (this process handles it) and dies with this
+    process.  If it dies, the items it held are computed here.  Exceptions ``fn`` raises
+    there are raised here, as they were.  There is no helper where forking is unsafe
+    (another thread running) or pointless (one CPU): everything is computed here."""
+    pending: deque[list] = deque()  # [item, value, done]: in the items' order
+    helper: _Helper | None = None
+    try:
+        for n, item in enumerate(items):
+            if helper is None and n >= start_after and _may_fork():
+                helper = _Helper(fn, state)
+            if helper is not None and helper.alive and helper.waiting < depth:
+                entry = [item, None, False]
+                helper.submit(entry)
+            else:
+                entry = [item, fn(state, item), True]
+            pending.append(entry)
+            yield from _ready(pending, helper, fn, state, block=False)
+        while pending:
+            yield from _ready(pending, helper, fn, state, block=True)
+    finally:
+        if helper is not None:
+            helper.close()
+
+
+def _ready(pending: deque, helper: _Helper | None, fn, state, block: bool) -> list:
+    """The values at the head of ``pending`` that are done, taken off it, after taking in
+    the helper's results (with ``block``, waiting for its next one); an item the helper
+    held when it died is computed here when it comes to the head."""
+    if helper is not None and helper.waiting:
+        helper.collect(block)
+    out = []
+    while pending:
+        item, value, done = pending[0]
+        if not done:
+            if helper.alive:
+                break
+            value = fn(state, item)
+        pending.popleft()
+        out.append(value)
+    return out
+
+
+def _may_fork() -> bool:
+    import threading
+
+    return hasattr(os, "fork") and threading.active_count() == 1 and cpus() > 1
+
+
+def _widen(conn) -> None:
+    """A pipe's buffer as large as Linux lets a user make it (1 MiB by default, 64 KiB
+    without this): a large message then takes a few writes, not dozens -- each of which,
+    from a thread, waits for the GIL."""
+    try:
+        import fcntl
+
+        with open("/proc/sys/fs/pipe-max-size") as f:
+            size = int(f.read())
+        fcntl.fcntl(conn.fileno(), 1031, size)  # F_SETPIPE_SZ
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _helper(rconn, wconn, parent: int) -> None:
+    """:func:`beside_map`'s helper: items in, results out, each side on its own thread
+    (this one computes the next item while a result is still on its way)."""
+    import queue
+    import threading
+
+    _die_with(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _widen(wconn)
+    fn, state = _SHARED["beside"]
+    done: queue.Queue = queue.Queue()
+
+    def send() -> None:
+        while (out := done.get()) is not None:
+            try:
+                try:
+                    wconn.send(out)
+                except OSError:
+                    raise
+                except Exception as exc:  # an unpicklable result or exception
+                    wconn.send((out[0], False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+            except OSError:  # the parent is gone or closed its end
+                return
+
+    sender = threading.Thread(target=send, daemon=True)
+    sender.start()
+    while True:
+        try:
+            msg = rconn.recv()
+        except EOFError:
+            break
+        if msg is None:
+            break
+        seq, item = msg
+        try:
+            out = (seq, True, fn(state, item))
+        except BaseException as exc:  # sent back and raised in the parent, as it was
+            out = (seq, False, exc)
+        done.put(out)
+    done.put(None)
+    sender.join()
+
+
+class _Helper:
+    """:func:`beside_map`'s helper process.  Items go to it from a thread of this process
+    and its results come from a thread of its own, so that neither side's work waits on a
+    full pipe: this process reads results whenever it looks (:meth:`collect`), the helper
+    computes its next item while its last result is still on the way, and only the two
+    threads wait to send.  (A result larger than the pipe holds would otherwise stop the
+    helper until this process looked.)"""
+
+    def __init__(self, fn, state):
+        import multiprocessing as mp
+        import queue
+        import threading
+
+        ctx = mp.get_context("fork")
+        _SHARED["beside"] = (fn, state)
+        try:
+            to_r, self._to = ctx.Pipe(duplex=False)
+            self._from, from_w = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_helper, args=(to_r, from_w, os.getpid()), daemon=True)
+            self._proc.start()
+        finally:
+            del _SHARED["beside"]
+        to_r.close()
+        from_w.close()
+        _widen(self._to)
+        self._held: dict[int, list] = {}  # sequence number -> entry, sent and not back
+        self._seq = 0
+        self.alive = True
+        self._queue: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._send, name="gripdb-beside", daemon=True)
+        self._thread.start()
+
+    @property
+    def waiting(self) -> int:
+        return len(self._held)
+
+    def _send(self) -> None:
+        while True:
+            msg = self._queue.get()
+            try:
+                self._to.send(msg)  # (None: the end)
+            except (OSError, ValueError):  # the helper died (its end closed): collect sees it
+                return
+            if msg is None:
+                return
+
+    def submit(self, entry: list) -> None:
+        self._held[self._seq] = entry
+        self._queue.put((self._seq, entry[0]))
+        self._seq += 1
+
+    def collect(self, block: bool) -> None:
+        """Take in the results that have come (with ``block``, wait for one, or for the
+        helper's death: then :attr:`alive` is false and what it held is left not done)."""
+        from multiprocessing.connection import wait
+
+        while self._held:
+            if not self._from.poll():
+                if not block:
+                    return
+                wait([self._from, self._proc.sentinel])
+                if not self._from.poll():
+                    self._died()
+                    return
+            try:
+                seq, ok, value = self._from.recv()
+            except (EOFError, OSError):
+                self._died()
+                return
+            if not ok:
+                raise value
+            entry = self._held.pop(seq)
+            entry[1:] = [value, True]
+            block = False
+
+    def _died(self) -> None:
+        """The helper is gone: what it held stays not done (computed here instead)."""
+        self.alive = False
+        self._proc.join()
+        self._held.clear()
+
+    def close(self) -> None:
+        self._queue.put(None)
+        if self._held or not self.alive:  # ended early, or dead: do not wait for it
+            self._proc.kill()
+        self._proc.join(timeout=5)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join()
+        self._thread.join(timeout=5)
+        self._to.close()
+        self._from.close()

@@ -114,6 +114,11 @@ class QuickAnswer(Answer):
         if self:
             yield [orjson.dumps(d) + b"\n" for d in self]
 
+    def json_blocks(self, beside: bool = False):
+        """:meth:`json_chunks` joined, with its length (a few records: made here)."""
+        for lines in self.json_chunks():
+            yield b"".join(lines), len(lines)
+
 
 def answer(db: str | None, part: str | None = None, gripper: str | None = None,
            min_overlap: float = 100.0, limit: int | None = None, filters: dict | None = None,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from conftest import SAMPLES, modules_of_a_query
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gripdb import api
+from gripdb import answers, api, pool
 from gripdb.answers import ORDERS, iter_query, query
 from gripdb.cli import cli
 from gripdb.frames import quaternions
@@ -217,10 +218,38 @@ def test_json_lines_are_orjsons_of_the_records(odd_rows, order, units, limit, po
             dicts = [d for b in stream.dict_chunks() for d in b]
         with iter_query(store, **kw) as stream:
             blocks = list(stream.json_chunks())
+        with pytest.MonkeyPatch.context() as mp, iter_query(store, **kw) as stream:
+            mp.setattr(pool, "cpus", lambda: 2)  # (a helper on a runner of one CPU too)
+            joined = list(stream.json_blocks(beside=True))
     assert all(0 < len(b) <= chunk for b in blocks)
     lines = [line for b in blocks for line in b]
     assert lines == [orjson.dumps(d, option=orjson.OPT_APPEND_NEWLINE) for d in dicts]
+    # the blocks laid out partly by the helper process: the same lines, in the same order
+    assert [k for _, k in joined] == [len(b) for b in blocks]
+    assert [b for b, _ in joined] == [b"".join(b) for b in blocks]
     assert dicts or limit is not None or threshold > 90 or pose is not None
+
+
+def test_a_large_answer_is_made_partly_beside(odd_rows, tmp_path, monkeypatch):
+    """json_blocks(beside=True) gives blocks to a helper process: two processes made the
+    blocks of a many-block answer, and they are the blocks made here alone."""
+    made, log = answers._made, tmp_path / "pids"
+
+    def logged(state, cols):
+        with open(log, "a") as fh:  # (the helper's own memory is not seen here)
+            fh.write(f"{os.getpid()}\n")
+        return made(state, cols)
+
+    monkeypatch.setattr(answers, "_made", logged)
+    monkeypatch.setattr(pool, "cpus", lambda: 2)
+    with open_store(odd_rows) as store:
+        with iter_query(store, min_overlap=50, chunk=5) as stream:
+            alone = [(b"".join(b), len(b)) for b in stream.json_chunks()]
+        with iter_query(store, min_overlap=50, chunk=5) as stream:
+            beside = list(stream.json_blocks(beside=True))
+    pids = log.read_text().split()
+    assert beside == alone and len(alone) > 10
+    assert len(pids) == len(alone) and len(set(pids)) == 2 and str(os.getpid()) in pids
 
 
 def test_the_query_command_writes_the_same_bytes_to_a_pipe(odd_rows):

@@ -270,10 +270,14 @@ def make_cli() -> click.Group:
     @click.option("--approach-cone", type=float, default=None, metavar="DEG",
                   help="With --resting-pose: only grasps approaching within DEG of straight down.")
     @format_option("table", "json", "jsonl", "csv")
+    @click.option("--jobs", "-j", type=click.IntRange(1, 2), default=None,
+                  help="Processes that make a large JSON or JSONL answer: 1, or 2 (this one reads "
+                       "the database, both lay out records) [default: 2 when this process may use "
+                       "more than one CPU].")
     @click.pass_obj
     def query(obj: Context, part, gripper, min_overlap, spacing, rotations_per_point, max_points, order,
               limit, min_security, accel, grip_force, friction, run, distance, rotations, units,
-              include_colliding, resting_pose, approach_cone, fmt):
+              include_colliding, resting_pose, approach_cone, fmt, jobs):
         """Grasps from the database, best first (no geometry is recomputed).
 
         By default the newest run of each part's current version answers; --run or
@@ -309,7 +313,8 @@ def make_cli() -> click.Group:
 
             # json, jsonl and csv are written as the records come, a chunk at a time
             with iter_query(obj.reader, **options) as grasps:
-                count = write_grasps(fmt, grasps, binary_stdout(), binary=True)
+                count = write_grasps(fmt, grasps, binary_stdout(), binary=True,
+                                     beside=jobs is None or jobs > 1)
         if not obj.quiet and fmt != "json":
             note(answered_by(grasps, count))
 

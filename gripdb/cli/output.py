@@ -98,12 +98,14 @@ def answered_by(answer, count: int | None = None) -> str:
     return f"{count} grasps from {len(runs)} runs ({', '.join(str(r.run_id) for r in runs)}; 'gripdb runs' lists them)"
 
 
-def write_grasps(fmt: str, stream, write, binary: bool = False) -> int:
+def write_grasps(fmt: str, stream, write, binary: bool = False, beside: bool = False) -> int:
     """A query's :class:`~gripdb.answers.GraspStream` as ``json`` (DESIGN's document:
     ``count``, ``units``, ``runs`` first, then one grasp a line), ``jsonl`` (one record a
     line) or ``csv``, given to ``write`` a chunk at a time (memory stays bounded): as text,
     or with ``binary`` as UTF-8 bytes (no decoding on the way to a binary stdout).
-    Returns how many grasps were written."""
+    With ``beside``, JSON and JSONL of a large answer are made partly in a process beside
+    this one (:meth:`~gripdb.answers.GraspStream.json_blocks`).  Returns how many grasps
+    were written."""
     out = write if binary else (lambda data: write(data.decode() if isinstance(data, bytes) else data))
     n = 0
     if fmt == "json":
@@ -111,14 +113,15 @@ def write_grasps(fmt: str, stream, write, binary: bool = False) -> int:
                            "runs": [r.to_dict() for r in stream.runs]}, indent=2)
         out((head[:-2] + ',\n  "grasps": [').encode())
         sep = b"\n    "
-        for block in stream.json_chunks():  # orjson's lines, each without its newline
-            out(sep + b",\n    ".join([line[:-1] for line in block]))
-            sep, n = b",\n    ", n + len(block)
+        # (a record's JSON holds no newline but its end: orjson escapes one in a string)
+        for block, k in stream.json_blocks(beside=beside):
+            out(sep + block[:-1].replace(b"\n", b",\n    "))
+            sep, n = b",\n    ", n + k
         out(b"\n  ]\n}\n" if n else b"]\n}\n")
     elif fmt == "jsonl":
-        for block in stream.json_chunks():
-            out(b"".join(block))
-            n += len(block)
+        for block, k in stream.json_blocks(beside=beside):
+            out(block)
+            n += k
     elif fmt == "csv":
         for text, k in csv_chunks(stream.dict_chunks()):
             out(text.encode() if binary else text)
