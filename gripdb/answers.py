@@ -25,7 +25,7 @@ from . import grasp_sql
 from .errors import NotFoundError, SettingsError
 from .frames import contacts, dot3, grasp_frames, quaternions
 from .loads import security_factors
-from .pool import beside_map
+from .pool import ComputeHere, beside_map, in_helper
 from .quick import check_options, run_info
 from .records import Answer, Grasp
 from .security import (
@@ -195,6 +195,8 @@ class GraspStream:
         self._select_where = where if select_where is None else select_where
         self._resting, self._cone = resting_pose, cone
         self._run_cache: dict[int, _RunLayout] = {}
+        #: the runs a helper process has read (:meth:`_read_runs_of`)
+        self._helper_runs: frozenset = frozenset()
         #: the selected rows' columns when numpy selected them (None: SQL does it all)
         self._cols: dict[str, np.ndarray] | None = None
         self._count: int | None = None
@@ -309,9 +311,10 @@ class GraspStream:
     def json_blocks(self, beside: bool = False) -> Iterator[tuple[bytes, int]]:
         """:meth:`json_chunks`'s lines joined, a block at a time, with how many they are:
         the JSON and JSONL writers' input.  ``beside``: a large answer's blocks (from the
-        third on) are laid out and written partly by a forked process beside this one
-        while this one reads the next (:func:`gripdb.pool.beside_map`); the caller's
-        choice (the command line's), as forking is the caller's to allow."""
+        third on) are laid out and made partly by a forked process beside this one while
+        this one reads the next (:func:`gripdb.pool.beside_map`; it reads the runs it needs
+        first, and a block of a run it lacks is made here); the caller's choice (the
+        command line's), as forking is the caller's to allow."""
         def make(layout) -> tuple[bytes, int]:
             lines = _json_lines(layout, self._scale, self.units)
             return b"".join(lines), len(lines)
@@ -336,10 +339,9 @@ class GraspStream:
                                                   _order_by(self._order, self._basis, self._run_ids()),
                                                   self._limit, self._chunk)
             blocks_ = (cols for cols in blocks if len(cols["id"]))
-            if beside and self._cols is None:
-                for rid in self._run_ids():
-                    self._run(rid)  # every read of the layout's now: none in the helper
-                yield from beside_map(_made, blocks_, state=(self, make))
+            if beside:
+                yield from beside_map(_made, blocks_, state=(self, make), before_fork=self._read_runs_of,
+                                      fits=self._helper_has)
             else:
                 for cols in blocks_:
                     yield make(self._layout(cols))
@@ -382,9 +384,30 @@ class GraspStream:
 
     # -- layout ------------------------------------------------------------------------
 
+    #: a helper process is given what laying out every answering run needs when they are
+    #: at most this many, else that of the runs of its first block only
+    HELPER_RUNS = 64
+
+    def _read_runs_of(self, cols: dict[str, np.ndarray]) -> None:
+        """What laying out the rows ``cols`` (and, for at most :attr:`HELPER_RUNS` runs,
+        every answering run's) reads from the database, read now: just before a helper
+        process is forked, which may not read."""
+        rids = self._run_ids()
+        if len(rids) > self.HELPER_RUNS:
+            rids = sorted(set(cols["run"].tolist()))
+        for rid in rids:
+            self._run(rid)
+        self._helper_runs = frozenset(self._run_cache)
+
+    def _helper_has(self, cols: dict[str, np.ndarray]) -> bool:
+        """Whether the helper read every run of the rows ``cols`` (else they are laid out here)."""
+        return set(cols["run"].tolist()) <= self._helper_runs
+
     def _run(self, rid: int) -> _RunLayout:
         got = self._run_cache.get(rid)
         if got is None:
+            if in_helper():
+                raise ComputeHere(f"run {rid} is not read")  # (no database in the helper)
             a = next(a for a in self._answering if a.run.id == rid)
             rest = body = None
             if self._resting is not None:

@@ -170,33 +170,76 @@ def fork_map(fn: Callable[[Any, Any], Any], items: Iterable, jobs: int, *, state
         _SHARED.clear()
 
 
+#: an entry of beside_map: waiting for the helper, done, to be computed here, failed
+_WAIT, _DONE, _HERE, _FAILED = range(4)
+
+#: true in beside_map's helper process
+_IN_HELPER = False
+
+
+class HelperTraceback(Exception):
+    """The traceback of an exception raised in :func:`beside_map`'s helper process (the
+    exception's ``__cause__``, as ``concurrent.futures`` gives a worker's)."""
+
+    def __str__(self) -> str:
+        return f"\n\n(in gripdb's helper process)\n{self.args[0]}"
+
+
+class ComputeHere(Exception):
+    """Raised by a :func:`beside_map` function in the helper process (see
+    :func:`in_helper`): that item is computed by the calling process instead -- it needs
+    what only that process may do, such as a database read."""
+
+
+def in_helper() -> bool:
+    """Whether this is :func:`beside_map`'s helper process."""
+    return _IN_HELPER
+
+
 def beside_map(fn: Callable[[Any, Any], Any], items: Iterable, *, state: Any = None,
-               start_after: int = 2, depth: int = 4) -> Iterator[Any]:
+               start_after: int = 2, depth: int = 4, before_fork: Callable[[Any], None] | None = None,
+               fits: Callable[[Any], bool] | None = None, timeout: float = 60.0) -> Iterator[Any]:
     """``fn(state, item)`` of every item, yielded in the items' order, with one forked
     helper process beside this one once more than ``start_after`` items have come (a
     short run never forks): an item goes to the helper while fewer than ``depth`` wait
     there, else it is computed here -- so the work shares itself out whatever the items
-    cost to make here (a database read) and to compute.
+    cost to make here (a database read) and to compute.  At most ``2 * depth`` results
+    wait to be yielded: past that this waits for the helper.
 
-    The helper inherits ``fn`` and ``state`` (set up before this is called: it must not
-    use what cannot cross a fork, such as a database connection); items and results are
-    pickled through pipes.  It ignores Ctrl-C (this process handles it) and dies with this
-    process.  If it dies, the items it held are computed here.  Exceptions ``fn`` raises
-    there are raised here, as they were.  There is no helper where forking is unsafe
-    (another thread running) or pointless (one CPU): everything is computed here."""
-    pending: deque[list] = deque()  # [item, value, done]: in the items' order
+    The helper inherits ``fn`` and ``state`` (``before_fork(item)`` runs just before it
+    is forked, with the item it is to get first: to read what it will need; only items
+    ``fits(item)`` says it can compute go to it).  It must not use what cannot cross a
+    fork, such as a database connection: an item ``fn`` raises :class:`ComputeHere` for
+    there is computed here.  Items and results are pickled
+    through pipes.  The helper ignores Ctrl-C (this process handles it) and dies with this
+    process.  If it dies, or gives no result for ``timeout`` seconds (then it is killed),
+    the items it held are computed here.  An exception ``fn`` raises, there or here, is
+    raised when its item's turn comes, after every value before it (one raised there has
+    the helper's traceback as its cause).  There is no helper
+    off Linux, beside another Python thread (forking then can deadlock the child), on one
+    CPU, or when one cannot be started: everything is computed here."""
+    if depth < 1:
+        raise ValueError(f"depth must be >= 1, got {depth}")
+    pending: deque[list] = deque()  # [item, value, _WAIT/_DONE/_HERE/_FAILED], in order
     helper: _Helper | None = None
+    tried = False
     try:
         for n, item in enumerate(items):
-            if helper is None and n >= start_after and _may_fork():
-                helper = _Helper(fn, state)
-            if helper is not None and helper.alive and helper.waiting < depth:
-                entry = [item, None, False]
+            if not tried and n >= start_after and _may_fork():
+                tried = True
+                if before_fork is not None:
+                    before_fork(item)
+                helper = _Helper.started(fn, state, timeout)
+            if helper is not None and helper.alive and helper.waiting < depth \
+                    and (fits is None or fits(item)):
+                entry = [item, None, _WAIT]
                 helper.submit(entry)
             else:
-                entry = [item, fn(state, item), True]
+                entry = _here(fn, state, item)
             pending.append(entry)
             yield from _ready(pending, helper, fn, state, block=False)
+            while len(pending) >= 2 * depth:  # results here wait behind the helper's
+                yield from _ready(pending, helper, fn, state, block=True)
         while pending:
             yield from _ready(pending, helper, fn, state, block=True)
     finally:
@@ -204,28 +247,47 @@ def beside_map(fn: Callable[[Any, Any], Any], items: Iterable, *, state: Any = N
             helper.close()
 
 
+def _here(fn, state, item) -> list:
+    """The entry of ``item`` computed here: done, or failed with what ``fn`` raised."""
+    try:
+        return [item, fn(state, item), _DONE]
+    except Exception as exc:  # raised in its turn (Ctrl-C and the like at once)
+        return [item, exc, _FAILED]
+
+
 def _ready(pending: deque, helper: _Helper | None, fn, state, block: bool) -> list:
     """The values at the head of ``pending`` that are done, taken off it, after taking in
-    the helper's results (with ``block``, waiting for its next one); an item the helper
-    held when it died is computed here when it comes to the head."""
+    the helper's results (with ``block``, waiting for its next one if the head waits for
+    it); an item to be computed here is computed when it comes to the head, and a failed
+    one raises its exception then -- each only once the values before it are given."""
     if helper is not None and helper.waiting:
-        helper.collect(block)
+        helper.collect(block and pending[0][2] == _WAIT)
     out = []
     while pending:
-        item, value, done = pending[0]
-        if not done:
-            if helper.alive:
+        if pending[0][2] == _HERE:
+            if out:
                 break
-            value = fn(state, item)
+            pending[0][:] = _here(fn, state, pending[0][0])
+        item, value, status = pending[0]
+        if status == _WAIT:
+            break
+        if status == _FAILED:
+            if out:
+                break
+            pending.popleft()
+            raise value
         pending.popleft()
         out.append(value)
     return out
 
 
 def _may_fork() -> bool:
+    import sys
     import threading
 
-    return hasattr(os, "fork") and threading.active_count() == 1 and cpus() > 1
+    # (Linux: the helper dies with this process, PR_SET_PDEATHSIG; macOS forks unsafely
+    # once system frameworks are loaded, which is why Python spawns there)
+    return sys.platform == "linux" and threading.active_count() == 1 and cpus() > 1
 
 
 def _widen(conn) -> None:
@@ -242,14 +304,19 @@ def _widen(conn) -> None:
         pass
 
 
-def _helper(rconn, wconn, parent: int) -> None:
+def _helper(rconn, wconn, parent: int, parents_ends: tuple) -> None:
     """:func:`beside_map`'s helper: items in, results out, each side on its own thread
     (this one computes the next item while a result is still on its way)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    global _IN_HELPER
+    _IN_HELPER = True
+    for end in parents_ends:  # so that its death is this one's end of file or broken pipe
+        end.close()
     import queue
     import threading
+    import traceback
 
     _die_with(parent)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _widen(wconn)
     fn, state = _SHARED["beside"]
     done: queue.Queue = queue.Queue()
@@ -262,8 +329,8 @@ def _helper(rconn, wconn, parent: int) -> None:
                 except OSError:
                     raise
                 except Exception as exc:  # an unpicklable result or exception
-                    wconn.send((out[0], False, RuntimeError(f"{type(exc).__name__}: {exc}")))
-            except OSError:  # the parent is gone or closed its end
+                    wconn.send((out[0], False, RuntimeError(f"{type(exc).__name__}: {exc}"), out[3]))
+            except OSError:  # the parent is gone
                 return
 
     sender = threading.Thread(target=send, daemon=True)
@@ -271,15 +338,15 @@ def _helper(rconn, wconn, parent: int) -> None:
     while True:
         try:
             msg = rconn.recv()
-        except EOFError:
+        except (EOFError, OSError):
             break
         if msg is None:
             break
         seq, item = msg
         try:
-            out = (seq, True, fn(state, item))
-        except BaseException as exc:  # sent back and raised in the parent, as it was
-            out = (seq, False, exc)
+            out = (seq, True, fn(state, item), None)
+        except BaseException as exc:  # sent back and raised in the parent
+            out = (seq, False, exc, traceback.format_exc())
         done.put(out)
     done.put(None)
     sender.join()
@@ -287,35 +354,57 @@ def _helper(rconn, wconn, parent: int) -> None:
 
 class _Helper:
     """:func:`beside_map`'s helper process.  Items go to it from a thread of this process
-    and its results come from a thread of its own, so that neither side's work waits on a
+    (pickled here first, so that an item that cannot be is this process's error) and its
+    results come back from a thread of its own, so that neither side's work waits on a
     full pipe: this process reads results whenever it looks (:meth:`collect`), the helper
     computes its next item while its last result is still on the way, and only the two
     threads wait to send.  (A result larger than the pipe holds would otherwise stop the
     helper until this process looked.)"""
 
-    def __init__(self, fn, state):
+    def __init__(self, fn, state, timeout: float):
         import multiprocessing as mp
         import queue
         import threading
 
-        ctx = mp.get_context("fork")
-        _SHARED["beside"] = (fn, state)
-        try:
-            to_r, self._to = ctx.Pipe(duplex=False)
-            self._from, from_w = ctx.Pipe(duplex=False)
-            self._proc = ctx.Process(target=_helper, args=(to_r, from_w, os.getpid()), daemon=True)
-            self._proc.start()
-        finally:
-            del _SHARED["beside"]
-        to_r.close()
-        from_w.close()
-        _widen(self._to)
+        self._proc = self._thread = None
+        self._to = self._from = None
+        self.timeout = timeout
         self._held: dict[int, list] = {}  # sequence number -> entry, sent and not back
         self._seq = 0
         self.alive = True
         self._queue: queue.Queue = queue.Queue()
+        ctx = mp.get_context("fork")
+        to_r = from_w = None
+        _SHARED["beside"] = (fn, state)
+        try:
+            to_r, self._to = ctx.Pipe(duplex=False)
+            self._from, from_w = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_helper, args=(to_r, from_w, os.getpid(), (self._to, self._from)),
+                                     daemon=True)
+            self._proc.start()
+        finally:
+            del _SHARED["beside"]
+            for end in (to_r, from_w):  # (the helper's ends: its own copies are open there)
+                if end is not None:
+                    end.close()
+        _widen(self._to)
         self._thread = threading.Thread(target=self._send, name="gripdb-beside", daemon=True)
         self._thread.start()
+
+    @classmethod
+    def started(cls, fn, state, timeout: float) -> _Helper | None:
+        """A running helper, or None when one cannot be started (no process or thread to
+        be had, or this is a daemonic process, which may have no children)."""
+        helper = cls.__new__(cls)
+        try:
+            helper.__init__(fn, state, timeout)
+        except (OSError, RuntimeError, AssertionError):
+            helper.close()
+            return None
+        except BaseException:  # Ctrl-C while it started: nothing is left behind
+            helper.close()
+            raise
+        return helper
 
     @property
     def waiting(self) -> int:
@@ -323,57 +412,77 @@ class _Helper:
 
     def _send(self) -> None:
         while True:
-            msg = self._queue.get()
+            buf = self._queue.get()
             try:
-                self._to.send(msg)  # (None: the end)
+                if buf is None:
+                    self._to.send(None)  # the end
+                    return
+                self._to.send_bytes(buf)
             except (OSError, ValueError):  # the helper died (its end closed): collect sees it
-                return
-            if msg is None:
                 return
 
     def submit(self, entry: list) -> None:
+        from multiprocessing.reduction import ForkingPickler
+
+        buf = ForkingPickler.dumps((self._seq, entry[0]))  # what Connection.send pickles
         self._held[self._seq] = entry
-        self._queue.put((self._seq, entry[0]))
+        self._queue.put(bytes(buf))
         self._seq += 1
 
     def collect(self, block: bool) -> None:
         """Take in the results that have come (with ``block``, wait for one, or for the
-        helper's death: then :attr:`alive` is false and what it held is left not done)."""
+        helper's death or ``timeout``: then :attr:`alive` is false and what it held is
+        to be computed here)."""
         from multiprocessing.connection import wait
 
         while self._held:
             if not self._from.poll():
                 if not block:
                     return
-                wait([self._from, self._proc.sentinel])
+                if not wait([self._from, self._proc.sentinel], self.timeout):
+                    self._proc.kill()  # stuck: what it held is computed here
+                    self._died()
+                    return
                 if not self._from.poll():
                     self._died()
                     return
             try:
-                seq, ok, value = self._from.recv()
+                seq, ok, value, trace = self._from.recv()
             except (EOFError, OSError):
                 self._died()
                 return
-            if not ok:
-                raise value
             entry = self._held.pop(seq)
-            entry[1:] = [value, True]
+            if ok:
+                entry[1:] = [value, _DONE]
+            elif isinstance(value, ComputeHere):
+                entry[1:] = [None, _HERE]
+            else:
+                if trace:
+                    value.__cause__ = HelperTraceback(trace.rstrip())
+                entry[1:] = [value, _FAILED]
             block = False
 
     def _died(self) -> None:
-        """The helper is gone: what it held stays not done (computed here instead)."""
+        """The helper is gone: what it held is computed here."""
         self.alive = False
         self._proc.join()
+        for entry in self._held.values():
+            entry[1:] = [None, _HERE]
         self._held.clear()
 
     def close(self) -> None:
-        self._queue.put(None)
-        if self._held or not self.alive:  # ended early, or dead: do not wait for it
-            self._proc.kill()
-        self._proc.join(timeout=5)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join()
-        self._thread.join(timeout=5)
-        self._to.close()
-        self._from.close()
+        sending = self._thread is not None and self._thread.ident is not None  # (it started)
+        if sending:
+            self._queue.put(None)  # the end, after what is queued
+        if self._proc is not None and self._proc.pid is not None:
+            if self._held or not self.alive or not sending:  # ended early, dead, or never fed
+                self._proc.kill()
+            self._proc.join(timeout=5)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+        if sending:
+            self._thread.join(timeout=5)
+        for end in (self._to, self._from):
+            if end is not None:
+                end.close()

@@ -180,6 +180,20 @@ def test_jsonl_of_a_large_answer_runs_in_bounded_memory(two_parts, tmp_path):
     assert n1 == 1 and n >= 60_000
     assert big < small + 150_000, (small, big)  # kB: the chunks, not the answer
 
+    # one process and two (with more than one CPU, the 12 blocks from the third on are
+    # shared with a helper process): the same bytes, as JSONL and as the JSON document
+    def written(fmt: str, jobs: str) -> bytes:
+        return subprocess.run([sys.executable, "-m", "gripdb", "--db", url, "-q", "query", "--part", part,
+                               "--min-overlap", "50", "--format", fmt, "-j", jobs],
+                              capture_output=True, check=True).stdout
+
+    lines = written("jsonl", "1")
+    assert written("jsonl", "2") == lines and lines.count(b"\n") == n
+    doc = written("json", "1")
+    assert written("json", "2") == doc
+    got = json.loads(doc)
+    assert got["count"] == n == len(got["grasps"]) and got["grasps"][-1] == json.loads(lines.splitlines()[-1])
+
 
 @pytest.fixture(scope="module")
 def odd_rows(two_parts, tmp_path_factory):
@@ -236,9 +250,10 @@ def test_a_large_answer_is_made_partly_beside(odd_rows, tmp_path, monkeypatch):
     made, log = answers._made, tmp_path / "pids"
 
     def logged(state, cols):
+        got = made(state, cols)
         with open(log, "a") as fh:  # (the helper's own memory is not seen here)
             fh.write(f"{os.getpid()}\n")
-        return made(state, cols)
+        return got
 
     monkeypatch.setattr(answers, "_made", logged)
     monkeypatch.setattr(pool, "cpus", lambda: 2)
@@ -250,6 +265,24 @@ def test_a_large_answer_is_made_partly_beside(odd_rows, tmp_path, monkeypatch):
     pids = log.read_text().split()
     assert beside == alone and len(alone) > 10
     assert len(pids) == len(alone) and len(set(pids)) == 2 and str(os.getpid()) in pids
+    # (the answer's runs all read before the fork: the helper makes a real share, no block
+    # is sent back to be made here)
+    assert sum(p != str(os.getpid()) for p in pids) >= len(alone) // 4
+
+
+def test_a_helper_of_many_runs_makes_only_the_blocks_of_those_it_read(odd_rows, monkeypatch):
+    """Past HELPER_RUNS answering runs, the helper reads only its first block's runs: the
+    blocks of others are made here, and the answer is the same."""
+    monkeypatch.setattr(pool, "cpus", lambda: 2)
+    monkeypatch.setattr(answers.GraspStream, "HELPER_RUNS", 1)
+    with open_store(odd_rows) as store:
+        with iter_query(store, min_overlap=50, chunk=5, order="pair") as stream:
+            alone = [(b"".join(b), len(b)) for b in stream.json_chunks()]
+        with iter_query(store, min_overlap=50, chunk=5, order="pair") as stream:
+            assert len(stream.runs) > 1
+            beside = list(stream.json_blocks(beside=True))
+            assert len(stream._helper_runs) == 1
+    assert beside == alone
 
 
 def test_the_query_command_writes_the_same_bytes_to_a_pipe(odd_rows):
