@@ -62,6 +62,18 @@ def _die_with(parent: int) -> None:
         os._exit(1)
 
 
+def _send_result(conn, msg: tuple) -> None:
+    """Send a worker's ``(i, ok, value, ...)`` to its parent; a result or exception that
+    cannot be pickled goes as a RuntimeError saying so (pickling comes before any byte is
+    written).  OSError (the parent is gone) is raised."""
+    try:
+        conn.send(msg)
+    except OSError:
+        raise
+    except Exception as exc:  # an unpicklable result or exception
+        conn.send((msg[0], False, RuntimeError(f"{type(exc).__name__}: {exc}"), *msg[3:]))
+
+
 def _worker(conn, parent: int, setup: Callable[[Any], None] | None) -> None:
     _die_with(parent)
     if setup is not None:
@@ -78,10 +90,7 @@ def _worker(conn, parent: int, setup: Callable[[Any], None] | None) -> None:
             msg = (i, True, fn(state, items[i]))
         except BaseException as exc:  # sent back and raised in the parent, as it was
             msg = (i, False, exc)
-        try:
-            conn.send(msg)
-        except Exception as exc:  # an unpicklable result or exception
-            conn.send((i, False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+        _send_result(conn, msg)
 
 
 def fork_map(fn: Callable[[Any, Any], Any], items: Iterable, jobs: int, *, state: Any = None,
@@ -225,11 +234,12 @@ def beside_map(fn: Callable[[Any, Any], Any], items: Iterable, *, state: Any = N
     tried = False
     try:
         for n, item in enumerate(items):
-            if not tried and n >= start_after and _may_fork():
-                tried = True
-                if before_fork is not None:
-                    before_fork(item)
-                helper = _Helper.started(fn, state, timeout)
+            if not tried and n >= start_after:
+                tried = True  # (asked once)
+                if _may_fork():
+                    if before_fork is not None:
+                        before_fork(item)
+                    helper = _Helper.started(fn, state, timeout)
             if helper is not None and helper.alive and helper.waiting < depth \
                     and (fits is None or fits(item)):
                 entry = [item, None, _WAIT]
@@ -324,12 +334,7 @@ def _helper(rconn, wconn, parent: int, parents_ends: tuple) -> None:
     def send() -> None:
         while (out := done.get()) is not None:
             try:
-                try:
-                    wconn.send(out)
-                except OSError:
-                    raise
-                except Exception as exc:  # an unpicklable result or exception
-                    wconn.send((out[0], False, RuntimeError(f"{type(exc).__name__}: {exc}"), out[3]))
+                _send_result(wconn, out)
             except OSError:  # the parent is gone
                 return
 
@@ -361,10 +366,8 @@ class _Helper:
     threads wait to send.  (A result larger than the pipe holds would otherwise stop the
     helper until this process looked.)"""
 
-    def __init__(self, fn, state, timeout: float):
-        import multiprocessing as mp
+    def __init__(self, timeout: float):
         import queue
-        import threading
 
         self._proc = self._thread = None
         self._to = self._from = None
@@ -373,6 +376,11 @@ class _Helper:
         self._seq = 0
         self.alive = True
         self._queue: queue.Queue = queue.Queue()
+
+    def _start(self, fn, state) -> None:
+        import multiprocessing as mp
+        import threading
+
         ctx = mp.get_context("fork")
         to_r = from_w = None
         _SHARED["beside"] = (fn, state)
@@ -395,9 +403,9 @@ class _Helper:
     def started(cls, fn, state, timeout: float) -> _Helper | None:
         """A running helper, or None when one cannot be started (no process or thread to
         be had, or this is a daemonic process, which may have no children)."""
-        helper = cls.__new__(cls)
+        helper = cls(timeout)
         try:
-            helper.__init__(fn, state, timeout)
+            helper._start(fn, state)
         except (OSError, RuntimeError, AssertionError):
             helper.close()
             return None
@@ -426,7 +434,7 @@ class _Helper:
 
         buf = ForkingPickler.dumps((self._seq, entry[0]))  # what Connection.send pickles
         self._held[self._seq] = entry
-        self._queue.put(bytes(buf))
+        self._queue.put(buf)
         self._seq += 1
 
     def collect(self, block: bool) -> None:
