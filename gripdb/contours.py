@@ -13,8 +13,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import _meshkernel as _mk
 from .errors import InputError
-from .geometry import Region, signed_area, sort_keys, unique_ids
+from .geometry import Region, signed_area, unique_ids
 
 if TYPE_CHECKING:
     from . import stages
@@ -71,23 +72,14 @@ class Frame:
 
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
     """Directed edges ``(e, 2)`` of a triangle set that no other triangle of it shares."""
-    directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     if len(directed) == 0:
         return directed
-    lo = np.minimum(directed[:, 0], directed[:, 1])  # (not min(axis=1): slow on 2 columns)
-    hi = np.maximum(directed[:, 0], directed[:, 1])
-    # one integer key per undirected edge, sorted (np.unique's counts by a hash table are
-    # many times slower on numpy 2.3+): an edge is a boundary edge when its key is alone
-    n = int(hi.max()) + 1
-    k, order = sort_keys(lo * np.int64(n) + hi, n * n)
-    alone = np.ones(len(k), dtype=bool)
-    if len(k) > 1:
-        same = k[1:] == k[:-1]
-        alone[1:] &= ~same
-        alone[:-1] &= ~same
-    once = np.empty(len(k), dtype=bool)
-    once[order] = alone
-    return directed[once]
+    # one hash table of the undirected edges, compiled (gripdb._meshkernel.boundary_mask):
+    # np.unique's counts by a hash table are many times slower on numpy 2.3+, a sort of the
+    # edge keys was a third of a large part's contour time
+    return directed[_mk.boundary_mask(faces)]
 
 
 def string_rings(edges: np.ndarray, points2d: dict[int, np.ndarray] | np.ndarray) -> list[list[int]]:

@@ -2,8 +2,8 @@
 
 trimesh has ``Trimesh.facets``, but it leaves out single-triangle faces and groups by a
 normal-angle test only; the paper needs every triangle of a face within a plane tolerance
-and single-triangle faces too, so the grouping is done here (with scipy's connected
-components doing the graph work).
+and single-triangle faces too, so the grouping is done here (the loops over a large part's
+millions of triangles compiled: :mod:`gripdb._meshkernel`).
 """
 
 from __future__ import annotations
@@ -11,10 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
-from .geometry import cross3, sort_keys
+from . import _meshkernel as _mk
+from .geometry import cross3
 from .mesh import Part
 from .tolerances import DEFAULT, Tolerances
 
@@ -61,15 +60,15 @@ def edge_adjacency(faces: np.ndarray) -> np.ndarray:
 
     On a non-manifold edge, the triangles around it are chained in sorted order.
     """
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    owner = np.repeat(np.arange(len(faces)), 3)
-    if not len(edges):
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if not len(faces):
         return np.zeros((0, 2), dtype=np.int64)
-    # the order of a lexsort by (first, second), from one int64 key: 3-5x faster
-    n = int(edges.max()) + 1
-    k, order = sort_keys(edges[:, 0] * np.int64(n) + edges[:, 1], n * n)
-    o = owner[order]
-    same = k[1:] == k[:-1]
+    # the directed edges in the order of a stable sort by (min, max) vertex, and where each
+    # edge's run starts: one compiled counting sort (gripdb._meshkernel.edge_runs)
+    order, bounds = _mk.edge_runs(faces, int(faces.max()) + 1)
+    o = order // 3
+    same = np.ones(max(len(o) - 1, 0), dtype=bool)
+    same[bounds[1:-1] - 1] = False  # (each run's last edge and the next run's first)
     return np.stack([o[:-1][same], o[1:][same]], axis=1)
 
 
@@ -80,29 +79,6 @@ def _plane_fit(normals, areas, tris):
     return n, d
 
 
-def _max3(a: np.ndarray) -> np.ndarray:
-    """``a.max(axis=1)`` of an ``(n, 3)`` array, column by column (the reduction over a
-    length-3 axis is ~20x slower)."""
-    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
-
-
-def _fit_flat(group, tris, normals, areas, ptol):
-    """``_plane_fit`` of a group of triangles when every corner lies within ``ptol`` of
-    the fitted plane (the test of :meth:`PlaneClusterer._split_if_curved`), else None."""
-    corners = tris[group].reshape(-1, 3)
-    n = (normals[group] * areas[group][:, None]).sum(axis=0)
-    n /= np.linalg.norm(n)
-    dist = corners @ n
-    d = float(np.mean(dist))
-    if len(group) == 1 or np.abs(dist - d).max() <= ptol:
-        return n, d
-    return None
-
-
-#: triangle pairs checked at once by :meth:`PlaneClusterer.cluster` (bounds its temporaries)
-_PAIR_BLOCK = 1 << 16
-
-
 class PlaneClusterer:
     """The built-in clustering stage (``--clusterer plane``), a :class:`gripdb.stages.Clusterer`."""
 
@@ -110,48 +86,42 @@ class PlaneClusterer:
     description = "connected triangles within a plane tolerance of each other (single triangles too)"
 
     def cluster(self, part: Part, tol: Tolerances = DEFAULT) -> list[PlanarFace]:
-        tris = part.triangles
-        normals, areas = triangle_normals(tris)
+        verts = np.ascontiguousarray(part.vertices, dtype=np.float64)
+        tri_vs = np.ascontiguousarray(part.faces, dtype=np.int64)
+        # (compiled, as triangle_normals computes them: the corners of 2 M triangles
+        # gathered into one array were 144 MB and a tenth of the clustering's time)
+        normals, areas = _mk.triangle_normals(verts, tri_vs)
         ptol = tol.plane_tol(part.diagonal)
         cos_max = np.cos(np.radians(tol.coplanar_angle_deg))
         adj = part.edge_pairs
         if adj is None or len(adj) * 2 != 3 * len(part.faces):  # (not known, or stale)
-            adj = edge_adjacency(part.faces)
-        if len(adj):
-            ok = np.empty(len(adj), dtype=bool)
-            # each triangle's plane offset once (not once per pair it is in)
-            offsets = np.einsum("ij,ij->i", normals, tris[:, 0])
-            # in blocks of pairs, each pair's triangles and normals gathered once: a large
-            # part's 3 M pairs' corners are 200 MB an array, and the peak memory was here
-            for lo in range(0, len(adj), _PAIR_BLOCK):
-                i, j = adj[lo:lo + _PAIR_BLOCK, 0], adj[lo:lo + _PAIR_BLOCK, 1]
-                n_i, n_j, t_i, t_j = normals[i], normals[j], tris[i], tris[j]
-                good = np.einsum("ij,ij->i", n_i, n_j) >= cos_max
-                # every corner of one triangle within the tolerance of the other's plane
-                d_i, d_j = offsets[i], offsets[j]
-                dist_j = _max3(np.abs(np.einsum("ij,ikj->ik", n_i, t_j) - d_i[:, None]))
-                dist_i = _max3(np.abs(np.einsum("ij,ikj->ik", n_j, t_i) - d_j[:, None]))
-                ok[lo:lo + _PAIR_BLOCK] = good & (dist_i <= ptol) & (dist_j <= ptol)
-            i, j = adj[ok, 0], adj[ok, 1]
-        else:
-            i = j = np.zeros(0, dtype=np.int64)
-        n = len(tris)
-        graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-        ncomp, labels = connected_components(graph, directed=False)
-        order = np.argsort(labels, kind="stable")
-        splits = np.flatnonzero(np.diff(labels[order])) + 1
-        groups = np.split(order, splits)
+            adj = edge_adjacency(tri_vs)
+        # the neighbours that are coplanar, then their connected groups: compiled, one pass
+        # each (in numpy, in blocks of pairs, gathering each pair's corners and normals,
+        # then scipy's connected components, were most of a large part's clustering)
+        adj = np.ascontiguousarray(adj, dtype=np.int64).reshape(-1, 2)
+        links = adj[_mk.coplanar_pairs(verts, tri_vs, normals, adj, float(cos_max), float(ptol))]
+        i, j = links[:, 0], links[:, 1]
+        n_groups, labels = _mk.components(len(tri_vs), links)
+        order, bounds = _mk.group_order(labels, n_groups)
+        # every group's plane, area and flatness in one compiled pass (a numpy fit per
+        # group gathered each one's corners: a third of a large part's clustering)
+        fit_n, fit_d, _, flat = _mk.plane_fits(verts, tri_vs, normals, areas, order, bounds,
+                                                   float(ptol))
+        tris = None  # every triangle's corners: only if some group is curved
 
         faces: list[PlanarFace] = []
-        for g in groups:
-            fit = _fit_flat(g, tris, normals, areas, ptol)
-            # (a group that fits one plane keeps that fit: the same numbers as fitting again)
-            subs = [g] if fit else self._split_if_curved(g, tris, normals, areas, adj_pairs=(i, j), ptol=ptol)
-            for sub in subs:
-                nrm, off = fit or _plane_fit(normals[sub], areas[sub], tris[sub])
-                faces.append(
-                    PlanarFace(len(faces), np.sort(sub), nrm, off, float(areas[sub].sum()))
-                )
+        for g in range(n_groups):
+            grp = order[bounds[g]:bounds[g + 1]]  # (increasing)
+            if flat[g]:
+                # (the area summed as numpy sums it: faces of one area are ordered as before)
+                faces.append(PlanarFace(len(faces), grp, fit_n[g], float(fit_d[g]), float(areas[grp].sum())))
+                continue
+            if tris is None:
+                tris = part.triangles
+            for sub in self._split_if_curved(grp, tris, normals, areas, adj_pairs=(i, j), ptol=ptol):
+                nrm, off = _plane_fit(normals[sub], areas[sub], tris[sub])
+                faces.append(PlanarFace(len(faces), np.sort(sub), nrm, off, float(areas[sub].sum())))
         # largest first, so face numbers are stable and meaningful
         faces.sort(key=lambda f: (-f.area, int(f.triangles[0])))
         for k, f in enumerate(faces):
@@ -247,9 +217,18 @@ def group_surfaces(
         ar = np.array([faces[m].area for m in members])
         nrm = (np.array([faces[m].normal for m in members]) * ar[:, None]).sum(axis=0)
         nrm /= np.linalg.norm(nrm)
-        tri_ids = np.concatenate([faces[m].triangles for m in members])
-        off = float(np.mean(verts[tri_vs[tri_ids]].reshape(-1, 3) @ nrm))
-        surfaces.append(Surface(-1, sorted(members), nrm, off, float(ar.sum())))
+        surfaces.append(Surface(-1, sorted(members), nrm, 0.0, float(ar.sum())))
+    # each surface's offset: the mean height of its corners along its normal, all surfaces
+    # in one compiled pass (gathering each one's corners was most of this function's time)
+    tri_ids = [faces[m].triangles for members in groups for m in members]
+    sizes = [sum(len(faces[m].triangles) for m in members) for members in groups]
+    offsets = _mk.mean_heights(np.ascontiguousarray(verts, dtype=np.float64),
+                               np.ascontiguousarray(tri_vs, dtype=np.int64),
+                               np.concatenate(tri_ids).astype(np.int64, copy=False),
+                               np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                               np.array([s.normal for s in surfaces]).reshape(-1, 3))
+    for s, off in zip(surfaces, offsets.tolist(), strict=True):
+        s.offset = off
     surfaces.sort(key=lambda s: (-s.area, s.faces[0]))
     for idx, s in enumerate(surfaces):
         s.index = idx

@@ -11,9 +11,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import _meshkernel as _mk
 from . import settings
 from .errors import GripdbError, InputError
-from .geometry import box, cross3, rows_change, sort_keys, unique_ids
+from .geometry import box, unique_ids
 from .limits import Limits
 from .limits import current as current_limits
 from .tolerances import DEFAULT, Tolerances
@@ -525,22 +526,20 @@ def _check_arrays(vertices, faces, path: str, limits: Limits) -> tuple[np.ndarra
 
 
 def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
-    # numpy-shaped (issue 19, a 2 M-triangle part): trimesh's merge_vertices, fix_normals
-    # and is_watertight took 20-40 s and most of 2 GB there; the same steps below give the
-    # same vertices, faces and winding in a few seconds (trimesh's fix_winding still runs
-    # for a mesh whose winding is not consistent, the rare case)
-    # exact duplicates first (what the rounding merge below would merge anyway), on the
-    # loader's own numbers: the rest of the cleaning then works on ~1/6 of the rows
-    vertices, faces = _unique_vertices(vertices, faces)
-    vertices = vertices.astype(np.float64, copy=False)
-    if UNITS[units] != 1.0:  # (no copy of a large part's vertices for mm)
-        vertices = vertices * UNITS[units]
-    biggest = float(max(vertices.max(), -vertices.min()))  # (all referenced now)
+    # issue 19, a 2 M-triangle part: trimesh's merge_vertices, fix_normals and
+    # is_watertight took 20-40 s and most of 2 GB there, numpy's sorts of the same steps
+    # most of 10 s; the compiled hash tables and counting sorts below (gripdb._meshkernel)
+    # give the same vertices, faces and winding in well under a second of their own
+    # (trimesh's fix_winding still runs for a mesh whose winding is not consistent, the
+    # rare case).  The coordinates are checked before they are merged (their merge keys
+    # are integers: 1e9 mm at 8 decimals fits in 64 bits)
+    scale = UNITS[units]
+    biggest = _reach(vertices, faces) * scale
     if biggest > MAX_COORDINATE_MM:
         raise InputError(f"coordinates reach {biggest:.3g} mm: that is not a part",
                          path=path, hint=f"check the units (now {units})")
-    vertices, faces = _merge_vertices(vertices, faces, tol_merge_digits())
-    # (every vertex _merge_vertices returns is referenced: the box of all of them)
+    vertices, faces = merge_vertices(vertices, faces, MERGE_DIGITS, scale)
+    # (every vertex merge_vertices returns is referenced: the box of all of them)
     lo, hi = box(vertices)
     diag = float(np.linalg.norm(hi - lo))
     if diag == 0:
@@ -554,19 +553,18 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
 
         mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
         trimesh.repair.fix_winding(mesh)
-        faces = np.asarray(mesh.faces, dtype=np.int64)
+        faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         edges = _Edges(faces, len(vertices))
     faces = _wind_bodies_outwards(vertices, faces, edges)
     n_before = len(faces)
     kept = np.arange(n_before)  # which input triangles survive (a STEP part's B-rep ids follow them)
-    cross = cross3(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    area = np.sqrt(np.einsum("ij,ij->i", cross, cross)) / 2
+    area = _mk.triangle_normals(vertices, faces)[1]
     f = faces
     keep = area > tol.degenerate_area_rel * diag * diag
     keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     n_degenerate = int((~keep).sum())
     faces, kept = faces[keep], kept[keep]
-    first = _first_of_each_row(np.sort(faces, axis=1))
+    first = _mk.first_triangles(faces)
     faces, kept = faces[first], kept[first]
     # drop unreferenced vertices, keeping the order of the others
     referenced = np.zeros(len(vertices), dtype=bool)
@@ -606,6 +604,12 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     )
 
 
+#: the decimals vertices are merged at: trimesh's (``trimesh.tol.merge`` = 1e-8, its
+#: ``util.decimal_to_digits``), written here so that a mesh's cleaning does not import
+#: trimesh (half a second); tests/test_large_parts.py checks that the two agree
+MERGE_DIGITS = 8
+
+
 def tol_merge_digits() -> int:
     """The decimal digits trimesh merges vertices at (``trimesh.tol.merge``: 1e-8 → 8)."""
     from trimesh import tol, util
@@ -613,159 +617,32 @@ def tol_merge_digits() -> int:
     return int(util.decimal_to_digits(tol.merge))
 
 
-def _first_of_each_row(rows: np.ndarray) -> np.ndarray:
-    """Indices of the first occurrence of each distinct row of an integer ``(n, k)``
-    array, in the order of those occurrences (trimesh's ``unique_rows(keep_order=True)``),
-    and ``inverse`` is not needed: one stable lexsort."""
-    if len(rows) == 0:
-        return np.zeros(0, dtype=np.int64)
-    n = int(rows.max()) + 1
-    if rows.min() >= 0 and n ** rows.shape[1] < 2**63:
-        # the rows as one int64 key each (vertex ids of a part's triangles fit): one stable
-        # argsort instead of a lexsort's one per column
-        key = np.zeros(len(rows), dtype=np.int64)
-        for c in range(rows.shape[1]):
-            key *= np.int64(n)
-            key += rows[:, c]
-        order = np.argsort(key, kind="stable")
-        srt = key[order]
-        start = np.ones(len(rows), dtype=bool)
-        np.not_equal(srt[1:], srt[:-1], out=start[1:])
-        return np.sort(order[start])
-    order = np.lexsort(rows.T[::-1])
-    srt = rows[order]
-    start = np.ones(len(rows), dtype=bool)
-    start[1:] = rows_change(srt)
-    return np.sort(order[start])
+def _reach(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The largest absolute coordinate of the referenced vertices (in their own units)."""
+    if len(vertices) != faces.size or not np.array_equal(faces.ravel(), np.arange(faces.size)):
+        # (an STL's corners are each referenced once, in order: no gather needed)
+        vertices = vertices[unique_ids(faces)]
+    return float(max(vertices.max(), -vertices.min()))
 
 
-def _row_hash(cols: np.ndarray) -> np.ndarray:
-    """One uint64 per row of three uint64 columns (multiply-xor mixing; equal rows, equal
-    hashes; :func:`_unique_vertices` compares the rows, so a collision costs a little time)."""
-    with np.errstate(over="ignore"):
-        h = cols[0] * np.uint64(0x9E3779B97F4A7C15)
-        h ^= cols[1]
-        h *= np.uint64(0xBF58476D1CE4E5B9)
-        h ^= cols[2]
-        h *= np.uint64(0x94D049BB133111EB)
-    return h
-
-
-def _rows_differ(cols: np.ndarray, order: np.ndarray) -> np.ndarray:
-    """Whether each row in ``order`` differs from the one before it: ``(m - 1,)`` bool."""
-    differ = np.zeros(max(len(order) - 1, 0), dtype=bool)
-    for c in cols:
-        cs = c[order]
-        differ |= cs[1:] != cs[:-1]
-    return differ
-
-
-def _unique_vertices(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The referenced vertices with exact duplicates (the same bits) merged, in order of
-    their first (lowest) index, and the faces renumbered: ``(vertices, faces)``.
-
-    What :func:`_merge_vertices` does to them is unchanged by this (it keeps each group's
-    first occurrence, and equal coordinates round alike), so its result is the same, bit
-    for bit; it just gets ~6x fewer rows from an STL.  By one sort of a hash of the rows'
-    bit patterns (numpy has no row sort; a 3-key lexsort is 3 argsorts), the rows then
-    compared, and each group's first occurrence its smallest index."""
-    n = len(vertices)
-    used = np.bincount(faces.ravel(), minlength=n).astype(bool)
-    ids = None if used.all() else np.flatnonzero(used)
-    del used
-    v = np.ascontiguousarray(vertices if ids is None else vertices[ids])
-    m = len(v)
-    bits = v.view(np.dtype(f"u{v.dtype.itemsize}")).reshape(m, 3)
-    cols = np.empty((3, m), dtype=np.uint64)  # contiguous columns (a strided astype is slow)
-    cols[:] = bits.T
-    # the hash's top bits with the row's index below them, sorted: one np.sort, several
-    # times faster than an argsort of the hash (rows of one hash then sit in index order)
-    shift = max(int(m - 1).bit_length(), 1)
-    packed = (_row_hash(cols) >> np.uint64(shift + 1)).astype(np.int64)
-    packed <<= np.int64(shift)
-    packed |= np.arange(m, dtype=np.int64)
-    packed.sort()
-    order = packed & np.int64((1 << shift) - 1)
-    packed >>= np.int64(shift)  # the hashes, sorted
-    start = np.empty(m, dtype=bool)
-    start[:1] = True
-    np.not_equal(packed[1:], packed[:-1], out=start[1:])
-    del packed
-    differ = _rows_differ(cols, order)
-    if (differ & ~start[1:]).any():
-        # different rows with one hash (the hash keeps 63 - shift bits: rare, not never):
-        # the runs they are in are sorted by the rows themselves, then the index
-        run = np.cumsum(start) - 1
-        bad = np.zeros(int(run[-1]) + 1, dtype=bool)
-        bad[run[1:][differ & ~start[1:]]] = True
-        pos = np.flatnonzero(bad[run])
-        sub = order[pos]
-        order[pos] = sub[np.lexsort((sub, cols[2][sub], cols[1][sub], cols[0][sub], run[pos]))]
-        # only those runs' rows moved: compare each with the row before it again (a run's
-        # first row differs from the run before it, as its hash does)
-        pos = pos[pos > 0]
-        again = np.zeros(len(pos), dtype=bool)
-        for c in cols:
-            again |= c[order[pos]] != c[order[pos - 1]]
-        differ[pos - 1] = again
-        del run, bad, pos, sub, again
-    start[1:] = differ
-    del cols, differ
-    starts = np.flatnonzero(start)
-    first = np.minimum.reduceat(order, starts) if m else order  # each group's lowest index
-    group = np.cumsum(start) - 1
-    del start, starts
-    by_first = np.argsort(first)
-    rank = np.empty(len(first), dtype=np.int64)
-    rank[by_first] = np.arange(len(first))
-    new_index = np.empty(m, dtype=np.int64)
-    new_index[order] = rank[group]
-    del order, group, rank
-    if ids is not None:
-        full = np.full(n, -1, dtype=np.int64)
-        full[ids] = new_index
-        new_index = full
-    return v[first[by_first]], new_index[faces]
-
-
-def _merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int) -> tuple[np.ndarray, np.ndarray]:
-    """trimesh's ``merge_vertices`` (positions rounded to ``digits`` decimals, the first
-    occurrence kept, in order of first occurrence), on arrays: ``(vertices, faces)``."""
-    referenced = np.flatnonzero(np.bincount(faces.ravel(), minlength=len(vertices)))
-    scaled = vertices[referenced] * 10.0**digits
-    np.round(scaled, out=scaled)  # in place: a 2 M-triangle part's copies are 150 MB each
-    keys = scaled.astype(np.int64)
-    del scaled
-    # sort by one int64 hash of the row (a 3-column lexsort is 5x slower); equal rows
-    # then sit together, and a stable sort keeps each one's first occurrence first
-    with np.errstate(over="ignore"):
-        h = keys[:, 0] * np.int64(-7046029254386353131) + keys[:, 1] * np.int64(1000000007) + keys[:, 2]
-    order = np.argsort(h, kind="stable")
-    hs = h[order]
-    del h  # (temporaries freed as soon as they are used: the peak memory is here)
-    srt = keys[order]
-    start = np.ones(len(keys), dtype=bool)
-    start[1:] = rows_change(srt)
-    del srt
-    collide = bool((start[1:] & (hs[1:] == hs[:-1])).any())
-    del hs
-    if collide:  # two different rows with one hash: sort the rows themselves
-        order = np.lexsort(keys.T[::-1])
-        srt = keys[order]
-        start[1:] = rows_change(srt)
-        del srt
-    del keys
-    group = np.cumsum(start) - 1  # group of each sorted row
-    first = order[start]  # stable: the first occurrence of each group
-    # number the groups by their first occurrence
-    rank = np.empty(len(first), dtype=np.int64)
-    by_first = np.argsort(first, kind="stable")
-    rank[by_first] = np.arange(len(first))
-    of_key = np.empty(len(order), dtype=np.int64)
-    of_key[order] = rank[group]
-    new_index = np.full(len(vertices), -1, dtype=np.int64)
-    new_index[referenced] = of_key
-    return vertices[referenced[first[by_first]]], new_index[faces]
+def merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int = MERGE_DIGITS,
+                   scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """trimesh's ``merge_vertices`` on arrays, in one compiled pass: the referenced
+    vertices, times ``scale``, grouped by their position rounded to ``digits`` decimals
+    (half to even, as ``np.round``), each group's first occurrence kept, in order of first
+    occurrence; ``(vertices (float64, times scale), faces renumbered)``.  ``vertices`` may
+    be float32 (a binary STL's, as stored): they are widened here, after the merge."""
+    v = np.ascontiguousarray(vertices)
+    if v.dtype != np.float32:
+        v = np.ascontiguousarray(v, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    used = np.zeros(len(v), dtype=np.uint8)
+    used[faces.ravel()] = 1
+    first, index = _mk.merge_corners(v, used, float(scale), 10.0**digits)
+    out = v[first].astype(np.float64)
+    if scale != 1.0:  # (no copy of a large part's vertices for mm)
+        out *= scale
+    return out, index[faces]
 
 
 class _Edges:
@@ -774,49 +651,19 @@ class _Edges:
     agree on the winding), and the pairs of triangles across each two-triangle edge."""
 
     def __init__(self, faces: np.ndarray, n_vertices: int):
-        start_v = faces.ravel()  # directed edge 3t + j runs from corner j to j + 1 of t
-        end_v = np.roll(faces, -1, axis=1).ravel()
-        key = np.minimum(start_v, end_v)  # (in place: each 6 M-row temporary costs its pages)
-        key *= np.int64(n_vertices)
-        key += np.maximum(start_v, end_v)
-        k, order = sort_keys(key, int(n_vertices) ** 2)
-        del key
-        start = np.ones(len(k), dtype=bool)
-        start[1:] = k[1:] != k[:-1]
-        starts = np.flatnonzero(start)
-        counts = np.diff(np.append(starts, len(k)))
-        self.watertight = bool(len(k) and (counts == 2).all())
-        # wound: no directed edge twice.  Equal directed edges are one undirected edge, so
-        # they sit in one run of the sort above: in a run of two, the edges' start vertices
-        # must differ; only the (rare) longer runs are sorted again, by directed key (a
-        # second sort of every directed edge was a fifth of the cleaning's time)
-        two = starts[counts == 2]
-        wound = not bool((start_v[order[two]] == start_v[order[two + 1]]).any())
-        many = counts > 2
-        if wound and many.any():
-            sub = order[np.repeat(many, counts)]
-            dkey = np.sort(start_v[sub] * np.int64(n_vertices) + end_v[sub])
-            wound = not bool((dkey[1:] == dkey[:-1]).any())
-        self.wound = wound
-        self.pairs = np.empty((len(two), 2), dtype=np.int64)
-        np.floor_divide(order[two], 3, out=self.pairs[:, 0])
-        np.floor_divide(order[two + 1], 3, out=self.pairs[:, 1])
-        # triangles on an edge that does not have exactly two: their body is not closed
-        bad = np.repeat(counts != 2, counts)
-        self.open_triangles = unique_ids(order[bad] // 3) if bad.any() else np.zeros(0, np.int64)
+        # one compiled counting sort of the directed edges by their smaller vertex, and one
+        # pass over it (gripdb._meshkernel.edge_facts; numpy's sort of the 6 M edge keys
+        # and the gathers after it were a fifth of the cleaning's time)
+        self.watertight, self.wound, self.pairs, self.open_triangles = _mk.edge_facts(
+            np.ascontiguousarray(faces, dtype=np.int64), int(n_vertices))
 
 
 def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges) -> np.ndarray:
     """trimesh's ``fix_inversion(multibody=True)`` on arrays: every body (triangles
     connected across two-triangle edges) that is closed and consistently wound and has a
     negative volume is turned inside out."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     n = len(faces)
-    p = edges.pairs
-    graph = coo_matrix((np.ones(len(p), dtype=np.int8), (p[:, 0], p[:, 1])), shape=(n, n))
-    n_bodies, body = connected_components(graph, directed=False)
+    n_bodies, body = _mk.components(n, edges.pairs)
     closed = np.bincount(body, minlength=n_bodies) >= 4
     if len(edges.open_triangles):
         closed[body[edges.open_triangles]] = False
@@ -828,8 +675,7 @@ def _wind_bodies_outwards(vertices: np.ndarray, faces: np.ndarray, edges: _Edges
         rep = np.repeat(np.arange(n), 3)[o]
         closed[body[rep[dup]]] = False
         closed[body[rep[dup + 1]]] = False
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    volume = np.bincount(body, weights=np.einsum("ij,ij->i", a, cross3(b, c)), minlength=n_bodies)
+    volume = _mk.body_volumes(vertices, faces, body, n_bodies)
     flip = (closed & (volume < 0))[body]
     if flip.any():
         faces = faces.copy()

@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from . import _meshkernel as _mk
 from .clipping.base import ClippingBackend, has_patch_moments
 from .clipping.clipper import region_intersection_area, union_rings
 from .collision import PartSolid, collision_mask
@@ -18,7 +19,7 @@ from .contours import Frame, projections_apart, regions_for, simplify_ring
 from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
-from .geometry import Region, corner_sum, signed_area, unique_ids
+from .geometry import Region, signed_area, unique_ids
 from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
@@ -59,17 +60,13 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     eps = tol.plane_tol(part.diagonal)
     frames = Frame.many(np.array([s.normal for s in surfaces]).reshape(-1, 3),
                         np.array([s.offset for s in surfaces]))
-    # each surface's corner centroid, all at once: triangle -> surface, then sums
-    tri_surface = np.empty(len(part.faces), dtype=np.int64)
-    for f in faces:
-        tri_surface[f.triangles] = f.surface
-    used_tris = np.concatenate([f.triangles for f in faces]) if faces else np.zeros(0, np.int64)
-    corners = corner_sum(part.vertices[part.faces[used_tris]])
-    n_s = len(surfaces)
-    counts = 3.0 * np.bincount(tri_surface[used_tris], minlength=n_s)
-    centroids = np.column_stack([
-        np.bincount(tri_surface[used_tris], weights=corners[:, k], minlength=n_s) for k in range(3)
-    ]) / np.maximum(counts, 1.0)[:, None]
+    # each surface's corner centroid, all surfaces in one compiled pass
+    tris_in = [[faces[m].triangles for m in srf.faces] for srf in surfaces]
+    sizes = [sum(len(t) for t in ts) for ts in tris_in]
+    centroids = _mk.corner_means(
+        np.ascontiguousarray(part.vertices, dtype=np.float64), np.ascontiguousarray(part.faces, dtype=np.int64),
+        np.concatenate([t for ts in tris_in for t in ts] or [np.zeros(0, np.int64)]).astype(np.int64, copy=False),
+        np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64))
     pairs = find_pairs(
         surfaces,
         centroids.reshape(-1, 3),
@@ -86,7 +83,7 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
         before_contours(pairs, bounds, frames)
     # contours only where a grasp can be: a surface in no pair never holds one (a curved
     # part's thousands of facets are mostly unpaired; they keep ``None``)
-    regions: list[Region | None] = [None] * n_s
+    regions: list[Region | None] = [None] * len(surfaces)
     if part.brep is None:  # every surface's contours at once (one batched simplification)
         got = regions_for(part.vertices, [part.faces[tris_of[i]] for i in paired],
                           [frames[i] for i in paired], eps, extractor)

@@ -40,36 +40,48 @@ def meshes(draw, dtype=np.float64):
     return vertices, faces
 
 
-@SETTINGS
-@given(meshes(np.float64), st.booleans())
-def test_exact_merge_first_gives_the_same_vertices_and_faces(m, as_float32):
-    vertices, faces = m
-    if as_float32:
-        vertices = vertices.astype(np.float32)
-    digits = mesh.tol_merge_digits()
-    want_v, want_f = mesh._merge_vertices(vertices.astype(np.float64), faces, digits)
-    u_v, u_f = mesh._unique_vertices(vertices, faces)
-    assert u_v.dtype == vertices.dtype
-    got_v, got_f = mesh._merge_vertices(u_v.astype(np.float64), u_f, digits)
-    assert got_v.tobytes() == want_v.tobytes()
-    assert np.array_equal(got_f, want_f)
-
-
-@SETTINGS
-@given(meshes(np.float64))
-def test_exact_merge_with_every_row_hashed_alike_sorts_the_rows(m):
-    vertices, faces = m
-    with pytest.MonkeyPatch.context() as mp:  # every pair of different rows collides
-        mp.setattr(mesh, "_row_hash", lambda cols: np.zeros(len(cols[0]), dtype=np.uint64))
-        got_v, got_f = mesh._unique_vertices(vertices, faces)
-    want_v, want_f = mesh._unique_vertices(vertices, faces)
-    assert got_v.tobytes() == want_v.tobytes()
-    assert np.array_equal(got_f, want_f)
-    # and the rows are exactly the distinct referenced ones, in order of first use
+def _merge_reference(vertices, faces, digits, scale):
+    """trimesh's merge_vertices, plainly: the referenced vertices (float64, times
+    ``scale``) grouped by np.unique of their rounded positions, each group's first
+    occurrence kept, the groups numbered in order of first occurrence."""
     used = np.unique(faces)
-    rows = {vertices[i].tobytes(): None for i in used}
-    assert [r.tobytes() for r in want_v] == list(rows)
-    assert np.array_equal(want_v[want_f], vertices[faces])
+    v = vertices[used].astype(np.float64)
+    if scale != 1.0:
+        v = v * scale
+    keys = np.round(v * 10.0**digits).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    new_index = np.full(len(vertices), -1, dtype=np.int64)
+    new_index[used] = rank[inverse.ravel()]
+    return v[np.sort(first)], new_index[faces]
+
+
+@SETTINGS
+@given(meshes(np.float64), st.booleans(), st.sampled_from([1.0, 10.0, 25.4, 1000.0]))
+def test_merging_vertices_is_trimeshs_merge(m, as_float32, scale):
+    vertices, faces = m
+    if as_float32:  # (a binary STL's corners, merged before they are widened)
+        vertices = vertices.astype(np.float32)
+    got_v, got_f = mesh.merge_vertices(vertices, faces, mesh.MERGE_DIGITS, scale)
+    want_v, want_f = _merge_reference(vertices, faces, mesh.MERGE_DIGITS, scale)
+    assert got_v.dtype == np.float64
+    assert got_v.tobytes() == want_v.tobytes()
+    assert np.array_equal(got_f, want_f)
+
+
+def test_merging_a_large_soup_grows_the_table_and_keeps_every_vertex():
+    # (the table starts at a quarter of the rows: distinct rows make it grow many times)
+    rng = np.random.default_rng(7)
+    vertices = rng.integers(-10**6, 10**6, size=(30_000, 3)).astype(np.float64) * 1e-3
+    faces = rng.integers(0, len(vertices), size=(40_000, 3))
+    got_v, got_f = mesh.merge_vertices(vertices, faces)
+    want_v, want_f = _merge_reference(vertices, faces, mesh.MERGE_DIGITS, 1.0)
+    assert got_v.tobytes() == want_v.tobytes() and np.array_equal(got_f, want_f)
+
+
+def test_the_merge_digits_are_trimeshs():
+    assert mesh.MERGE_DIGITS == mesh.tol_merge_digits()
 
 
 @SETTINGS
@@ -189,3 +201,141 @@ def test_projections_said_apart_do_not_overlap(registry, sample):
             geom.regions[a], project_region(Region(rings=geom.regions[b].rings), geom.frames[b], geom.frames[a]))
         if far:
             assert area == 0
+
+
+@st.composite
+def fans(draw):
+    """Triangles over a few vertices with one vertex in many of them (a cone's apex: its
+    edges' bucket is longer than the counting sort's insertion sort takes)."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    n_v = draw(st.integers(3, 80))
+    n_f = draw(st.integers(1, 120))
+    faces = rng.integers(0, n_v, size=(n_f, 3))
+    apex = rng.random(n_f) < draw(st.floats(0, 1))
+    faces[apex, rng.integers(0, 3, size=int(apex.sum()))] = 0
+    return faces
+
+
+@SETTINGS
+@given(fans())
+def test_edge_runs_are_a_stable_sort_by_undirected_edge(faces):
+    from gripdb import _meshkernel
+
+    n_v = int(faces.max()) + 1
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    key = directed.min(axis=1) * n_v + directed.max(axis=1)
+    want = np.argsort(key, kind="stable")
+    order, bounds = _meshkernel.edge_runs(np.ascontiguousarray(faces), n_v)
+    assert np.array_equal(order, want)
+    k = key[want]
+    assert np.array_equal(bounds, np.flatnonzero(np.r_[True, k[1:] != k[:-1], True]))
+    # and the edge facts from them are the sort's, on meshes with long fans too
+    watertight, wound, pairs, open_tris = _edges_reference(faces, n_v)
+    e = mesh._Edges(faces, n_v)
+    assert (e.watertight, e.wound) == (watertight, wound)
+    assert np.array_equal(e.pairs.reshape(-1, 2), pairs.reshape(-1, 2))
+    assert np.array_equal(e.open_triangles, open_tris)
+
+
+@SETTINGS
+@given(st.integers(1, 60), st.lists(st.tuples(st.integers(0, 59), st.integers(0, 59)), max_size=120))
+def test_components_are_scipys(n, edges):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from gripdb import _meshkernel
+
+    e = np.array([(a % n, b % n) for a, b in edges], dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    want_n, want = connected_components(graph, directed=False)
+    got_n, got = _meshkernel.components(n, e)
+    assert got_n == want_n and np.array_equal(got, want)
+
+
+@SETTINGS
+@given(meshes())
+def test_compiled_triangle_normals_and_volumes_are_numpys(m):
+    from gripdb import _meshkernel
+    from gripdb.faces import triangle_normals
+    from gripdb.geometry import cross3
+
+    vertices, faces = m
+    vertices = vertices * np.float64(1.37)  # (not integers: rounding in every product)
+    normals, areas = _meshkernel.triangle_normals(vertices, faces)
+    want_n, want_a = triangle_normals(vertices[faces])
+    assert normals.tobytes() == want_n.tobytes() and areas.tobytes() == want_a.tobytes()
+    body = np.arange(len(faces)) % 3
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    bc = cross3(b, c)
+    det = a[:, 0] * bc[:, 0] + a[:, 1] * bc[:, 1] + a[:, 2] * bc[:, 2]
+    want_v = np.bincount(body, weights=det, minlength=3)
+    assert _meshkernel.body_volumes(vertices, faces, body, 3).tobytes() == want_v.tobytes()
+
+
+@SETTINGS
+@given(meshes(), st.floats(0.9, 1.0), st.floats(0, 0.6))
+def test_coplanar_pairs_are_the_plane_test_written_out(m, cos_max, ptol):
+    from gripdb import _meshkernel
+
+    vertices, faces = m
+    normals, _ = _meshkernel.triangle_normals(vertices, faces)
+    rng = np.random.default_rng(len(faces))
+    pairs = rng.integers(0, len(faces), size=(3 * len(faces), 2))
+
+    def dot(a, b):
+        return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2]
+
+    i, j = pairs[:, 0], pairs[:, 1]
+    ok = dot(normals[i], normals[j]) >= cos_max
+    d_i, d_j = dot(normals[i], vertices[faces[i, 0]]), dot(normals[j], vertices[faces[j, 0]])
+    for c in range(3):
+        ok &= np.abs(dot(normals[i], vertices[faces[j, c]]) - d_i) <= ptol
+        ok &= np.abs(dot(normals[j], vertices[faces[i, c]]) - d_j) <= ptol
+    got = _meshkernel.coplanar_pairs(vertices, faces, normals, pairs, cos_max, ptol)
+    assert np.array_equal(got, ok)
+
+
+@SETTINGS
+@given(fans())
+def test_first_triangles_are_the_first_of_each_vertex_set(faces):
+    from gripdb import _meshkernel
+
+    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    assert np.array_equal(_meshkernel.first_triangles(np.ascontiguousarray(faces)), np.sort(first))
+
+
+@SETTINGS
+@given(meshes(), st.integers(1, 6), st.floats(0, 0.5))
+def test_group_fits_are_numpys(m, n_groups, ptol):
+    from gripdb import _meshkernel
+
+    vertices, faces = m
+    vertices = vertices * np.float64(1.37)
+    normals, areas = _meshkernel.triangle_normals(vertices, faces)
+    labels = np.arange(len(faces)) % n_groups
+    order, bounds = _meshkernel.group_order(labels, n_groups)
+    assert np.array_equal(order, np.argsort(labels, kind="stable"))
+    assert np.array_equal(bounds, np.r_[0, np.cumsum(np.bincount(labels, minlength=n_groups))])
+    n, d, a, flat = _meshkernel.plane_fits(vertices, faces, normals, areas, order, bounds, ptol)
+    heights = _meshkernel.mean_heights(vertices, faces, order, bounds, np.nan_to_num(n))
+    means = _meshkernel.corner_means(vertices, faces, order, bounds)
+    for g in range(n_groups):
+        grp = order[bounds[g]:bounds[g + 1]]
+        if not len(grp):
+            assert means[g].tolist() == [0.0, 0.0, 0.0]
+            continue
+        corners = vertices[faces[grp]].reshape(-1, 3)
+        assert np.allclose(means[g], corners.mean(axis=0), rtol=1e-12, atol=1e-12)
+        want_n = (normals[grp] * areas[grp][:, None]).sum(axis=0)
+        if not np.linalg.norm(want_n) > 1e-9:
+            continue  # (the normals cancel: no plane)
+        want_n /= np.linalg.norm(want_n)
+        assert np.allclose(n[g], want_n, rtol=1e-12, atol=1e-12)
+        dist = corners @ n[g]
+        assert np.isclose(d[g], dist.mean(), rtol=1e-12, atol=1e-12)
+        assert np.isclose(heights[g], d[g], rtol=1e-12, atol=1e-12)
+        assert np.isclose(a[g], areas[grp].sum(), rtol=1e-12, atol=1e-12)
+        dev = np.abs(dist - d[g]).max()
+        if abs(dev - ptol) > 1e-9:  # (away from the tolerance: the same answer)
+            assert bool(flat[g]) == (len(grp) == 1 or dev <= ptol)
