@@ -11,7 +11,7 @@ out operation for operation (no fast-math), so nothing depends on the compiler.
 import numpy as np
 
 cimport cython
-from libc.math cimport fabs, rint, sqrt
+from libc.math cimport INFINITY, fabs, rint, sqrt
 from libc.stdlib cimport free, malloc, qsort, realloc
 
 ctypedef long long i64
@@ -226,12 +226,13 @@ cdef enum:
     _INSERTION_MAX = 32
 
 
-cdef object _edge_buckets(const i64[:, ::1] faces, i64 n_vertices, int* shift_out):
+cdef object _edge_buckets(const i64[:, ::1] faces, i64 n_vertices, int* shift_out, i64 base=0):
     """The directed edges (edge ``3t + j`` runs from corner ``j`` to corner ``j + 1`` of
     triangle ``t``) sorted by undirected key ``(min, max)``, ties by edge number: each as
     ``max << shift | edge`` in the bucket of its smaller vertex (a counting sort by that
     vertex, then each bucket's few edges sorted as integers, which keeps ties in edge
-    order); ``(packed (3n,), ends (n_vertices,))``, bucket ``v`` ending at ``ends[v]``."""
+    order); ``(packed (3n,), ends (n_vertices,))``, bucket ``v`` ending at ``ends[v]``.
+    Vertex ids are taken less ``base`` (ids ``base .. base + n_vertices - 1``)."""
     cdef i64 n = faces.shape[0], ne = 3 * n, e, t, j, i, x, y, lo, s, w, nb, val
     cdef int shift = 1
     while (<i64>1 << shift) < ne:
@@ -245,16 +246,16 @@ cdef object _edge_buckets(const i64[:, ::1] faces, i64 n_vertices, int* shift_ou
     with nogil:
         for t in range(n):
             for j in range(3):
-                x = faces[t, j]
-                y = faces[t, (j + 1) % 3]
+                x = faces[t, j] - base
+                y = faces[t, (j + 1) % 3] - base
                 end[(x if x < y else y) + 1] += 1
         for i in range(n_vertices):
             end[i + 1] += end[i]
         # (end[v] is where vertex v's bucket starts; filling moves it to where it ends)
         for t in range(n):
             for j in range(3):
-                x = faces[t, j]
-                y = faces[t, (j + 1) % 3]
+                x = faces[t, j] - base
+                y = faces[t, (j + 1) % 3] - base
                 lo = x if x < y else y
                 s = end[lo]
                 packed[s] = ((x if x > y else y) << shift) | (3 * t + j)
@@ -358,9 +359,21 @@ def edge_facts(const i64[:, ::1] faces, i64 n_vertices):
 
 def boundary_mask(const i64[:, ::1] faces):
     """Whether each directed edge of ``faces`` (as :func:`edge_runs` numbers them) is the
-    only one of its undirected edge: ``(3n,)`` bool, by one hash table of the edges."""
-    cdef i64 n = faces.shape[0], ne = 3 * n, e, x, y, lo, hi, k, slot
+    only one of its undirected edge: ``(3n,)`` bool; by a counting sort of the edges where
+    the vertex ids are dense enough (a large face's), else by one hash table."""
+    cdef i64 n = faces.shape[0], ne = 3 * n, e, x, y, lo, hi, k, slot, vmin, vmax, v, s, w, r, q
     cdef u64 h
+    cdef int shift
+    if ne == 0:
+        return np.zeros(0, dtype=bool)
+    vmin = vmax = faces[0, 0]
+    for e in range(n):
+        for k in range(3):
+            vmin = min(vmin, faces[e, k])
+            vmax = max(vmax, faces[e, k])
+    if vmax - vmin < 4 * ne:
+        packed_a, end_a = _edge_buckets(faces, vmax - vmin + 1, &shift, vmin)
+        return _alone(packed_a, end_a, shift)
     cdef _Table tab
     tab.slots = NULL
     ids_a = np.empty(ne, dtype=np.int64)
@@ -396,6 +409,29 @@ def boundary_mask(const i64[:, ::1] faces):
     cdef unsigned char[::1] out = out_a.view(np.uint8)
     for e in range(ne):
         out[e] = cnt[ids[e]] == 1
+    return out_a
+
+
+cdef object _alone(packed_a, end_a, int shift):
+    """The edges alone in their run of the sorted buckets (:func:`_edge_buckets`)."""
+    cdef i64[::1] packed = packed_a
+    cdef i64[::1] end = end_a
+    cdef i64 nv = end.shape[0], ne = packed.shape[0], low = (<i64>1 << shift) - 1, v, s, w, r, q
+    out_a = np.zeros(ne, dtype=bool)
+    cdef unsigned char[::1] out = out_a.view(np.uint8)
+    with nogil:
+        s = 0
+        for v in range(nv):
+            w = end[v]
+            r = s
+            while r < w:
+                q = r + 1
+                while q < w and (packed[q] >> shift) == (packed[r] >> shift):
+                    q += 1
+                if q - r == 1:
+                    out[packed[r] & low] = 1
+                r = q
+            s = w
     return out_a
 
 
@@ -658,3 +694,105 @@ def group_order(const i64[::1] labels, i64 n_labels):
             order[s] = i
             pos[labels[i]] = s + 1
     return order_a, bounds_a
+
+
+cdef enum:
+    # triangles summed into one partial sum before it joins the total (a two-level sum:
+    # its rounding grows with the block, not with the millions of triangles)
+    _SUM_BLOCK = 4096
+
+
+def volume_integrals(const double[:, ::1] vertices, const i64[:, ::1] faces, double rx,
+                     double ry, double rz):
+    """The ten polyhedral integrals of a closed mesh about the point ``(rx, ry, rz)``
+    (Eberly, "Polyhedral Mass Properties": the subexpressions trimesh's
+    ``triangles.mass_properties`` forms, each triangle's cross product ``(b - a) × (c - b)``):
+    ``(10,)``: volume; first moments x, y, z; second moments xx, yy, zz; products xy, yz,
+    zx.  One pass, no temporaries (numpy's form makes a dozen ``(n, 3)`` arrays)."""
+    cdef i64 n = faces.shape[0], t, i, k, nxt
+    cdef double p[3][3]
+    cdef double cr[3]
+    cdef double f1[3]
+    cdef double f2[3]
+    cdef double f3[3]
+    cdef double g0[3]
+    cdef double g1[3]
+    cdef double g2[3]
+    cdef double part[10]
+    cdef double total[10]
+    cdef double u0, u1, u2, w0, w1, w2, sq
+    cdef double ref[3]
+    ref[0], ref[1], ref[2] = rx, ry, rz
+    for i in range(10):
+        part[i] = 0.0
+        total[i] = 0.0
+    with nogil:
+        for t in range(n):
+            for i in range(3):
+                for k in range(3):
+                    p[i][k] = vertices[faces[t, i], k] - ref[k]
+            u0, u1, u2 = p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]
+            w0, w1, w2 = p[2][0] - p[1][0], p[2][1] - p[1][1], p[2][2] - p[1][2]
+            cr[0] = u1 * w2 - u2 * w1
+            cr[1] = u2 * w0 - u0 * w2
+            cr[2] = u0 * w1 - u1 * w0
+            for k in range(3):
+                f1[k] = p[0][k] + p[1][k] + p[2][k]
+                sq = p[0][k] * p[0][k] + p[1][k] * p[1][k]
+                f2[k] = sq + p[0][k] * p[1][k] + p[2][k] * f1[k]
+                f3[k] = (p[0][k] + p[1][k]) * sq + p[2][k] * f2[k]
+                g0[k] = f2[k] + (p[0][k] + f1[k]) * p[0][k]
+                g1[k] = f2[k] + (p[1][k] + f1[k]) * p[1][k]
+                g2[k] = f2[k] + (p[2][k] + f1[k]) * p[2][k]
+            part[0] += cr[0] * f1[0]
+            for k in range(3):
+                part[1 + k] += cr[k] * f2[k]
+                part[4 + k] += cr[k] * f3[k]
+                nxt = (k + 1) % 3
+                part[7 + k] += cr[k] * (p[0][nxt] * g0[k] + p[1][nxt] * g1[k] + p[2][nxt] * g2[k])
+            if (t + 1) % _SUM_BLOCK == 0 or t == n - 1:
+                for i in range(10):
+                    total[i] += part[i]
+                    part[i] = 0.0
+    out = np.array([total[i] for i in range(10)])
+    return out / np.array([6, 24, 24, 24, 60, 60, 60, 120, 120, 120], dtype=np.float64)
+
+
+def frame_bounds(const double[:, ::1] vertices, const i64[:, ::1] faces, const i64[::1] order,
+                 const i64[::1] bounds, const double[:, ::1] origins, const double[:, ::1] e1,
+                 const double[:, ::1] e2):
+    """The 2-D bounding box ``(xmin, ymin, xmax, ymax)`` of each group's triangle corners
+    in its own frame (group ``g`` the triangles ``order[bounds[g]:bounds[g + 1]]``, frame
+    ``p = origins[g] + x e1[g] + y e2[g]``): ``(g, 4)``, NaN for an empty group."""
+    cdef i64 ng = bounds.shape[0] - 1, g, k, t, c, v
+    cdef double d0, d1, d2, x, y, x0, y0, x1, y1
+    out_a = np.full((ng, 4), np.nan)
+    cdef double[:, ::1] out = out_a
+    with nogil:
+        for g in range(ng):
+            if bounds[g + 1] == bounds[g]:
+                continue
+            x0 = y0 = INFINITY
+            x1 = y1 = -INFINITY
+            for k in range(bounds[g], bounds[g + 1]):
+                t = order[k]
+                for c in range(3):
+                    v = faces[t, c]
+                    d0 = vertices[v, 0] - origins[g, 0]
+                    d1 = vertices[v, 1] - origins[g, 1]
+                    d2 = vertices[v, 2] - origins[g, 2]
+                    x = (d0 * e1[g, 0] + d1 * e1[g, 1]) + d2 * e1[g, 2]
+                    y = (d0 * e2[g, 0] + d1 * e2[g, 1]) + d2 * e2[g, 2]
+                    x0, x1 = min(x0, x), max(x1, x)
+                    y0, y1 = min(y0, y), max(y1, y)
+            out[g, 0], out[g, 1], out[g, 2], out[g, 3] = x0, y0, x1, y1
+    return out_a
+
+
+def is_range(const i64[::1] ids):
+    """Whether ``ids`` is ``0, 1, ..., n - 1`` (an STL's corners, each used once in order)."""
+    cdef i64 i, n = ids.shape[0]
+    for i in range(n):
+        if ids[i] != i:
+            return False
+    return True

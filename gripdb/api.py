@@ -489,35 +489,38 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
     # poses) the resting poses and (for a new part) its compressed mesh need only the
     # mesh: on a thread beside the analysis
     side = _MassAndPoses(part, poses is None, blob=new_part)
-    if geom is None:  # the placement limit is checked before the contours are made
-        with side.beside():
+    # (the thread, for a new analysis, goes on beside the grasps: the compressed mesh is
+    # needed only by the write, the mass and poses by the grasps)
+    with side.beside(start=geom is None):
+        if geom is None:  # the placement limit is checked before the contours are made
             geom = analyse_part(part, prep.registry, plan.analysis,
                                 before_contours=placement_check(grip, plan.run, prep.limits))
-    mass, notes = side.result()
-    if mass is None:
-        rep.warnings.append("the mesh is not closed: no mass or centre of mass, so its grasps "
-                            "get no security")
-    rep.warnings.extend(notes)
-    if poses is None:
-        poses = new_poses = side.poses
-    rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
-    if not geom.pairs:
-        rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
-    if shared is not None:  # the same pads on this part: only the body is new
-        result = shared
-    else:
-        downs = (np.array([down_in_part(p) for p in poses]).reshape(-1, 3)
-                 if grip.body is not None else None)
-        result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
-                                progress=progress, jobs=jobs, downs=downs, limits=prep.limits,
-                                contact_tol=part_contact_tol(part), moments=prep.moments,
-                                center_mass=None if mass is None else np.array(mass.center_mass))
-    if grip.body is not None:
-        t = time.perf_counter()
-        mask = body_collisions(PartSolid.from_part(part), geom, grip, result.candidates)
-        result.candidates["collision"] = mask
-        rep.reachable = int((mask == 0).sum())
-        rep.body_seconds = time.perf_counter() - t
+        mass, notes = side.result()
+        if mass is None:
+            rep.warnings.append("the mesh is not closed: no mass or centre of mass, so its grasps "
+                                "get no security")
+        rep.warnings.extend(notes)
+        if poses is None:
+            poses = new_poses = side.poses
+        rep.faces, rep.surfaces, rep.pairs = len(geom.faces), len(geom.surfaces), len(geom.pairs)
+        if not geom.pairs:
+            rep.warnings.append("no parallel face pairs: nothing for a parallel-jaw gripper to hold")
+        if shared is not None:  # the same pads on this part: only the body is new
+            result = shared
+        else:
+            downs = (np.array([down_in_part(p) for p in poses]).reshape(-1, 3)
+                     if grip.body is not None else None)
+            result = compute_grasps(geom, grip, prep.backend, plan.run, tol=plan.analysis.tolerances,
+                                    progress=progress, jobs=jobs, downs=downs, limits=prep.limits,
+                                    contact_tol=part_contact_tol(part), moments=prep.moments,
+                                    center_mass=None if mass is None else np.array(mass.center_mass),
+                                    before_fork=side.join)
+        if grip.body is not None:
+            t = time.perf_counter()
+            mask = body_collisions(PartSolid.from_part(part), geom, grip, result.candidates)
+            result.candidates["collision"] = mask
+            rep.reachable = int((mask == 0).sum())
+            rep.body_seconds = time.perf_counter() - t
     if geom.pairs and not result.pairs_used:
         seps = [p.separation for p in geom.pairs]
         rep.warnings.append(
@@ -525,7 +528,7 @@ def _compute(store: Store, prep: _Prepared, path: str, progress, jobs: int, t0: 
             f"({grip.opening_min:g}-{grip.opening_max:g} mm; the part's pairs are "
             f"{min(seps):.4g}-{max(seps):.4g} mm apart)")
     return _Computed(rep, part, geom, result, new_poses, t0, time.perf_counter(),
-                     mass={"closed": False} if mass is None else mass.as_dict(), blob=side.blob)
+                     mass={"closed": False} if mass is None else mass.as_dict(), blob=side.blob())
 
 
 def part_contact_tol(part: Part) -> float:
@@ -567,10 +570,11 @@ class _Repoint:
 class _MassAndPoses:
     """A part's mass properties, if ``poses`` its resting poses and if ``blob`` its
     stored mesh (compressed), computed on a thread of their own while :meth:`beside` is
-    entered (a large part's analysis: numpy and zlib let the GIL go in their loops, so
-    the two share the machine's cores), else when :meth:`result` is asked for.  The poses
-    use the mass's centre of mass; what they had to assume is a note (no
-    ``warnings.catch_warnings``: it is process-wide state)."""
+    entered (a large part's analysis and grasps: numpy, zlib and the compiled kernels let
+    the GIL go in their loops, so the two share the machine's cores), else when asked for.
+    The mass and poses come first (:meth:`result` waits for them only), the mesh last
+    (:meth:`blob`).  The poses use the mass's centre of mass; what they had to assume is a
+    note (no ``warnings.catch_warnings``: it is process-wide state)."""
 
     #: triangles below which a thread costs more than it saves
     THREAD_MIN = 100_000
@@ -578,16 +582,20 @@ class _MassAndPoses:
     def __init__(self, part: Part, poses: bool, blob: bool = False):
         self.part, self.want_poses, self.want_blob = part, poses, blob
         self.mass, self.poses, self.notes = None, [], []
-        self.blob: bytes | None = None
+        self._blob: bytes | None = None
+        self._ready = threading.Event()  # the mass and the poses are made (or failed)
         self._done = False
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
 
     def _run(self) -> None:
         try:
+            # scipy.spatial (the poses' hull, the surfaces' and pairs' k-d trees): imported
+            # here first, on the thread, it overlaps the compiled clustering (half a
+            # second of importing that the analysis would wait for next)
+            import scipy.spatial  # noqa: F401
+
             part = self.part
-            if self.want_blob:
-                self.blob = repo.mesh_blob(part)
             self.mass = mass_properties(part.vertices, part.faces, part.closed)
             if self.want_poses:
                 try:
@@ -599,13 +607,20 @@ class _MassAndPoses:
                             solid_centroid=None if self.mass is None else self.mass.center_mass)
                 except GripdbError as exc:  # a flat part has none
                     self.notes.append(f"no resting poses: {exc.message}")
-        except BaseException as exc:  # raised again by result(), on the caller's thread
+            self._ready.set()
+            if self.want_blob:
+                self._blob = repo.mesh_blob(part)
+        except BaseException as exc:  # raised again on the caller's thread
             self._error = exc
-        self._done = True
+        finally:
+            self._ready.set()
+            self._done = True
 
     @contextlib.contextmanager
-    def beside(self):
-        if len(self.part.faces) >= self.THREAD_MIN and cpus() > 1:
+    def beside(self, start: bool = True):
+        """The work on a thread while the block runs (for a large part on more than one
+        CPU, if ``start``); waited for when the block ends, unless Ctrl-C ends it."""
+        if start and len(self.part.faces) >= self.THREAD_MIN and cpus() > 1:
             self._thread = threading.Thread(target=self._run, name="gripdb-mass", daemon=True)
             self._thread.start()
         try:
@@ -614,16 +629,33 @@ class _MassAndPoses:
             self._thread = None  # (a daemon: not waited for, the process is ending)
             raise
         finally:
-            if self._thread is not None:
-                self._thread.join()
+            self.join()
 
-    def result(self):
-        """``(mass, notes)``; the poses are :attr:`poses`."""
-        if not self._done:
+    def join(self) -> None:
+        """Wait for the thread's work, if any is going on (before a fork: no thread may be
+        running while the process is copied)."""
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def _check(self) -> None:
+        if not self._done and self._thread is None:
             self._run()
         if self._error is not None:
             raise self._error
+
+    def result(self):
+        """``(mass, notes)``; the poses are :attr:`poses`."""
+        if self._thread is not None:
+            self._ready.wait()
+        self._check()
         return self.mass, self.notes
+
+    def blob(self) -> bytes | None:
+        """The compressed mesh (if asked for): waits for the thread."""
+        self.join()
+        self._check()
+        return self._blob
 
 
 def _hash_file(path: str) -> str | None:

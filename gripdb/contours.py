@@ -15,7 +15,7 @@ import numpy as np
 
 from . import _meshkernel as _mk
 from .errors import InputError
-from .geometry import Region, signed_area, unique_ids
+from .geometry import Later, Region, signed_area, unique_ids
 
 if TYPE_CHECKING:
     from . import stages
@@ -365,7 +365,6 @@ def regions_for(
     """:func:`region_for` of several triangle sets, each in its own frame.  The built-in
     extractor (or a subclass that keeps its ``rings``) does them all in one call,
     :meth:`BoundaryContours.rings_many`; another one's ``rings`` is called for each."""
-    tri2d = [frame.to_2d(vertices[faces]) for faces, frame in zip(faces_list, frames, strict=True)]
     multi = [k for k, faces in enumerate(faces_list) if len(faces) != 1]
     rings: dict[int, list[np.ndarray]] = {}
     if multi:
@@ -376,10 +375,16 @@ def regions_for(
             got = [extractor.rings(vertices, faces_list[k], frames[k], eps) for k in multi]
         rings = dict(zip(multi, got, strict=True))
     out = []
-    for k, t2 in enumerate(tri2d):
-        if k in rings:
-            out.append(Region(rings=rings[k], triangles=t2))
+    for k, (faces, frame) in enumerate(zip(faces_list, frames, strict=True)):
+        if k in rings:  # (the triangles in 2-D projected when first read: see Region)
+            out.append(Region(rings=rings[k], triangles=Later(project_triangles, frame, vertices, faces)))
         else:  # a single triangle
+            t2 = project_triangles(frame, vertices, faces)
             ring = t2[0]
             out.append(Region(rings=[ring] if abs(signed_area(ring)) > eps * eps else [], triangles=t2))
     return out
+
+
+def project_triangles(frame: Frame, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Triangles ``faces`` of ``vertices`` in ``frame``: ``(t, 3, 2)``."""
+    return frame.to_2d(vertices[faces])

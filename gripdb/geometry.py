@@ -60,6 +60,39 @@ def place_many(jaw: np.ndarray, placements: np.ndarray) -> np.ndarray:
     return np.stack([p[:, :1] + c * u - s * v, p[:, 1:2] + s * u + c * v], axis=-1)
 
 
+class Later:
+    """A value made on first use: ``Later(f, *args)`` stands for ``f(*args)`` where a
+    :class:`Region`'s ``triangles`` are given, and is replaced by it when they are first
+    read (a large part's 2-D triangles are a second of projecting, and only the reference
+    backends read them)."""
+
+    __slots__ = ("args", "f")
+
+    def __init__(self, f, *args):
+        self.f, self.args = f, args
+
+    def __call__(self):
+        return self.f(*self.args)
+
+
+class _MadeOnUse:
+    """A dataclass field whose value may be given as a :class:`Later`."""
+
+    def __set_name__(self, owner, name):
+        self.key = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return None  # (the field's default)
+        value = obj.__dict__.get(self.key)
+        if isinstance(value, Later):
+            value = obj.__dict__[self.key] = value()
+        return value
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.key] = value
+
+
 @dataclass
 class Region:
     """A planar gripping surface in 2-D: rings under the non-zero rule, plus its triangles.
@@ -70,12 +103,22 @@ class Region:
         Outer rings counter-clockwise, hole rings clockwise.
     triangles : (t, 3, 2) float, optional
         The surface's own mesh triangles in the same frame, counter-clockwise; used by the
-        ``triangles`` reference backend.
+        ``triangles`` reference backend.  May be given as a :class:`Later`: they are then
+        made when first read.
     """
 
     rings: list[np.ndarray]
-    triangles: np.ndarray | None = None
+    triangles: np.ndarray | None = _MadeOnUse()
     cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def has_triangles(self) -> bool:
+        """Whether triangles are given (without making a :class:`Later` one)."""
+        return self.__dict__.get("_triangles") is not None
+
+    def __getstate__(self):
+        self.triangles  # noqa: B018 (a Later made now: what is pickled is the array)
+        return self.__dict__
 
     @property
     def area(self) -> float:

@@ -562,15 +562,17 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
     f = faces
     keep = area > tol.degenerate_area_rel * diag * diag
     keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    n_degenerate = int((~keep).sum())
-    faces, kept = faces[keep], kept[keep]
+    n_degenerate = int(len(keep) - np.count_nonzero(keep))
+    if n_degenerate:  # (each copy below is tens of MB for a large part: only when needed)
+        faces, kept = faces[keep], kept[keep]
     first = _mk.first_triangles(faces)
-    faces, kept = faces[first], kept[first]
-    # drop unreferenced vertices, keeping the order of the others
-    referenced = np.zeros(len(vertices), dtype=bool)
-    referenced[faces] = True
-    new_index = np.cumsum(referenced) - 1
-    vertices, faces = vertices[referenced], new_index[faces]
+    if len(first) < len(faces):
+        faces, kept = faces[first], kept[first]
+    if len(faces) < n_before:  # drop unreferenced vertices, keeping the order of the others
+        referenced = np.zeros(len(vertices), dtype=bool)
+        referenced[faces] = True
+        new_index = np.cumsum(referenced) - 1
+        vertices, faces = vertices[referenced], new_index[faces]
     dropped = n_before - len(faces)
     if len(faces) == 0:
         raise InputError("mesh has only degenerate triangles (no area)", path=path)
@@ -619,7 +621,7 @@ def tol_merge_digits() -> int:
 
 def _reach(vertices: np.ndarray, faces: np.ndarray) -> float:
     """The largest absolute coordinate of the referenced vertices (in their own units)."""
-    if len(vertices) != faces.size or not np.array_equal(faces.ravel(), np.arange(faces.size)):
+    if len(vertices) != faces.size or not _mk.is_range(faces.reshape(-1)):
         # (an STL's corners are each referenced once, in order: no gather needed)
         vertices = vertices[unique_ids(faces)]
     return float(max(vertices.max(), -vertices.min()))
@@ -635,14 +637,19 @@ def merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int = MERGE_
     v = np.ascontiguousarray(vertices)
     if v.dtype != np.float32:
         v = np.ascontiguousarray(v, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    used = np.zeros(len(v), dtype=np.uint8)
-    used[faces.ravel()] = 1
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    # an STL's corners are each used once, in order: every row used, no renumbering gather
+    corners = len(v) == faces.size and _mk.is_range(faces.reshape(-1))
+    if corners:
+        used = np.ones(len(v), dtype=np.uint8)
+    else:
+        used = np.zeros(len(v), dtype=np.uint8)
+        used[faces.ravel()] = 1
     first, index = _mk.merge_corners(v, used, float(scale), 10.0**digits)
     out = v[first].astype(np.float64)
     if scale != 1.0:  # (no copy of a large part's vertices for mm)
         out *= scale
-    return out, index[faces]
+    return out, (index.reshape(-1, 3) if corners else index[faces])
 
 
 class _Edges:

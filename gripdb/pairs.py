@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .faces import Surface
 
@@ -47,25 +46,25 @@ def find_pairs(
     normals = np.array([surfaces[i].normal for i in idx])
     offsets = np.array([surfaces[i].offset for i in idx])
     chord = 2 * np.sin(np.radians(angle_deg) / 2) + 1e-12
-    tree = cKDTree(normals)
-    hits = tree.query_ball_point(-normals, chord)
-    out: list[FacePair] = []
-    for ia, row in enumerate(hits):
-        for ib in row:
-            if ib <= ia:
-                continue
-            a, b = int(idx[ia]), int(idx[ib])
-            na, nb = normals[ia], normals[ib]
-            # B lies behind A (inside the part) and A behind B: the normals point apart
-            sep_ab = offsets[ia] - na @ centroids[b]
-            sep_ba = offsets[ib] - nb @ centroids[a]
-            if sep_ab <= 0 or sep_ba <= 0:
-                continue
-            cosang = np.clip(-(na @ nb), -1.0, 1.0)
-            out.append(
-                FacePair(-1, a, b, float(0.5 * (sep_ab + sep_ba)), float(np.degrees(np.arccos(cosang))))
-            )
-    out.sort(key=lambda p: (p.a, p.b))
-    for k, p in enumerate(out):
-        p.index = k
+    from scipy.spatial import cKDTree  # (here: half a second of importing for every command)
+
+    # every (a, b) whose normals are within the angle of antiparallel, as arrays (a loop
+    # over the tree's lists with a few small numpy calls per candidate was a second for
+    # a large part's 23,000 candidates)
+    near = cKDTree(-normals).sparse_distance_matrix(cKDTree(normals), chord, output_type="ndarray")
+    ia, ib = near["i"].astype(np.int64), near["j"].astype(np.int64)
+    keep = ib > ia
+    ia, ib = ia[keep], ib[keep]
+    na, nb = normals[ia], normals[ib]
+    ca, cb = centroids[idx[ia]], centroids[idx[ib]]
+    # B lies behind A (inside the part) and A behind B: the normals point apart
+    sep_ab = offsets[ia] - np.einsum("ij,ij->i", na, cb)
+    sep_ba = offsets[ib] - np.einsum("ij,ij->i", nb, ca)
+    apart = (sep_ab > 0) & (sep_ba > 0)
+    a, b = idx[ia][apart], idx[ib][apart]
+    sep = 0.5 * (sep_ab[apart] + sep_ba[apart])
+    angle = np.degrees(np.arccos(np.clip(-np.einsum("ij,ij->i", na[apart], nb[apart]), -1.0, 1.0)))
+    order = np.lexsort((b, a))
+    out = [FacePair(k, int(a[o]), int(b[o]), float(sep[o]), float(angle[o]))
+           for k, o in enumerate(order.tolist())]
     return out

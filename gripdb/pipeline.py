@@ -19,7 +19,7 @@ from .contours import Frame, projections_apart, regions_for, simplify_ring
 from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
-from .geometry import Region, signed_area, unique_ids
+from .geometry import Region, signed_area
 from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
@@ -75,12 +75,13 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     )
     paired = sorted({p.a for p in pairs} | {p.b for p in pairs})
     tris_of = {i: np.concatenate([faces[f].triangles for f in surfaces[i].faces]) for i in paired}
-    if before_contours is not None:
-        bounds = {}
-        for i in paired:
-            uv = frames[i].to_2d(part.vertices[unique_ids(part.faces[tris_of[i]])])
-            bounds[i] = (*uv.min(axis=0).tolist(), *uv.max(axis=0).tolist())
-        before_contours(pairs, bounds, frames)
+    if before_contours is not None:  # (every paired surface's box in one compiled pass)
+        boxes = _mk.frame_bounds(
+            np.ascontiguousarray(part.vertices, dtype=np.float64), np.ascontiguousarray(part.faces, dtype=np.int64),
+            np.concatenate([tris_of[i] for i in paired] or [np.zeros(0, np.int64)]).astype(np.int64, copy=False),
+            np.concatenate([[0], np.cumsum([len(tris_of[i]) for i in paired], dtype=np.int64)]).astype(np.int64),
+            *(np.array([getattr(frames[i], k) for i in paired]).reshape(-1, 3) for k in ("origin", "e1", "e2")))
+        before_contours(pairs, {i: tuple(b) for i, b in zip(paired, boxes.tolist(), strict=True)}, frames)
     # contours only where a grasp can be: a surface in no pair never holds one (a curved
     # part's thousands of facets are mostly unpaired; they keep ``None``)
     regions: list[Region | None] = [None] * len(surfaces)
@@ -269,6 +270,7 @@ def compute_grasps(
     contact_tol: float | None = None,
     moments: ClippingBackend | None = None,
     center_mass: np.ndarray | None = None,
+    before_fork: Callable[[], None] | None = None,
 ) -> RunResult:
     """Evaluate every placement of ``gripper`` on every fitting pair; keep candidates with
     both overlaps ≥ the storage floor.
@@ -286,7 +288,8 @@ def compute_grasps(
 
     ``moments``: the backend whose ``patch_moments`` gives the candidates' contact patches
     (:func:`moments_backend`; None: none stored); ``center_mass`` (mm, the part's frame)
-    their twist levers (None for an open part)."""
+    their twist levers (None for an open part).  ``before_fork``, if given, is called
+    before processes are forked (the caller's threads are finished there)."""
     limits = limits or current_limits()
     n_placements = count_placements(geom, gripper, settings)
     if n_placements > limits.max_placements:
@@ -312,6 +315,8 @@ def compute_grasps(
         sizes = [geom.surfaces[p.b if rev else p.a].area for p, rev in todo]
         order = sorted(range(len(todo)), key=lambda k: -sizes[k])
         got: dict[int, PairOutcome] = {}
+        if before_fork is not None:
+            before_fork()
         for k, outcome in fork_map(_evaluate_in_worker, order, jobs, state=work):
             if isinstance(outcome, WorkerLost):  # a pair's worker died twice: the part fails
                 raise outcome

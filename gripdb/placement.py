@@ -9,7 +9,7 @@ import numpy as np
 
 from .clipping.fast import grid_in_region
 from .contours import Frame
-from .geometry import Region, signed_area
+from .geometry import Later, Region, signed_area
 from .pairs import FacePair
 from .results import PartGeometry
 from .settings import RunSettings
@@ -20,14 +20,21 @@ def project_region(region: Region, src: Frame, dst: Frame) -> Region:
     frame.  Seen from the other side, orientation flips: rings are reversed so outer rings
     stay counter-clockwise."""
     rings = [dst.to_2d(src.to_3d(r))[::-1].copy() for r in region.rings]
-    tris = None
-    if region.triangles is not None:
-        t = dst.to_2d(src.to_3d(region.triangles))
-        tris = t[:, ::-1].copy()
-    if rings and sum(signed_area(r) for r in rings) < 0:  # same-facing planes: undo the flip
+    same_facing = bool(rings) and sum(signed_area(r) for r in rings) < 0
+    if same_facing:  # same-facing planes: undo the flip
         rings = [r[::-1].copy() for r in rings]
-        tris = None if tris is None else tris[:, ::-1].copy()
+    # the triangles when first read (only the reference backends read them: projecting a
+    # large face's were a second of a run)
+    tris = Later(_project_triangles, region, src, dst, same_facing) if region.has_triangles else None
     return Region(rings=rings, triangles=tris)
+
+
+def _project_triangles(region: Region, src: Frame, dst: Frame, same_facing: bool) -> np.ndarray:
+    """:func:`project_region`'s triangles (each one's corners reversed, unless the planes
+    face the same way)."""
+    t = dst.to_2d(src.to_3d(region.triangles))
+    tris = t[:, ::-1].copy()
+    return tris[:, ::-1].copy() if same_facing else tris
 
 
 def grid_shape(bounds, distance: float) -> tuple[int, int]:

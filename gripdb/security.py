@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import box, corner_sum, cross3
+from . import _meshkernel as _mk
+from .geometry import box
 from .loads import (  # the numbers security rests on, importable without numpy
     DEFAULT_ACCEL,
     DEFAULT_FRICTION,
@@ -61,43 +62,29 @@ __all__ = [
 ]
 
 
-#: triangles integrated at a time by :func:`mass_properties`: trimesh's integrals make a
-#: dozen (n, 3) temporaries, 1.1 GB at once for a 2M-triangle part; in blocks they stay small
-MASS_BLOCK = 200_000
-
-
-def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
-                    block: int = MASS_BLOCK) -> MassProperties | None:
+def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool) -> MassProperties | None:
     """Volume, centre of mass and inertia of a closed mesh (the exact divergence-theorem
     integrals); ``None`` for an open mesh or one enclosing no volume: no mass-based measure
     is invented for it.
 
-    trimesh's ``triangles.mass_properties`` integrates ``block`` triangles at a time, about
-    the vertices' box centre (no cancellation far from the origin): its volumes and
-    second moments add up; the first moments (which it does not return about a given
-    point) are the one-line sum ``Σ det(a, b, c) (a + b + c) / 24``, and the inertia is
-    moved to the centre of mass by the parallel-axis theorem."""
+    The integrals trimesh's ``triangles.mass_properties`` takes (Eberly's polyhedral mass
+    properties), compiled into one pass (:func:`gripdb._meshkernel.volume_integrals`):
+    trimesh's form made a dozen ``(n, 3)`` temporaries (1.1 GB at once for a 2M-triangle
+    part, 1-3 s in blocks) and importing trimesh is half a second of an STL ingest.  They
+    are taken about the vertices' box centre (no cancellation far from the origin), then
+    the inertia is moved to the centre of mass by the parallel-axis theorem.  Checked
+    against trimesh's own values in the tests."""
     if not closed or not len(faces):
         return None
-    from trimesh.triangles import mass_properties as _tri_mass
-
-    pts = np.asarray(vertices, dtype=np.float64)
+    pts = np.ascontiguousarray(vertices, dtype=np.float64)
     lo, hi = box(pts)
     ref = 0.5 * (lo + hi)
-    pts = pts - ref
-    faces = np.asarray(faces)
-    volume, first, inertia = 0.0, np.zeros(3), np.zeros((3, 3))
-    for lo in range(0, len(faces), block):
-        tris = pts[faces[lo:lo + block]]
-        # the edges' cross products trimesh's own ``triangles.cross`` takes (t1 - t0, t2 - t1),
-        # by cross3 (the same numbers, without np.cross's copies)
-        crosses = cross3(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1])
-        props = _tri_mass(tris, crosses=crosses, density=1.0, center_mass=np.zeros(3))
-        volume += float(props["volume"])
-        inertia += np.asarray(props["inertia"], dtype=np.float64)
-        # det(a, b, c) = a · (b × c) = a · ((b - a) × (c - b)): the crosses already made
-        det = np.einsum("ij,ij->i", tris[:, 0], crosses)
-        first += (det[:, None] * corner_sum(tris)).sum(axis=0) / 24.0
+    i = _mk.volume_integrals(pts, np.ascontiguousarray(faces, dtype=np.int64), *ref.tolist())
+    volume, first = float(i[0]), i[1:4]
+    # the inertia about the box centre (trimesh's, with the centre of mass there)
+    inertia = np.array([[i[5] + i[6], -i[7], -i[9]],
+                        [-i[7], i[4] + i[6], -i[8]],
+                        [-i[9], -i[8], i[4] + i[5]]])
     if not (volume > 0 and np.isfinite(first).all() and np.isfinite(inertia).all()):
         return None
     c = first / volume  # from the box centre

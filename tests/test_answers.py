@@ -233,7 +233,9 @@ def test_json_lines_are_orjsons_of_the_records(odd_rows, order, units, limit, po
         with iter_query(store, **kw) as stream:
             blocks = list(stream.json_chunks())
         with pytest.MonkeyPatch.context() as mp, iter_query(store, **kw) as stream:
-            mp.setattr(pool, "cpus", lambda: 2)  # (a helper on a runner of one CPU too)
+            # (a helper on a runner of one CPU too, and beside the idle thread a Dask test
+            # leaves in this process)
+            mp.setattr(pool, "_may_fork", lambda: True)
             joined = list(stream.json_blocks(beside=True))
     assert all(0 < len(b) <= chunk for b in blocks)
     lines = [line for b in blocks for line in b]
@@ -256,7 +258,7 @@ def test_a_large_answer_is_made_partly_beside(odd_rows, tmp_path, monkeypatch):
         return got
 
     monkeypatch.setattr(answers, "_made", logged)
-    monkeypatch.setattr(pool, "cpus", lambda: 2)
+    monkeypatch.setattr(pool, "_may_fork", lambda: True)  # (see above)
     with open_store(odd_rows) as store:
         with iter_query(store, min_overlap=50, chunk=5) as stream:
             alone = [(b"".join(b), len(b)) for b in stream.json_chunks()]
@@ -273,7 +275,7 @@ def test_a_large_answer_is_made_partly_beside(odd_rows, tmp_path, monkeypatch):
 def test_a_helper_of_many_runs_makes_only_the_blocks_of_those_it_read(odd_rows, monkeypatch):
     """Past HELPER_RUNS answering runs, the helper reads only its first block's runs: the
     blocks of others are made here, and the answer is the same."""
-    monkeypatch.setattr(pool, "cpus", lambda: 2)
+    monkeypatch.setattr(pool, "_may_fork", lambda: True)  # (see above)
     monkeypatch.setattr(answers.GraspStream, "HELPER_RUNS", 1)
     with open_store(odd_rows) as store:
         with iter_query(store, min_overlap=50, chunk=5, order="pair") as stream:

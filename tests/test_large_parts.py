@@ -339,3 +339,57 @@ def test_group_fits_are_numpys(m, n_groups, ptol):
         dev = np.abs(dist - d[g]).max()
         if abs(dev - ptol) > 1e-9:  # (away from the tolerance: the same answer)
             assert bool(flat[g]) == (len(grp) == 1 or dev <= ptol)
+
+
+def test_a_regions_triangles_are_projected_when_first_read(registry):
+    import pickle
+    from pathlib import Path
+
+    from gripdb.contours import project_triangles
+    from gripdb.geometry import Later, Region
+    from gripdb.pipeline import analyse_part
+
+    calls = []
+
+    def counted(*args):
+        calls.append(1)
+        return project_triangles(*args)
+
+    part = mesh.load_part(str(Path(__file__).parent.parent / "samples" / "object_1.stl"))
+    geom = analyse_part(part, registry)
+    i = next(k for k, r in enumerate(geom.regions) if r is not None and len(r.triangles) > 1)
+    frame = geom.frames[i]
+    want = geom.regions[i].triangles
+    tris = next(part.faces[f.triangles] for f in geom.faces if f.surface == i)
+    r = Region(rings=geom.regions[i].rings, triangles=Later(counted, frame, part.vertices, tris))
+    assert not calls  # (not made until read)
+    assert np.array_equal(r.triangles, project_triangles(frame, part.vertices, tris))
+    assert r.triangles is r.triangles and len(calls) == 1  # made once
+    assert want.shape[1:] == (3, 2)
+    lazy = Region(rings=r.rings, triangles=Later(counted, frame, part.vertices, tris))
+    again = pickle.loads(pickle.dumps(lazy))  # pickled as the array
+    assert np.array_equal(again.triangles, r.triangles) and len(calls) == 2
+    assert Region(rings=[]).triangles is None
+
+
+@SETTINGS
+@given(meshes(), st.integers(1, 4))
+def test_frame_bounds_are_the_projected_corners_box(m, n_groups):
+    from gripdb import _meshkernel
+    from gripdb.contours import Frame
+
+    vertices, faces = m
+    vertices = vertices * np.float64(1.37)
+    labels = np.arange(len(faces)) % (n_groups + 1)  # (label n_groups: left out)
+    order, bounds = _meshkernel.group_order(labels, n_groups + 1)
+    rng = np.random.default_rng(len(faces))
+    frames = Frame.many(rng.normal(size=(n_groups, 3)), rng.normal(size=n_groups))
+    got = _meshkernel.frame_bounds(vertices, faces, order, bounds[:n_groups + 1].copy(),
+                                   *(np.array([getattr(f, k) for f in frames]) for k in ("origin", "e1", "e2")))
+    for g, f in enumerate(frames):
+        grp = order[bounds[g]:bounds[g + 1]]
+        if not len(grp):
+            assert np.isnan(got[g]).all()
+            continue
+        uv = f.to_2d(vertices[faces[grp].ravel()])
+        np.testing.assert_allclose(got[g], [*uv.min(axis=0), *uv.max(axis=0)], rtol=1e-12, atol=1e-12)

@@ -22,8 +22,11 @@ pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="fork")
 
 @pytest.fixture
 def two_cpus(monkeypatch):
-    """A helper is forked on a runner of one CPU too."""
+    """A helper is forked on a runner of one CPU too, and beside the idle thread that a
+    Dask test leaves in this process (its offload pool: with it, the helper would never be
+    forked; test_no_helper_on_one_cpu_or_beside_another_thread checks that refusal)."""
     monkeypatch.setattr(pool, "cpus", lambda: 2)
+    monkeypatch.setattr(pool, "_may_fork", lambda: True)
 
 
 def _square_where(state, item):

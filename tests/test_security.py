@@ -418,16 +418,22 @@ def test_grip_overrides_density_rules_and_replace_keeps_the_material(tmp_path, s
     assert api.query(store, part="box", limit=1).runs[0].security["material"] == "aluminium"
 
 
-@pytest.mark.parametrize("sample", ["object_1", "object_3"])
-def test_mass_properties_in_blocks_are_trimeshs(sample):
-    """Integrated a block of triangles at a time (bounded memory on a 2M-triangle part) and
-    about the box centre: trimesh's whole-mesh values, also far from the origin."""
+@pytest.mark.parametrize("sample", ["object_1", "object_3", "sphere", "sphere-subdivided"])
+def test_mass_properties_are_trimeshs(sample):
+    """Integrated in one compiled pass about the box centre: trimesh's whole-mesh values,
+    also far from the origin (on a mesh of thousands of triangles: more than one partial
+    sum)."""
     from gripdb.security import mass_properties
 
-    mesh = trimesh.load(SAMPLES / f"{sample}.stl")
+    if sample.startswith("sphere"):
+        mesh = trimesh.creation.icosphere(subdivisions=4 if "sub" in sample else 2, radius=7.0)
+        mesh.apply_transform(trimesh.transformations.random_rotation_matrix(np.random.default_rng(3).random(3)))
+        mesh.apply_scale([1.0, 2.0, 0.5])
+    else:
+        mesh = trimesh.load(SAMPLES / f"{sample}.stl")
     ref = mesh.mass_properties
     for shift in (0.0, 1e5):
-        got = mass_properties(mesh.vertices + shift, mesh.faces, True, block=997)
+        got = mass_properties(mesh.vertices + shift, mesh.faces, True)
         assert got.volume == pytest.approx(ref["volume"], rel=1e-12)
         np.testing.assert_allclose(np.array(got.center_mass) - shift, ref["center_mass"], atol=1e-9)
         np.testing.assert_allclose(got.inertia, ref["inertia"], rtol=1e-9, atol=1e-9 * np.abs(ref["inertia"]).max())
@@ -470,3 +476,38 @@ def test_mass_and_poses_beside_the_analysis_are_the_serial_ones(tmp_path, opened
         assert any("convex hull" in w for w in warnings) and masses == [{"closed": False}]
     else:
         assert not any("convex hull" in w for w in warnings) and masses[0]["closed"]
+
+
+def test_the_mass_thread_is_done_before_the_grasps_fork(tmp_path, monkeypatch):
+    """The thread goes on beside the grasps (the compressed mesh is for the write), but a
+    part whose pairs are spread over forked processes waits for it first: no thread is
+    running while the process is copied."""
+    import functools
+    import threading
+    import time
+
+    from gripdb import pipeline
+    from gripdb.store import open_store
+
+    path = write_mesh(plate_with_hole().subdivide(), tmp_path / "part.stl")
+    monkeypatch.setattr(api._MassAndPoses, "THREAD_MIN", 0)
+    monkeypatch.setattr(api, "cpus", lambda: 2)
+    monkeypatch.setattr(api, "compute_grasps", functools.partial(pipeline.compute_grasps, parallel_min=0))
+    threads_at_fork = []
+    real = pipeline.fork_map
+
+    def spy(*a, **k):
+        threads_at_fork.append(sorted(t.name for t in threading.enumerate()))
+        return real(*a, **k)
+
+    monkeypatch.setattr(pipeline, "fork_map", spy)
+    blob = api.repo.mesh_blob
+    # (a slow compressed mesh: the thread is still at work when the grasps begin)
+    monkeypatch.setattr(api.repo, "mesh_blob", lambda part: (time.sleep(1.0), blob(part))[1])
+    store = open_store(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    try:
+        rep = api.ingest(store, path, "jaw-20x30", jobs=2)
+    finally:
+        store.dispose()
+    assert threads_at_fork and all("gripdb-mass" not in names for names in threads_at_fork)
+    assert rep.stored > 0

@@ -12,10 +12,10 @@ import orjson
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
-from ..contours import Frame
+from ..contours import Frame, project_triangles
 from ..errors import ConflictError, SettingsError
 from ..faces import PlanarFace, Surface
-from ..geometry import Region
+from ..geometry import Later, Region
 from ..grippers import USER_SOURCE, Gripper, is_user_source
 from ..mesh import Part
 from ..pairs import FacePair
@@ -40,18 +40,24 @@ def mesh_blob(part: Part) -> bytes:
     """The cleaned mesh as an ``.npz`` (what :func:`mesh_from_blob` and ``np.load`` read).
     Written by hand rather than with ``np.savez_compressed``, which offers no compression
     level: its default level took 2 s for a 2M-triangle part, level 1 takes 0.4 s for a
-    blob 8 % larger."""
+    blob 8 % larger.  The faces are kept as int32 (0.5 s of compressing instead of 0.7 s,
+    6.9 MB instead of 8.3 MB for that part)."""
+    faces = part.faces
+    if len(part.vertices) < 2**31:  # int32 ids: a third less to compress (and store)
+        faces = faces.astype(np.int32)
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
-        for name, arr in (("vertices", part.vertices), ("faces", part.faces)):
+        for name, arr in (("vertices", part.vertices), ("faces", faces)):
             with z.open(name + ".npy", "w", force_zip64=True) as fh:
                 np.lib.format.write_array(fh, np.ascontiguousarray(arr), allow_pickle=False)
     return buf.getvalue()
 
 
 def mesh_from_blob(blob: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (float64), faces (int64))`` of a stored mesh (faces stored as int32 or,
+    before 0.2, as int64)."""
     with np.load(io.BytesIO(blob)) as z:
-        return z["vertices"], z["faces"]
+        return z["vertices"], z["faces"].astype(np.int64, copy=False)
 
 
 def find_part(s: Session, content_hash: str, units: str) -> PartRow | None:
@@ -247,7 +253,7 @@ def load_geometry(s: Session, analysis: AnalysisRow, part_row: PartRow) -> PartG
         tri_ids = np.concatenate([faces[f].triangles for f in face_ids])
         regions.append(
             Region(rings=[np.asarray(x, dtype=np.float64) for x in rings],
-                   triangles=fr.to_2d(vertices[tri[tri_ids]]))
+                   triangles=Later(project_triangles, fr, vertices, tri[tri_ids]))
         )
     pairs = [
         FacePair(r.idx, r.surface_a, r.surface_b, r.separation, r.angle_deg)
