@@ -3,9 +3,12 @@
 hash tables and counting sorts in one pass each, where numpy needs a sort of millions of
 rows (issue 19, a 2 M-triangle part: numpy's sorts were most of its ingest time).
 
-Every function here has a plain numpy reference in ``tests/test_meshkernel.py`` that
+Every function here has a plain numpy reference in ``tests/test_large_parts.py`` that
 gives the same result, checked over generated meshes.  The arithmetic is float64 written
-out operation for operation (no fast-math), so nothing depends on the compiler.
+out operation for operation, built without fast-math and without fused multiply-adds
+(``-ffp-contract=off`` in pyproject.toml), so nothing depends on the compiler.  Ids are
+checked against the arrays they index before any loop (the loops do not check bounds): a
+bad id is an ``IndexError``, as numpy's indexing gives.
 """
 
 import numpy as np
@@ -33,6 +36,43 @@ cdef inline u64 _mix3(i64 a, i64 b, i64 c) noexcept nogil:
     h *= 0x94D049BB133111EBULL
     h ^= h >> 32
     return h
+
+
+cdef int _check_ids(const i64* ids, i64 m, i64 n, str what) except -1:
+    """``IndexError`` unless every one of the ``m`` ids is in ``0 .. n - 1``."""
+    cdef i64 k
+    for k in range(m):
+        if ids[k] < 0 or ids[k] >= n:
+            raise IndexError(f"{what} {ids[k]} is out of bounds for {n}")
+    return 0
+
+
+cdef int _check_ids_from(const i64* ids, i64 m, i64 base, i64 n) except -1:
+    """``IndexError`` unless every one of the ``m`` ids is in ``base .. base + n - 1``."""
+    cdef i64 k
+    for k in range(m):
+        if ids[k] < base or ids[k] - base >= n:
+            raise IndexError(f"vertex id {ids[k]} is out of bounds for {n}")
+    return 0
+
+
+cdef int _check_faces(const i64[:, ::1] faces, i64 n_vertices) except -1:
+    if faces.shape[0]:
+        _check_ids(&faces[0, 0], 3 * faces.shape[0], n_vertices, "vertex id")
+    return 0
+
+
+cdef int _check_groups(const i64[::1] order, const i64[::1] bounds, i64 n_faces) except -1:
+    """The triangle ids of the groups, and the groups' bounds (increasing, within order)."""
+    cdef i64 g
+    if order.shape[0]:
+        _check_ids(&order[0], order.shape[0], n_faces, "triangle id")
+    if bounds.shape[0] == 0:
+        raise IndexError("no group bounds")
+    for g in range(bounds.shape[0] - 1):
+        if bounds[g] < 0 or bounds[g + 1] < bounds[g] or bounds[g + 1] > order.shape[0]:
+            raise IndexError("group bounds out of order")
+    return 0
 
 
 cdef inline i64 _key(double x, double unit, double scale) noexcept nogil:
@@ -116,6 +156,8 @@ def merge_corners(const fling[:, ::1] v, const unsigned char[::1] used, double u
     times ``scale`` = 10 ** digits, rounded half to even: one group per rounded position,
     the first occurrence kept, numbered in order of first occurrence), in one pass:
     ``(first, index)``, the rows kept (increasing) and each row's new number (-1 unused)."""
+    if used.shape[0] != v.shape[0]:
+        raise IndexError("one used flag per row is needed")
     cdef i64 m = v.shape[0], r, k, slot, cap_keys
     cdef i64 a, b, c
     cdef u64 h
@@ -233,6 +275,8 @@ cdef object _edge_buckets(const i64[:, ::1] faces, i64 n_vertices, int* shift_ou
     vertex, then each bucket's few edges sorted as integers, which keeps ties in edge
     order); ``(packed (3n,), ends (n_vertices,))``, bucket ``v`` ending at ``ends[v]``.
     Vertex ids are taken less ``base`` (ids ``base .. base + n_vertices - 1``)."""
+    if faces.shape[0]:
+        _check_ids_from(&faces[0, 0], 3 * faces.shape[0], base, n_vertices)
     cdef i64 n = faces.shape[0], ne = 3 * n, e, t, j, i, x, y, lo, s, w, nb, val
     cdef int shift = 1
     while (<i64>1 << shift) < ne:
@@ -453,6 +497,8 @@ def components(i64 n, const i64[:, ::1] edges):
     """Connected components of the undirected graph on ``n`` nodes with edges ``(p, 2)``:
     ``(count, labels)``, numbered as scipy's ``connected_components`` numbers them (in
     order of each component's smallest node), by union-find."""
+    if edges.shape[0]:
+        _check_ids(&edges[0, 0], 2 * edges.shape[0], n, "node")
     cdef i64 m = edges.shape[0], k, x, y, i, nc = 0
     parent_a = np.arange(n, dtype=np.int64)
     labels_a = np.empty(n, dtype=np.int64)
@@ -484,6 +530,7 @@ def triangle_normals(const double[:, ::1] vertices, const i64[:, ::1] faces):
     the edges from corner 0 (as ``gripdb.geometry.cross3`` forms it), its length the
     square root of the squares summed in order, a zero normal for a zero length (the
     numbers of ``gripdb.faces``' numpy version, operation for operation)."""
+    _check_faces(faces, vertices.shape[0])
     cdef i64 n = faces.shape[0], t, i0, i1, i2
     cdef double u0, u1, u2, w0, w1, w2, c0, c1, c2, ln, q
     normals_a = np.empty((n, 3))
@@ -522,6 +569,11 @@ def body_volumes(const double[:, ::1] vertices, const i64[:, ::1] faces,
                  const i64[::1] body, i64 n_bodies):
     """Six times each body's signed volume: the sum, in triangle order, of each
     triangle's ``a · (b × c)`` (``(n_bodies,)``)."""
+    _check_faces(faces, vertices.shape[0])
+    if body.shape[0] != faces.shape[0]:
+        raise IndexError("one body label per triangle is needed")
+    if body.shape[0]:
+        _check_ids(&body[0], body.shape[0], n_bodies, "body label")
     cdef i64 n = faces.shape[0], t, i0, i1, i2
     cdef double c0, c1, c2, det
     out_a = np.zeros(n_bodies)
@@ -549,6 +601,11 @@ def coplanar_pairs(const double[:, ::1] vertices, const i64[:, ::1] faces,
     (``n_i · n_j >= cos_max``) and every corner of each within ``ptol`` of the other's
     plane (``|n_i · p - n_i · c_i| <= ptol``, ``c_i`` triangle i's corner 0).  ``(p,)``
     bool; dot products summed in order."""
+    _check_faces(faces, vertices.shape[0])
+    if normals.shape[0] != faces.shape[0]:
+        raise IndexError("one normal per triangle is needed")
+    if pairs.shape[0]:
+        _check_ids(&pairs[0, 0], 2 * pairs.shape[0], faces.shape[0], "triangle id")
     cdef i64 m = pairs.shape[0], k, i, j, c
     cdef double s, di, dj
     cdef bint ok
@@ -571,6 +628,20 @@ def coplanar_pairs(const double[:, ::1] vertices, const i64[:, ::1] faces,
     return out_a
 
 
+cdef double _height_sum(const double[:, ::1] vertices, const i64[:, ::1] faces,
+                        const i64[::1] order, i64 lo, i64 hi, double n0, double n1,
+                        double n2) noexcept nogil:
+    """The sum of the heights along ``n`` of the corners of triangles ``order[lo:hi]``,
+    in order."""
+    cdef double h = 0.0
+    cdef i64 k, c, v
+    for k in range(lo, hi):
+        for c in range(3):
+            v = faces[order[k], c]
+            h += (n0 * vertices[v, 0] + n1 * vertices[v, 1]) + n2 * vertices[v, 2]
+    return h
+
+
 def plane_fits(const double[:, ::1] vertices, const i64[:, ::1] faces,
                const double[:, ::1] normals, const double[::1] areas,
                const i64[::1] order, const i64[::1] bounds, double ptol):
@@ -579,6 +650,10 @@ def plane_fits(const double[:, ::1] vertices, const i64[:, ::1] faces,
     height of its corners along that normal; its area; and whether every corner lies
     within ``ptol`` of the plane (a single triangle always does).  ``(normal (g, 3),
     offset (g,), area (g,), flat (g,) bool)``; sums in triangle order."""
+    _check_faces(faces, vertices.shape[0])
+    _check_groups(order, bounds, faces.shape[0])
+    if normals.shape[0] != faces.shape[0] or areas.shape[0] != faces.shape[0]:
+        raise IndexError("one normal and area per triangle are needed")
     cdef i64 ng = bounds.shape[0] - 1, g, k, t, c, v, cnt
     cdef double n0, n1, n2, ln, h, d, dev, a, q
     normal_a = np.empty((ng, 3))
@@ -603,15 +678,8 @@ def plane_fits(const double[:, ::1] vertices, const i64[:, ::1] faces,
             q += n2 * n2
             ln = sqrt(q)
             n0, n1, n2 = n0 / ln, n1 / ln, n2 / ln
-            h = 0.0
-            cnt = 0
-            for k in range(bounds[g], bounds[g + 1]):
-                t = order[k]
-                for c in range(3):
-                    v = faces[t, c]
-                    h += (n0 * vertices[v, 0] + n1 * vertices[v, 1]) + n2 * vertices[v, 2]
-                    cnt += 1
-            d = h / cnt
+            cnt = 3 * (bounds[g + 1] - bounds[g])
+            d = _height_sum(vertices, faces, order, bounds[g], bounds[g + 1], n0, n1, n2) / cnt
             dev = 0.0
             for k in range(bounds[g], bounds[g + 1]):
                 t = order[k]
@@ -621,7 +689,8 @@ def plane_fits(const double[:, ::1] vertices, const i64[:, ::1] faces,
             nout[g, 0], nout[g, 1], nout[g, 2] = n0, n1, n2
             oout[g] = d
             aout[g] = a
-            fout[g] = cnt == 3 or dev <= ptol
+            # (normals that cancel: no plane, not flat; a NaN deviation is not below ptol)
+            fout[g] = cnt == 3 or (ln > 0 and dev <= ptol)
     return normal_a, offset_a, area_a, flat_a
 
 
@@ -629,20 +698,19 @@ def mean_heights(const double[:, ::1] vertices, const i64[:, ::1] faces,
                  const i64[::1] order, const i64[::1] bounds, const double[:, ::1] normals):
     """The mean height along ``normals[g]`` of the corners of each group's triangles
     (group ``g`` the triangles ``order[bounds[g]:bounds[g + 1]]``): ``(g,)``."""
+    _check_faces(faces, vertices.shape[0])
+    _check_groups(order, bounds, faces.shape[0])
+    if normals.shape[0] < bounds.shape[0] - 1:
+        raise IndexError("one normal per group is needed")
     cdef i64 ng = bounds.shape[0] - 1, g, k, t, c, v, cnt
     cdef double h
     out_a = np.empty(ng)
     cdef double[::1] out = out_a
     with nogil:
         for g in range(ng):
-            h = 0.0
-            cnt = 0
-            for k in range(bounds[g], bounds[g + 1]):
-                t = order[k]
-                for c in range(3):
-                    v = faces[t, c]
-                    h += (normals[g, 0] * vertices[v, 0] + normals[g, 1] * vertices[v, 1]) + normals[g, 2] * vertices[v, 2]
-                    cnt += 1
+            cnt = 3 * (bounds[g + 1] - bounds[g])
+            h = _height_sum(vertices, faces, order, bounds[g], bounds[g + 1],
+                            normals[g, 0], normals[g, 1], normals[g, 2])
             out[g] = h / cnt if cnt else 0.0
     return out_a
 
@@ -651,6 +719,8 @@ def corner_means(const double[:, ::1] vertices, const i64[:, ::1] faces,
                  const i64[::1] order, const i64[::1] bounds):
     """The mean of the corners of each group's triangles (group ``g`` the triangles
     ``order[bounds[g]:bounds[g + 1]]``): ``(g, 3)``, zero for an empty group."""
+    _check_faces(faces, vertices.shape[0])
+    _check_groups(order, bounds, faces.shape[0])
     cdef i64 ng = bounds.shape[0] - 1, g, k, t, c, v, cnt
     cdef double x, y, z
     out_a = np.zeros((ng, 3))
@@ -676,6 +746,8 @@ def group_order(const i64[::1] labels, i64 n_labels):
     """The items of each label, in order: ``(order, bounds)``, label ``g``'s items
     ``order[bounds[g]:bounds[g + 1]]`` increasing (``np.argsort(labels, kind="stable")``
     by a counting sort)."""
+    if labels.shape[0]:
+        _check_ids(&labels[0], labels.shape[0], n_labels, "label")
     cdef i64 n = labels.shape[0], i, s
     order_a = np.empty(n, dtype=np.int64)
     bounds_a = np.zeros(n_labels + 1, dtype=np.int64)
@@ -709,6 +781,7 @@ def volume_integrals(const double[:, ::1] vertices, const i64[:, ::1] faces, dou
     ``triangles.mass_properties`` forms, each triangle's cross product ``(b - a) × (c - b)``):
     ``(10,)``: volume; first moments x, y, z; second moments xx, yy, zz; products xy, yz,
     zx.  One pass, no temporaries (numpy's form makes a dozen ``(n, 3)`` arrays)."""
+    _check_faces(faces, vertices.shape[0])
     cdef i64 n = faces.shape[0], t, i, k, nxt
     cdef double p[3][3]
     cdef double cr[3]
@@ -764,6 +837,10 @@ def frame_bounds(const double[:, ::1] vertices, const i64[:, ::1] faces, const i
     """The 2-D bounding box ``(xmin, ymin, xmax, ymax)`` of each group's triangle corners
     in its own frame (group ``g`` the triangles ``order[bounds[g]:bounds[g + 1]]``, frame
     ``p = origins[g] + x e1[g] + y e2[g]``): ``(g, 4)``, NaN for an empty group."""
+    _check_faces(faces, vertices.shape[0])
+    _check_groups(order, bounds, faces.shape[0])
+    if min(origins.shape[0], e1.shape[0], e2.shape[0]) < bounds.shape[0] - 1:
+        raise IndexError("one frame per group is needed")
     cdef i64 ng = bounds.shape[0] - 1, g, k, t, c, v
     cdef double d0, d1, d2, x, y, x0, y0, x1, y1
     out_a = np.full((ng, 4), np.nan)

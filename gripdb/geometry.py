@@ -120,6 +120,12 @@ class Region:
         self.triangles  # noqa: B018 (a Later made now: what is pickled is the array)
         return self.__dict__
 
+    def __setstate__(self, state):
+        if "triangles" in state:  # (pickled before triangles could be made on use)
+            state = dict(state)
+            state["_triangles"] = state.pop("triangles")
+        self.__dict__.update(state)
+
     @property
     def area(self) -> float:
         return float(sum(signed_area(r) for r in self.rings))
@@ -221,25 +227,3 @@ def unique_ids(ids) -> np.ndarray:
     keep[0] = True
     np.not_equal(a[1:], a[:-1], out=keep[1:])
     return a[keep]
-
-
-def sort_keys(keys: np.ndarray, key_max: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(keys[order], order)`` with ``order = np.argsort(keys, kind="stable")``, for
-    non-negative integer keys below ``key_max``.
-
-    When ``key_max`` times the length fits in 63 bits, by one ``np.sort`` of each key with
-    its index in the low bits (ties then keep index order: stable): numpy's sort of int64
-    is several times faster than its argsort on millions of keys (edge keys of a large
-    part); else by ``np.argsort``."""
-    keys = np.asarray(keys, dtype=np.int64)
-    n = len(keys)
-    shift = max(int(n - 1).bit_length(), 1)
-    if n == 0 or int(key_max) >= (1 << (63 - shift)):
-        order = np.argsort(keys, kind="stable")
-        return keys[order], order
-    packed = keys << np.int64(shift)
-    packed |= np.arange(n, dtype=np.int64)
-    packed.sort()
-    order = packed & np.int64((1 << shift) - 1)
-    packed >>= np.int64(shift)
-    return packed, order

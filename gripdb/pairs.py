@@ -63,7 +63,10 @@ def find_pairs(
     apart = (sep_ab > 0) & (sep_ba > 0)
     a, b = idx[ia][apart], idx[ib][apart]
     sep = 0.5 * (sep_ab[apart] + sep_ba[apart])
-    angle = np.degrees(np.arccos(np.clip(-np.einsum("ij,ij->i", na[apart], nb[apart]), -1.0, 1.0)))
+    # the angle between n_a and -n_b from the chord |n_a + n_b| (well conditioned near 0,
+    # where arccos of a dot product within an ulp of -1 gives 1e-6 degrees for 0)
+    chord_ab = np.linalg.norm(na[apart] + nb[apart], axis=1)
+    angle = np.degrees(2.0 * np.arcsin(np.minimum(chord_ab / 2.0, 1.0)))
     order = np.lexsort((b, a))
     out = [FacePair(k, int(a[o]), int(b[o]), float(sep[o]), float(angle[o]))
            for k, o in enumerate(order.tolist())]

@@ -62,7 +62,8 @@ __all__ = [
 ]
 
 
-def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool) -> MassProperties | None:
+def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool,
+                    block: int | None = None) -> MassProperties | None:
     """Volume, centre of mass and inertia of a closed mesh (the exact divergence-theorem
     integrals); ``None`` for an open mesh or one enclosing no volume: no mass-based measure
     is invented for it.
@@ -73,7 +74,8 @@ def mass_properties(vertices: np.ndarray, faces: np.ndarray, closed: bool) -> Ma
     part, 1-3 s in blocks) and importing trimesh is half a second of an STL ingest.  They
     are taken about the vertices' box centre (no cancellation far from the origin), then
     the inertia is moved to the centre of mass by the parallel-axis theorem.  Checked
-    against trimesh's own values in the tests."""
+    against trimesh's own values in the tests.  ``block`` is ignored (the triangles
+    integrated at a time before 0.2; kept for callers that pass it)."""
     if not closed or not len(faces):
         return None
     pts = np.ascontiguousarray(vertices, dtype=np.float64)

@@ -16,7 +16,6 @@ from gripdb import contours, mesh
 from gripdb.contours import boundary_edges, string_rings
 from gripdb.errors import InputError
 from gripdb.faces import PlaneClusterer, edge_adjacency
-from gripdb.geometry import sort_keys
 
 SETTINGS = settings(max_examples=60, deadline=None)
 
@@ -82,17 +81,6 @@ def test_merging_a_large_soup_grows_the_table_and_keeps_every_vertex():
 
 def test_the_merge_digits_are_trimeshs():
     assert mesh.MERGE_DIGITS == mesh.tol_merge_digits()
-
-
-@SETTINGS
-@given(st.lists(st.integers(0, 50), max_size=300), st.booleans())
-def test_sort_keys_is_a_stable_argsort(keys, packed):
-    keys = np.array(keys, dtype=np.int64)
-    bound = 51 if packed else 1 << 62  # a bound too large to pack: np.argsort
-    k, order = sort_keys(keys, bound)
-    want = np.argsort(keys, kind="stable")
-    assert np.array_equal(order, want)
-    assert np.array_equal(k, keys[want])
 
 
 def _edges_reference(faces, n_vertices):
@@ -393,3 +381,61 @@ def test_frame_bounds_are_the_projected_corners_box(m, n_groups):
             continue
         uv = f.to_2d(vertices[faces[grp].ravel()])
         np.testing.assert_allclose(got[g], [*uv.min(axis=0), *uv.max(axis=0)], rtol=1e-12, atol=1e-12)
+
+
+def test_a_group_whose_normals_cancel_is_not_flat():
+    """Two coplanar triangles wound opposite ways: their area-weighted normals sum to zero,
+    so the group has no plane (the numpy fit gave NaN and went on to split it)."""
+    from gripdb import _meshkernel
+
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    faces = np.array([[0, 1, 2], [0, 2, 1]])
+    normals, areas = _meshkernel.triangle_normals(vertices, faces)
+    n, _, _, flat = _meshkernel.plane_fits(vertices, faces, normals, areas, np.arange(2), np.array([0, 2]), 1e-6)
+    assert np.isnan(n).all() and not flat[0]
+
+
+@pytest.mark.parametrize("call", ["mean_heights", "corner_means", "frame_bounds", "edge_runs", "components"])
+def test_an_id_out_of_bounds_is_an_index_error(call):
+    """(the loops do not check bounds: the ids are checked before them)"""
+    from gripdb import _meshkernel
+
+    vertices = np.zeros((4, 3))
+    faces = np.array([[0, 1, 2], [1, 2, 3]])
+    bad = np.array([0, 2])  # triangle 2 does not exist
+    with pytest.raises(IndexError):
+        if call == "edge_runs":
+            _meshkernel.edge_runs(np.array([[0, 1, 4]]), 4)
+        elif call == "components":
+            _meshkernel.components(3, np.array([[0, 3]]))
+        elif call == "frame_bounds":
+            _meshkernel.frame_bounds(vertices, faces, bad, np.array([0, 2]), np.zeros((1, 3)),
+                                     np.zeros((1, 3)), np.zeros((1, 3)))
+        else:
+            getattr(_meshkernel, call)(vertices, faces, bad, np.array([0, 2]), *([np.zeros((1, 3))] if call == "mean_heights" else []))
+
+
+def test_a_region_pickled_before_lazy_triangles_keeps_them():
+    from gripdb.geometry import Region
+
+    # (the state an older Region pickled: 'triangles' in its dict)
+
+    tris = np.arange(12.0).reshape(2, 3, 2)
+    r = Region.__new__(Region)
+    r.__setstate__({"rings": [], "triangles": tris, "cache": {}})
+    assert r.triangles is tris and r.has_triangles
+
+
+def test_exactly_opposite_surfaces_are_at_angle_zero():
+    from gripdb.faces import Surface
+    from gripdb.pairs import find_pairs
+
+    rng = np.random.default_rng(5)
+    normals = rng.normal(size=(50, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    surfaces = []
+    for k, n in enumerate(normals):
+        surfaces += [Surface(2 * k, [2 * k], n, 1.0, 1.0), Surface(2 * k + 1, [2 * k + 1], -n, 1.0, 1.0)]
+    centroids = np.array([s.normal * s.offset for s in surfaces])
+    pairs = find_pairs(surfaces, centroids)
+    assert len(pairs) >= 50 and all(p.angle_deg == 0.0 for p in pairs if p.b == p.a + 1 and p.a % 2 == 0)
