@@ -114,8 +114,11 @@ class PlaneClusterer:
         for g in range(n_groups):
             grp = order[bounds[g]:bounds[g + 1]]  # (increasing)
             if flat[g]:
-                # (the area summed as numpy sums it: faces of one area are ordered as before)
-                faces.append(PlanarFace(len(faces), grp, fit_n[g], float(fit_d[g]), float(areas[grp].sum())))
+                # (the area summed as numpy sums it: faces of one area are ordered as before;
+                # a lone triangle's is its own, without a numpy call: most of a finely
+                # tessellated part's groups are lone triangles)
+                area = float(areas[grp].sum()) if len(grp) > 1 else float(areas[grp[0]])
+                faces.append(PlanarFace(len(faces), grp, fit_n[g], float(fit_d[g]), area))
                 continue
             if tris is None:
                 tris = part.triangles
@@ -186,52 +189,69 @@ def group_surfaces(
     cos_max = np.cos(np.radians(tol.coplanar_angle_deg))
     chord = 2 * np.sin(np.radians(tol.coplanar_angle_deg) / 2)
     verts, tri_vs = part.vertices, part.faces  # (corners gathered per face: not all of them)
-    order = sorted(range(len(faces)), key=lambda k: -faces[k].area)
-    normals = np.array([faces[k].normal for k in order])
-    offsets = np.array([faces[k].offset for k in order])
+    face_areas = np.array([f.area for f in faces], dtype=np.float64)
+    order = np.argsort(-face_areas, kind="stable")  # largest first; ties by face number
+    normals = np.array([faces[k].normal for k in order], dtype=np.float64).reshape(-1, 3)
+    offsets = np.array([faces[k].offset for k in order], dtype=np.float64)
     # near-coplanar candidates through a k-d tree over (normal, scaled offset): the offset
     # is scaled so that the plane tolerance weighs like the angle tolerance
     pts = np.column_stack([normals, offsets * (chord / max(2 * ptol, 1e-300))])
     cand_pairs = cKDTree(pts).query_pairs(chord * np.sqrt(2), output_type="ndarray")
     nbrs: dict[int, list[int]] = {}
-    for a, b in cand_pairs:
-        lo, hi = (a, b) if a < b else (b, a)
-        nbrs.setdefault(int(lo), []).append(int(hi))
-    assigned = np.full(len(order), -1)
+    for a, b in cand_pairs.tolist():
+        nbrs.setdefault(min(a, b), []).append(max(a, b))
+    # greedy, largest face first; only faces with a candidate can gather others (a few
+    # hundred of the counter plate's 55,369 faces: a loop over every face was most of
+    # this function's time), every other face not gathered is a surface of its own
+    assigned = np.zeros(len(order), dtype=bool)
     groups: list[list[int]] = []
-    for i in range(len(order)):
-        if assigned[i] >= 0:
+    for i in sorted(nbrs):
+        if assigned[i]:
             continue
         n_i, d_i = normals[i], offsets[i]
         members = [i]
-        for c in sorted(nbrs.get(i, ())):
-            if assigned[c] >= 0 or normals[c] @ n_i < cos_max:
+        for c in sorted(nbrs[i]):
+            if assigned[c] or normals[c] @ n_i < cos_max:
                 continue
             corners = verts[tri_vs[faces[order[c]].triangles]].reshape(-1, 3)
             if np.abs(corners @ n_i - d_i).max() <= ptol:
                 members.append(c)
-        assigned[members] = len(groups)
-        groups.append([order[m] for m in members])
-    surfaces = []
-    for members in groups:
+        if len(members) > 1:
+            assigned[members] = True
+            groups.append([int(order[m]) for m in members])
+    # the surfaces' normals and areas: each group of several faces as before, then the
+    # faces alone on their plane all at once (area-weighted normal, renormalised)
+    alone = order[~assigned]
+    n_s = len(groups) + len(alone)
+    s_normal = np.empty((n_s, 3))
+    s_area = np.empty(n_s)
+    for g, members in enumerate(groups):
         ar = np.array([faces[m].area for m in members])
         nrm = (np.array([faces[m].normal for m in members]) * ar[:, None]).sum(axis=0)
-        nrm /= np.linalg.norm(nrm)
-        surfaces.append(Surface(-1, sorted(members), nrm, 0.0, float(ar.sum())))
+        s_normal[g] = nrm / np.linalg.norm(nrm)
+        s_area[g] = ar.sum()
+    weighted = normals[~assigned] * face_areas[alone][:, None]
+    s_normal[len(groups):] = weighted / np.linalg.norm(weighted, axis=1)[:, None]
+    s_area[len(groups):] = face_areas[alone]
+    groups += [[k] for k in alone.tolist()]
     # each surface's offset: the mean height of its corners along its normal, all surfaces
     # in one compiled pass (gathering each one's corners was most of this function's time)
-    tri_ids = [faces[m].triangles for members in groups for m in members]
-    sizes = [sum(len(faces[m].triangles) for m in members) for members in groups]
-    offsets = _mk.mean_heights(np.ascontiguousarray(verts, dtype=np.float64),
-                               np.ascontiguousarray(tri_vs, dtype=np.int64),
-                               np.concatenate(tri_ids).astype(np.int64, copy=False),
-                               np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
-                               np.array([s.normal for s in surfaces]).reshape(-1, 3))
-    for s, off in zip(surfaces, offsets.tolist(), strict=True):
-        s.offset = off
-    surfaces.sort(key=lambda s: (-s.area, s.faces[0]))
-    for idx, s in enumerate(surfaces):
-        s.index = idx
-        for m in s.faces:
+    flat = np.array([m for members in groups for m in members], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum([len(members) for members in groups])]).astype(np.int64)
+    n_tri = np.array([len(f.triangles) for f in faces], dtype=np.int64)
+    sizes = np.add.reduceat(n_tri[flat], starts[:-1])
+    s_offset = _mk.mean_heights(np.ascontiguousarray(verts, dtype=np.float64),
+                                np.ascontiguousarray(tri_vs, dtype=np.int64),
+                                np.concatenate([faces[m].triangles for m in flat.tolist()]).astype(np.int64, copy=False),
+                                np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64), s_normal)
+    # (the heights summed in the members' greedy order, as before); largest first, ties by
+    # the smallest face number
+    rank = np.lexsort((np.minimum.reduceat(flat, starts[:-1]), -s_area))
+    surfaces = []
+    s_offset, s_area = s_offset.tolist(), s_area.tolist()
+    for idx, g in enumerate(rank.tolist()):
+        members = groups[g] if len(groups[g]) == 1 else sorted(groups[g])
+        surfaces.append(Surface(idx, members, s_normal[g], s_offset[g], s_area[g]))
+        for m in members:
             faces[m].surface = idx
     return surfaces

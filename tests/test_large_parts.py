@@ -5,6 +5,10 @@ replaced, or numpy's own call), on random inputs drawn by hypothesis: the same v
 faces, edge pairs, boundary edges and rings, bit for bit.
 """
 
+import copy
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -12,10 +16,12 @@ from conftest import box_mesh, plate_with_hole, write_mesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gripdb import _meshkernel as _mk
 from gripdb import contours, mesh
 from gripdb.contours import boundary_edges, string_rings
 from gripdb.errors import InputError
-from gripdb.faces import PlaneClusterer, edge_adjacency
+from gripdb.faces import PlaneClusterer, edge_adjacency, group_surfaces
+from gripdb.tolerances import DEFAULT
 
 SETTINGS = settings(max_examples=60, deadline=None)
 
@@ -439,3 +445,94 @@ def test_exactly_opposite_surfaces_are_at_angle_zero():
     centroids = np.array([s.normal * s.offset for s in surfaces])
     pairs = find_pairs(surfaces, centroids)
     assert len(pairs) >= 50 and all(p.angle_deg == 0.0 for p in pairs if p.b == p.a + 1 and p.a % 2 == 0)
+
+
+def _surfaces_reference(part, faces, tol=DEFAULT):
+    """group_surfaces as it was written before faces alone on their plane were made at
+    once: the greedy loop over every face, one Surface per group, numpy's sort."""
+    from scipy.spatial import cKDTree
+
+    ptol = tol.plane_tol(part.diagonal)
+    cos_max = np.cos(np.radians(tol.coplanar_angle_deg))
+    chord = 2 * np.sin(np.radians(tol.coplanar_angle_deg) / 2)
+    verts, tri_vs = part.vertices, part.faces
+    order = sorted(range(len(faces)), key=lambda k: -faces[k].area)
+    normals = np.array([faces[k].normal for k in order])
+    offsets = np.array([faces[k].offset for k in order])
+    pts = np.column_stack([normals, offsets * (chord / max(2 * ptol, 1e-300))])
+    nbrs = {}
+    for a, b in cKDTree(pts).query_pairs(chord * np.sqrt(2), output_type="ndarray"):
+        nbrs.setdefault(int(min(a, b)), []).append(int(max(a, b)))
+    assigned = np.full(len(order), -1)
+    groups = []
+    for i in range(len(order)):
+        if assigned[i] >= 0:
+            continue
+        members = [i]
+        for c in sorted(nbrs.get(i, ())):
+            if assigned[c] >= 0 or normals[c] @ normals[i] < cos_max:
+                continue
+            corners = verts[tri_vs[faces[order[c]].triangles]].reshape(-1, 3)
+            if np.abs(corners @ normals[i] - offsets[i]).max() <= ptol:
+                members.append(c)
+        assigned[members] = len(groups)
+        groups.append([order[m] for m in members])
+    out = []
+    for members in groups:
+        ar = np.array([faces[m].area for m in members])
+        nrm = (np.array([faces[m].normal for m in members]) * ar[:, None]).sum(axis=0)
+        nrm /= np.linalg.norm(nrm)
+        tris = np.concatenate([faces[m].triangles for m in members])
+        off = _mk.mean_heights(np.ascontiguousarray(verts, dtype=np.float64),
+                               np.ascontiguousarray(tri_vs, dtype=np.int64), tris.astype(np.int64),
+                               np.array([0, len(tris)], dtype=np.int64), nrm.reshape(1, 3))[0]
+        out.append((sorted(members), nrm, float(off), float(ar.sum())))
+    out.sort(key=lambda s: (-s[3], s[0][0]))
+    return out
+
+
+def _same_surfaces(part):
+    faces = PlaneClusterer().cluster(part)
+    expected = _surfaces_reference(part, copy.deepcopy(faces))
+    got = group_surfaces(part, faces)
+    assert len(got) == len(expected)
+    for k, (s, (members, nrm, off, area)) in enumerate(zip(got, expected, strict=True)):
+        assert (s.index, s.faces, s.offset, s.area) == (k, members, off, area)
+        assert np.array_equal(s.normal, nrm)
+        assert all(faces[m].surface == k for m in members)
+    return got
+
+
+@st.composite
+def stepped_parts(draw):
+    """A bar with teeth of two or three heights (their tops: several faces on one plane,
+    some a hair off it), turned by a random rotation, as a binary STL's float32 corners."""
+    import manifold3d as m3d
+
+    n = draw(st.integers(1, 7))
+    heights = draw(st.lists(st.sampled_from([4.0, 7.0, 7.0 + 1e-7, 9.5]), min_size=n, max_size=n))
+    part = m3d.Manifold.cube([4.0 * n + 2.0, 6.0, 2.0])
+    for k, h in enumerate(heights):
+        part = part + m3d.Manifold.cube([2.0, 6.0, h]).translate([4.0 * k + 1.0, 0.0, 0.0])
+    m = part.to_mesh()
+    angles = draw(st.tuples(*[st.floats(-np.pi, np.pi)] * 3))
+    rot = trimesh.transformations.euler_matrix(*angles)[:3, :3]
+    verts = (np.asarray(m.vert_properties)[:, :3] @ rot.T).astype(np.float32)
+    return trimesh.Trimesh(vertices=verts, faces=np.asarray(m.tri_verts), process=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(stepped_parts())
+def test_surfaces_are_the_greedy_loop_over_every_face(tm):
+    with tempfile.TemporaryDirectory() as tmp:
+        part = mesh.load_part(write_mesh(tm, Path(tmp) / "stepped.stl"))
+    got = _same_surfaces(part)
+    assert any(len(s.faces) > 1 for s in got)  # the teeth's tops: several faces, one surface
+
+
+@pytest.mark.parametrize("name", ["trimesh_counter.unitsmm.STL", "trimesh_cycloidal.ply", "trimesh_box.STL",
+                                  "trimesh_ADIS16480.STL"])
+def test_surfaces_of_real_parts_are_the_greedy_loop_over_every_face(name):
+    from conftest import need_shared
+
+    _same_surfaces(mesh.load_part(need_shared(name)))
