@@ -90,26 +90,42 @@ def test_a_local_cluster_stores_the_grasps_of_one_process(catalogue, one_process
     assert stored(any_db) == (runs, grasps)
 
 
+
+def kill_the_first_busy_worker(cluster) -> list[int]:
+    """SIGKILL the worker a task is first sent to, as the scheduler sends it (a scheduler
+    plugin: the kill does not wait on this process's progress callbacks, which on a loaded
+    machine could come when every task was done); the killed worker's pid, once it is."""
+    from distributed.diagnostics.plugin import SchedulerPlugin
+
+    killed: list[int] = []
+    scheduler = cluster.scheduler
+
+    class KillFirstBusy(SchedulerPlugin):
+        def transition(self, key, start, finish, *args, **kwargs):
+            if killed or finish != "processing":
+                return
+            ws = scheduler.tasks[key].processing_on
+            for nanny in cluster.workers.values():
+                if ws is not None and nanny.worker_address == ws.address and not killed:
+                    killed.append(nanny.process.process.pid)
+                    os.kill(killed[-1], signal.SIGKILL)
+
+    scheduler.add_plugin(KillFirstBusy(), name="kill-first-busy")
+    return killed
+
+
 def test_a_killed_worker_has_its_parts_computed_elsewhere(catalogue, one_process, tmp_path):
     from gripdb.cluster import dask_mapper
 
     url = f"sqlite:///{tmp_path / 'killed.sqlite'}"
     items = api.read_manifest(str(catalogue))
     plan = IngestPlan(gripper="jaw-20x30", jobs=1)
-    killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as cluster:
         mapper = dask_mapper(cluster.scheduler_address)
-
-        def kill_one(done, total):
-            if not killed:
-                nanny = next(iter(cluster.workers.values()))
-                pid = nanny.process.process.pid
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
-
+        killed = kill_the_first_busy_worker(cluster)
         with open_store(url) as store:
-            out = list(api.ingest_catalogue(store, items, plan, mapper=mapper, progress=kill_one))
+            out = list(api.ingest_catalogue(store, items, plan, mapper=mapper))
     assert killed
     assert_stored_once_and_whole(out, items, url, one_process)
 
@@ -143,24 +159,14 @@ def test_a_worker_killed_with_a_batch_has_each_of_its_parts_computed_alone(
     url = f"sqlite:///{tmp_path / 'killed.sqlite'}"
     items = api.read_manifest(str(catalogue))
     plan = IngestPlan(gripper="jaw-20x30", jobs=1)
-    killed = []
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.scheduler.worker-saturation": "inf"}), \
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                      dashboard_address=":0") as cluster:
         mapper = gc.dask_mapper(cluster.scheduler_address)
-
-        def kill_busy(done, total):
-            if killed:
-                return
-            busy = {ws.address for ws in list(cluster.scheduler.workers.values()) if ws.processing}
-            for nanny in cluster.workers.values():
-                if not killed and nanny.worker_address in busy:
-                    killed.append(nanny.process.process.pid)
-                    os.kill(killed[-1], signal.SIGKILL)
-
+        killed = kill_the_first_busy_worker(cluster)
         with open_store(url) as store:
-            out = list(api.ingest_catalogue(store, items, plan, mapper=mapper, progress=kill_busy))
+            out = list(api.ingest_catalogue(store, items, plan, mapper=mapper))
     assert killed
     assert_stored_once_and_whole(out, items, url, one_process)
 
