@@ -43,6 +43,18 @@ def check_target(path: str) -> None:
                              path=path)
 
 
+def check_output(path: str | os.PathLike) -> str:
+    """The checks :func:`write_atomic` makes before it writes (the folder exists, the
+    target is missing or a regular file), to be made before the work whose result it will
+    write, so a planted link is refused at once; the folder."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"the folder {folder} does not exist", path=path)
+    check_target(path)
+    return folder
+
+
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     """Write ``data`` to ``path`` atomically (``str`` is written as UTF-8).
 
@@ -51,10 +63,7 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     target is then as it was and no temporary file is left.
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InputError(f"the folder {folder} does not exist", path=path)
-    check_target(path)
+    folder = check_output(path)
     blob = data.encode("utf-8") if isinstance(data, str) else bytes(data)
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
     fd = tmp = None

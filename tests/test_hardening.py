@@ -98,6 +98,24 @@ def test_a_dangling_symlink_creates_nothing_where_it_points(seeded, tmp_path):
     assert not (tmp_path / "elsewhere.json").exists() and leftovers(tmp_path) == []
 
 
+@pytest.mark.parametrize("cmd, args, ext", WRITERS)
+def test_a_planted_link_is_refused_before_the_work(seeded, tmp_path, monkeypatch, cmd, args, ext):
+    """The output is checked before the query or the drawing: nothing is computed for a
+    file that will not be written (a part that is not stored is not even looked up)."""
+    from gripdb import api
+
+    def no_work(*a, **k):
+        raise AssertionError("the work was done before the output was checked")
+
+    for name in ("export_grasps", "plot", "export_scene"):
+        monkeypatch.setattr(api, name, no_work)
+    link = tmp_path / f"out{ext}"
+    link.symlink_to(tmp_path / "elsewhere")
+    argv = [a if a != "object_1" else "not-stored" for a in args(seeded, link)]
+    one_error(invoke(argv), 3, "symbolic link")
+    assert not (tmp_path / "elsewhere").exists()
+
+
 @pytest.mark.parametrize("kind", ["fifo", "folder", "device"])
 def test_a_non_regular_output_is_refused_without_hanging(seeded, tmp_path, kind):
     if kind == "fifo":

@@ -47,8 +47,10 @@ def add_commands(cli: click.Group) -> None:
         MoveIt grasps (a YAML list of ROS 2 moveit_msgs/msg/Grasp, metres)."""
         from .. import api
         from ..errors import SettingsError
-        from ..files import write_atomic
+        from ..files import check_output, write_atomic
 
+        if output != "-":
+            check_output(output)  # a planted link or FIFO refused before the query
         if fmt is None and output == "-":
             fmt = "json"  # stdout: the query's JSON unless --format says otherwise
         if fmt is None:

@@ -95,8 +95,11 @@ def add_commands(cli: click.Group) -> None:
 
 
 def _check_ext(path: str, allowed: tuple[str, ...]) -> None:
+    """The output's kind, and that it may be written (a link or FIFO refused before the work)."""
     from ..errors import SettingsError
+    from ..files import check_output
 
     ext = path.rsplit(".", 1)[-1].lower() if "." in path else ""
     if ext not in allowed:
         raise SettingsError(f"cannot write {path!r}: use " + ", ".join("." + a for a in allowed))
+    check_output(path)
