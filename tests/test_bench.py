@@ -86,3 +86,61 @@ def test_the_large_part_bench_against_another_checkout(tmp_path):
     stored = {ln.split("stored ")[1] for ln in lines[:2]}
     assert len(stored) == 1 and stored != {"0"}  # the same ingest, both times
     assert "this/other: wall" in lines[2] and "x, CPU" in lines[2]
+
+
+def _probes_module():
+    import importlib.util
+    import sys
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("gripdb_bench_probes", ROOT / "bench" / "probes.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # (its dataclasses look their module up there)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_probes_script_runs_a_group_and_reports_it(tmp_path):
+    """bench/probes.py re-runs issue 19's probes as processes: one small group here."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "probes.py"), "--only", "names",
+                          "--format", "json"], capture_output=True, text=True, timeout=600)
+    doc = json.loads(out.stdout)
+    assert out.returncode == 0, out.stdout
+    assert doc["groups"] == {"names": [3, 3]} and all(r["ok"] for r in doc["rows"])
+
+
+def test_the_probes_judge_fails_what_the_issue_calls_unclean(tmp_path):
+    """The judge is not a check that cannot fail: a traceback, a second line, the wrong
+    exit code, a changed database and a failed own check are each reported."""
+    import sqlite3
+    import subprocess
+
+    probes = _probes_module()
+    db = tmp_path / "x.sqlite"
+    with sqlite3.connect(db) as c:
+        c.execute("CREATE TABLE t (x)")
+    c.close()
+    before = probes.snapshot(db)
+    case = probes.Case("bad", "x", [], 3, "broken")
+
+    def proc(code, err):
+        return subprocess.CompletedProcess([], code, b"", err.encode())
+
+    assert probes.judge(case, proc(3, "error: a.stl: broken file\n"), before, db) == ""
+    assert "exit 1" in probes.judge(case, proc(1, "error: a.stl: broken file\n"), before, db)
+    assert "traceback" in probes.judge(case, proc(3, "Traceback (most recent call last):\nerror: broken\n"),
+                                       before, db)
+    assert "2 stderr lines" in probes.judge(case, proc(3, "error: broken\nerror: broken again\n"), before, db)
+    assert "no 'broken'" in probes.judge(case, proc(3, "error: something else\n"), before, db)
+    with sqlite3.connect(db) as c:
+        c.execute("INSERT INTO t VALUES (1)")
+    c.close()
+    assert "the database changed" in probes.judge(case, proc(3, "error: broken\n"), before, db)
+    own = probes.Case("writes", "y", [], 0, check=lambda: "the symlink's target was overwritten")
+    assert "overwritten" in probes.judge(own, proc(0, ""), None, db)
