@@ -10,7 +10,7 @@ Makes a plate with holes (manifold3d), subdivides it (trimesh) until it has at l
 ``--triangles`` triangles, writes it as a binary STL in a temporary folder, then ingests
 it with ``jaw-20x30`` into a fresh SQLite database in a *child* process and prints that
 child's wall time, CPU time (user + system: the steadier figure on a shared machine) and
-peak resident memory (``ru_maxrss``), and the CPU time the machine's hypervisor gave to
+peak resident memory (``VmHWM``), and the CPU time the machine's hypervisor gave to
 others meanwhile ("steal", from /proc/stat: on a shared virtual machine, wall seconds
 with steal in them are not this code's).  The mesh is never written
 into the repository.  Machine-dependent: run on an idle machine.
@@ -77,12 +77,23 @@ _STAGES = (
 
 
 def _vm(key: str) -> float:
-    """This process's ``VmHWM`` or ``VmRSS`` (MB), from /proc (Linux)."""
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith(key + ":"):
-                return int(line.split()[1]) / 1024
+    """This process's ``VmHWM`` or ``VmRSS`` (MB), from /proc (Linux); NaN elsewhere."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
     return float("nan")
+
+
+def _peak_mb() -> float:
+    """This process image's peak RSS (MB): VmHWM, not ru_maxrss, where /proc has it (Linux
+    keeps in ru_maxrss the parent's peak at fork across exec: a parent that had just made
+    the plate held 800 MB of it)."""
+    hwm = _vm("VmHWM")
+    return hwm if hwm == hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _time_stages() -> dict:
@@ -139,7 +150,7 @@ def _child(path: str, db: str, profile: bool, stages: bool = False) -> None:
     print(json.dumps({"seconds": seconds, "cpu_seconds": use.ru_utime + use.ru_stime, "faces": rep.faces, "pairs": rep.pairs,
                       "potential": rep.potential, "stored": rep.stored,
                       # (--stages resets the peak at each stage: the largest of theirs)
-                      "peak_mb": max([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]
+                      "peak_mb": max([_peak_mb()]
                                      + [r.get("peak_mb", 0.0) for r in (timed or {}).values()]),
                       "stages": timed}))
 

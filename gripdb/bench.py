@@ -158,9 +158,7 @@ def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20
                 t0 = time.perf_counter()
                 with open(out_path, "w") as out_f, open(err_path, "w") as err_f:
                     proc = subprocess.Popen(cmd, stdout=out_f, stderr=err_f, cwd=tmp)
-                    # wait4: this child's own peak memory (RUSAGE_CHILDREN keeps the maximum
-                    # over every child so far)
-                    _, status, usage = os.wait4(proc.pid, 0)
+                    status, peak_mb = _wait_with_peak(proc.pid)
                 seconds = time.perf_counter() - t0
                 proc.returncode = os.waitstatus_to_exitcode(status)
                 with open(out_path) as f:
@@ -172,8 +170,35 @@ def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20
                 rep = json.loads(out)["parts"][0]
                 rows.append({"part": rep["part"], "distance mm": d, "potential": rep["potential"],
                              "stored": rep["stored"], "seconds": round(seconds, 2),
-                             "peak RSS MB": round(usage.ru_maxrss / 1024, 1)})
+                             "peak RSS MB": round(peak_mb, 1)})
     return rows
+
+
+def _wait_with_peak(pid: int) -> tuple[int, float]:
+    """Wait for child ``pid``: its wait status and its own peak resident memory in MB.
+
+    The peak is the child's ``VmHWM`` read from /proc every 10 ms (the last reading before
+    it exits), not wait4's ``ru_maxrss``: Linux folds into that the memory of the process
+    that started the child, as it was at the fork (the bench process itself, after its
+    clipping measurements), so a small ingest read as large as the bench.  Where /proc has
+    no VmHWM (not Linux), ``ru_maxrss`` it is."""
+    import os
+
+    peak = None
+    path = f"/proc/{pid}/status"
+    while True:
+        done, status, usage = os.wait4(pid, os.WNOHANG)
+        if done:
+            return status, peak if peak is not None else usage.ru_maxrss / 1024
+        try:
+            with open(path) as fh:
+                for line in fh:
+                    if line.startswith("VmHWM:"):
+                        peak = max(peak or 0.0, int(line.split()[1]) / 1024)
+                        break
+        except OSError:
+            pass
+        time.sleep(0.01)
 
 
 def peak_rss_mb() -> float:

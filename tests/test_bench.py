@@ -47,8 +47,30 @@ def test_bench_unknown_backend():
     assert res.exit_code == 4 and "unknown backend 'nope'" in res.output
 
 
+
+def test_a_childs_peak_is_its_own_not_the_parents_at_the_fork():
+    """The bench process holds 600 MB when it starts a child that peaks near 100 MB: the
+    child's peak reads as the child's (wait4's ru_maxrss would have said 600 MB on Linux)."""
+    import subprocess
+    import sys
+
+    import numpy as np
+    import pytest
+
+    from gripdb.bench import _wait_with_peak
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("VmHWM is Linux's")
+    held = np.ones(75_000_000)  # 600 MB, every page touched
+    code = "import time, numpy; a = numpy.ones(12_500_000); time.sleep(0.3)"  # 100 MB
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    status, peak = _wait_with_peak(proc.pid)
+    proc.returncode = 0  # (reaped above)
+    assert status == 0 and 100 < peak < 400, peak
+    assert held[-1] == 1.0
+
 def test_bench_ingest_reports_each_whole_ingest_in_its_own_process(tmp_path):
-    """``--ingest``: a child process per part × grid step, its own peak memory (wait4),
+    """``--ingest``: a child process per part × grid step, its own peak memory (VmHWM),
     the same counts as an ingest here."""
     from gripdb import api
     from gripdb.settings import RunSettings
