@@ -152,7 +152,8 @@ def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20
                 db = os.path.join(tmp, "bench.sqlite")
                 # isolated (-I: no working folder, PYTHONPATH or user site on the path) and
                 # run in the empty temporary folder: no code from where bench was started
-                cmd = [sys.executable, "-I", "-m", "gripdb", "--quiet", "--db", db, "ingest", path,
+                # (the part's path made absolute: the child runs in another folder)
+                cmd = [sys.executable, "-I", "-m", "gripdb", "--quiet", "--db", db, "ingest", os.path.abspath(path),
                        "-g", gripper, "--distance", str(d), "--jobs", "1", "--format", "json"]
                 out_path, err_path = os.path.join(tmp, "out"), os.path.join(tmp, "err")
                 t0 = time.perf_counter()
@@ -166,7 +167,8 @@ def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20
                 with open(err_path) as f:
                     err = f.read()
                 if proc.returncode != 0:
-                    raise InputError(f"ingest failed: {err.strip() or out.strip()}", path=path)
+                    said = (err.strip() or out.strip()).splitlines()[-1:] or [f"exit {proc.returncode}"]
+                    raise InputError(f"ingest failed: {said[0].removeprefix('error: ')}", path=path)
                 rep = json.loads(out)["parts"][0]
                 rows.append({"part": rep["part"], "distance mm": d, "potential": rep["potential"],
                              "stored": rep["stored"], "seconds": round(seconds, 2),

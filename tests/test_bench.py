@@ -166,3 +166,17 @@ def test_the_probes_judge_fails_what_the_issue_calls_unclean(tmp_path):
     assert "the database changed" in probes.judge(case, proc(3, "error: broken\n"), before, db)
     own = probes.Case("writes", "y", [], 0, check=lambda: "the symlink's target was overwritten")
     assert "overwritten" in probes.judge(own, proc(0, ""), None, db)
+
+
+def test_bench_ingest_takes_a_path_relative_to_the_working_folder(monkeypatch):
+    """The child ingest runs in a temporary folder of its own: a relative part path is
+    made absolute for it (the README's example names ``samples/object_1.stl``)."""
+    monkeypatch.chdir(SAMPLES.parent)
+    res = CliRunner().invoke(cli, ["bench", "samples/object_3.stl", "--backend", "fast", "--repeat", "1",
+                                   "--ingest", "samples/object_3.stl", "--ingest-distance", "10",
+                                   "--format", "json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert [w["part"] for w in json.loads(res.output)["ingest"]] == ["object_3"]
+    res = CliRunner().invoke(cli, ["bench", "samples/object_3.stl", "--backend", "fast", "--repeat", "1",
+                                   "--ingest", "samples/no-such.stl"])
+    assert res.exit_code == 2 and "does not exist" in res.output, res.output
