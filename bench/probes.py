@@ -217,9 +217,12 @@ class Probes:
                   ("png_header.stl", "PNG image"), ("text.stl", "does not begin with 'solid'"),
                   ("only_degenerate.stl", "only degenerate"), ("single_point.stl", "single point"),
                   ("not_a_database.db", "no loader for .db")]
+        three_mf = self.work / "part.3mf"   # no longer advertised: its readers are not dependencies
+        three_mf.write_bytes(b"PK\x03\x04" + bytes(60))
         for name, words in meshes:
             out.append(Case("bad", f"mesh {name}", ["ingest", str(BAD / name), *GRIP], 3, words))
         out += [
+            Case("bad", "a .3mf file: not read, said so", ["ingest", str(three_mf), *GRIP], 3, "no loader for .3mf"),
             Case("bad", "no parallel faces (tetrahedron): an empty result", ["ingest", str(BAD / "tetrahedron.stl"), *GRIP],
                  0, "no parallel face pairs", stores=True),
             Case("bad", "wrong units (metres as mm): a warning", ["ingest", str(BAD / "box_metres.stl"), *GRIP],
@@ -611,6 +614,47 @@ class Probes:
                         "" if finished and ok else f"finished={finished} {why}"))
         return results
 
+    def killed_worker(self) -> list[tuple[str, str]]:
+        """``ingest -j 2`` of three parts with one of its worker processes killed (SIGKILL)
+        0.3 s after it was forked: exit 0, every part stored, every run whole (a part whose
+        worker died is retried once; tests/test_batches.py proves the retry itself)."""
+        db = self.fresh()
+        parts = [str(SAMPLES / f"object_{k}.stl") for k in (1, 2, 3)]
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        proc = subprocess.Popen([sys.executable, "-m", "gripdb", "--db", str(db), "ingest", "-j", "2", *parts,
+                                 *GRIP, "--distance", "1", "--force", "--format", "json"], cwd=self.cwd, env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        victim = None
+        t0 = time.perf_counter()
+        while victim is None and proc.poll() is None and time.perf_counter() - t0 < 60:
+            kids = []
+            for task in Path(f"/proc/{proc.pid}/task").glob("*/children"):
+                try:
+                    kids += [int(x) for x in task.read_text().split()]
+                except OSError:
+                    pass
+            if kids:
+                time.sleep(0.3)   # inside its part's work
+                victim = kids[0]
+                try:
+                    os.kill(victim, signal.SIGKILL)
+                except ProcessLookupError:
+                    victim = None
+            time.sleep(0.02)
+        out, err = proc.communicate(timeout=600)
+        label = "ingest -j 2 of 3 parts, a worker process killed while the batch ran"
+        if victim is None:
+            return [(label, "no worker was seen to kill")]
+        try:
+            doc = json.loads(out)
+        except ValueError:
+            return [(label, f"exit {proc.returncode}: {err.decode()[-200:]}")]
+        stored = sorted(p["part"] for p in doc["parts"])
+        whole, why = runs_whole(db)
+        if proc.returncode != 0 or stored != ["object_1", "object_2", "object_3"] or not whole:
+            return [(label, f"exit {proc.returncode}, stored {stored}, {why} {err.decode()[-200:]}")]
+        return [(label, "")]
+
     def writers(self, n: int) -> list[tuple[str, str]]:
         """``n`` ingests at once into one file; each run's rows equal those of the same ingest alone."""
         parts = [SAMPLES / "object_1.stl", SAMPLES / "object_2.stl", SAMPLES / "object_3.stl",
@@ -662,6 +706,8 @@ def main(argv=None) -> int:
                 why, took = probes.run_case(case)
                 rows.append({"group": case.group, "case": case.name, "ok": not why, "why": why,
                              "seconds": round(took, 2)})
+            if args.only in (None, "batch") and sys.platform.startswith("linux"):
+                rows += [{"group": "batch", "case": c, "ok": not w, "why": w} for c, w in probes.killed_worker()]
             if args.only in (None, "kills") and args.kills:
                 rows += [{"group": "kills", "case": c, "ok": not w, "why": w} for c, w in
                          probes.kills(args.kills, args.seed)]
