@@ -230,7 +230,8 @@ def group_surfaces(
         nrm = (np.array([faces[m].normal for m in members]) * ar[:, None]).sum(axis=0)
         s_normal[g] = nrm / np.linalg.norm(nrm)
         s_area[g] = ar.sum()
-    weighted = normals[~assigned] * face_areas[alone][:, None]
+    # (+ 0.0: a sum turns a -0.0 component into +0.0, as the sum over one face did before)
+    weighted = normals[~assigned] * face_areas[alone][:, None] + 0.0
     s_normal[len(groups):] = weighted / np.linalg.norm(weighted, axis=1)[:, None]
     s_area[len(groups):] = face_areas[alone]
     groups += [[k] for k in alone.tolist()]

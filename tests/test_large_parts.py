@@ -497,10 +497,61 @@ def _same_surfaces(part):
     got = group_surfaces(part, faces)
     assert len(got) == len(expected)
     for k, (s, (members, nrm, off, area)) in enumerate(zip(got, expected, strict=True)):
-        assert (s.index, s.faces, s.offset, s.area) == (k, members, off, area)
-        assert np.array_equal(s.normal, nrm)
+        assert (s.index, s.faces, s.area) == (k, members, area)
+        # bit for bit (== would take -0.0 for +0.0)
+        assert np.asarray(s.normal).tobytes() == nrm.tobytes()
+        assert np.float64(s.offset).tobytes() == np.float64(off).tobytes()
         assert all(faces[m].surface == k for m in members)
     return got
+
+
+@st.composite
+def face_lists(draw):
+    """Planar faces of one or two triangles each, on a few planes (some a hair apart, some
+    slightly tilted), with areas from a few values (ties), signed zeros in the normals,
+    and face numbers shuffled against the area order."""
+    from gripdb.faces import PlanarFace
+
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(1, 30))
+    t = 1e-4
+    normals = [np.array(v, dtype=np.float64) for v in
+               ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, np.sin(t), np.cos(t)])]
+    normals += [-v for v in normals[:1]] + [v * -1.0 for v in normals[2:3]]  # -0.0 components
+    verts, faces = [], []
+    for k in range(n):
+        nrm = normals[rng.integers(len(normals))]
+        off = float(rng.choice([0.0, 5.0, 5.0 + 1e-9, 10.0]))
+        e1 = np.cross(nrm, [0.0, 1.0, 0.0] if abs(nrm[1]) < 0.9 else [1.0, 0.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(nrm, e1)
+        size = float(rng.choice([1.0, 2.0]))
+        tris = []
+        for _ in range(int(rng.integers(1, 3))):
+            c = off * nrm + e1 * rng.integers(-20, 20) + e2 * rng.integers(-20, 20)
+            verts += [c, c + size * e1, c + size * e2]
+            tris.append(len(verts) // 3 - 1)
+        faces.append(PlanarFace(k, np.array(tris, dtype=np.int64), nrm.copy(), off, 0.5 * size * size * len(tris)))
+    perm = rng.permutation(n)
+    faces = [faces[i] for i in perm]
+    for k, f in enumerate(faces):
+        f.index = k
+    v = np.array(verts, dtype=np.float64)
+    part = mesh.Part(name="faces", path="faces", content_hash="0", units="mm", vertices=v,
+                     faces=np.arange(len(v), dtype=np.int64).reshape(-1, 3))
+    return part, faces
+
+
+@settings(max_examples=300, deadline=None)
+@given(face_lists())
+def test_surfaces_of_shuffled_tied_signed_faces_are_the_greedy_loop(case):
+    part, faces = case
+    expected = _surfaces_reference(part, copy.deepcopy(faces))
+    got = group_surfaces(part, faces)
+    assert [(s.index, s.faces, s.area) for s in got] == [(k, m, a) for k, (m, _, _, a) in enumerate(expected)]
+    for s, (_, nrm, off, _) in zip(got, expected, strict=True):
+        assert np.asarray(s.normal).tobytes() == nrm.tobytes()
+        assert np.float64(s.offset).tobytes() == np.float64(off).tobytes()
 
 
 @st.composite
