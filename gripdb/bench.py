@@ -168,7 +168,8 @@ def ingest_memory(paths: list[str], distances=(5.0, 1.0), gripper: str = "jaw-20
                     err = f.read()
                 if proc.returncode != 0:
                     said = (err.strip() or out.strip()).splitlines()[-1:] or [f"exit {proc.returncode}"]
-                    raise InputError(f"ingest failed: {said[0].removeprefix('error: ')}", path=path)
+                    said = said[0].removeprefix("error: ").removeprefix(f"{os.path.abspath(path)}: ")
+                    raise InputError(f"ingest failed: {said}", path=path)
                 rep = json.loads(out)["parts"][0]
                 rows.append({"part": rep["part"], "distance mm": d, "potential": rep["potential"],
                              "stored": rep["stored"], "seconds": round(seconds, 2),
@@ -183,15 +184,18 @@ def _wait_with_peak(pid: int) -> tuple[int, float]:
     it exits), not wait4's ``ru_maxrss``: Linux folds into that the memory of the process
     that started the child, as it was at the fork (the bench process itself, after its
     clipping measurements), so a small ingest read as large as the bench.  Where /proc has
-    no VmHWM (not Linux), ``ru_maxrss`` it is."""
+    no VmHWM (not Linux), ``ru_maxrss`` it is (KiB on Linux, bytes on macOS)."""
     import os
+    import sys
 
     peak = None
     path = f"/proc/{pid}/status"
     while True:
         done, status, usage = os.wait4(pid, os.WNOHANG)
         if done:
-            return status, peak if peak is not None else usage.ru_maxrss / 1024
+            if peak is None:
+                peak = usage.ru_maxrss / (1024 * 1024 if sys.platform == "darwin" else 1024)
+            return status, peak
         try:
             with open(path) as fh:
                 for line in fh:

@@ -49,8 +49,8 @@ def test_bench_unknown_backend():
 
 
 def test_a_childs_peak_is_its_own_not_the_parents_at_the_fork():
-    """The bench process holds 600 MB when it starts a child that peaks near 100 MB: the
-    child's peak reads as the child's (wait4's ru_maxrss would have said 600 MB on Linux)."""
+    """The bench process holds 400 MB when it starts a child that peaks near 100 MB: the
+    child's peak reads as the child's (wait4's ru_maxrss would have said 400 MB on Linux)."""
     import subprocess
     import sys
 
@@ -61,12 +61,12 @@ def test_a_childs_peak_is_its_own_not_the_parents_at_the_fork():
 
     if not sys.platform.startswith("linux"):
         pytest.skip("VmHWM is Linux's")
-    held = np.ones(75_000_000)  # 600 MB, every page touched
+    held = np.ones(50_000_000)  # 400 MB, every page touched
     code = "import time, numpy; a = numpy.ones(12_500_000); time.sleep(0.3)"  # 100 MB
     proc = subprocess.Popen([sys.executable, "-c", code])
     status, peak = _wait_with_peak(proc.pid)
     proc.returncode = 0  # (reaped above)
-    assert status == 0 and 100 < peak < 400, peak
+    assert status == 0 and 100 < peak < 300, peak
     assert held[-1] == 1.0
 
 def test_bench_ingest_reports_each_whole_ingest_in_its_own_process(tmp_path):
@@ -180,3 +180,11 @@ def test_bench_ingest_takes_a_path_relative_to_the_working_folder(monkeypatch):
     res = CliRunner().invoke(cli, ["bench", "samples/object_3.stl", "--backend", "fast", "--repeat", "1",
                                    "--ingest", "samples/no-such.stl"])
     assert res.exit_code == 2 and "does not exist" in res.output, res.output
+
+
+def test_the_probes_say_which_cases_they_could_not_run(tmp_path):
+    """Without mounts the disk-full and read-only cases are said skipped, never counted clean."""
+    probes = _probes_module()
+    p = probes.Probes(tmp_path, mounts=False)
+    assert p.mount_tmpfs("full", "64k") is None
+    assert p.skipped == [("full", "needs root and mount on Linux")]

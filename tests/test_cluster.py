@@ -107,8 +107,9 @@ def kill_the_first_busy_worker(cluster) -> list[int]:
             ws = scheduler.tasks[key].processing_on
             for nanny in cluster.workers.values():
                 if ws is not None and nanny.worker_address == ws.address and not killed:
-                    killed.append(nanny.process.process.pid)
-                    os.kill(killed[-1], signal.SIGKILL)
+                    pid = nanny.process.process.pid
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)  # (after the kill: a kill that raised is no kill)
 
     scheduler.add_plugin(KillFirstBusy(), name="kill-first-busy")
     return killed
