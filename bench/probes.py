@@ -90,6 +90,14 @@ def runs_whole(db: Path) -> tuple[bool, str]:
     return True, ""
 
 
+def distance_two_stored(db: Path) -> bool:
+    """Whether object_1 × jaw-20x30 has a run at a 2 mm grid (what the --force kills replace)."""
+    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as c:
+        found = [json.loads(r[0]).get("distance") for r in c.execute("SELECT settings FROM runs")]
+    c.close()
+    return 2 in found or 2.0 in found
+
+
 def grasp_rows(db: Path, part: str, gripper: str) -> list[tuple]:
     """The newest run's grasps of ``part`` × ``gripper``, without row ids, in a fixed order."""
     with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as c:
@@ -142,7 +150,7 @@ def judge(case: Case, proc: subprocess.CompletedProcess, before: str | None, db:
             problems.append(f"an error: {errors[0]}")
         if case.words and case.words not in out + err:
             problems.append(f"no {case.words!r} in the output")
-    if before is not None and db.exists():
+    if before is not None and db is not None and db.exists():
         if case.stores:
             whole, why = runs_whole(db)
             if not whole:
@@ -168,6 +176,7 @@ class Probes:
             raise SystemExit(f"cannot seed a database: {proc.stderr.decode()}")
         self.n = 0
         self.mounted: list[Path] = []
+        self.skipped: list[tuple[str, str]] = []   # (mount, why) of the cases not run
 
     def fresh(self) -> Path:
         """A private copy of the seeded database (in its own folder)."""
@@ -178,7 +187,10 @@ class Probes:
         return folder / "grasps.sqlite"
 
     def mount_tmpfs(self, name: str, size: str, ro_from: Path | None = None) -> Path | None:
+        """A full-able tmpfs of ``size``, or a read-only bind of ``ro_from``, at work/NAME;
+        None (and the reason kept in ``skipped``) when it cannot be mounted here."""
         if not self.mounts:
+            self.skipped.append((name, "needs root and mount on Linux"))
             return None
         target = self.work / name
         target.mkdir()
@@ -187,10 +199,13 @@ class Probes:
         else:
             cmd = [["mount", "--bind", str(ro_from), str(target)],
                    ["mount", "-o", "remount,bind,ro", str(target)]]
-        for c in cmd:
-            if subprocess.run(c, capture_output=True).returncode:
-                return None
-            self.mounted.append(target)
+        for k, c in enumerate(cmd):
+            done = subprocess.run(c, capture_output=True)
+            if done.returncode:
+                self.skipped.append((name, f"mount failed: {done.stderr.decode(errors='replace').strip()}"))
+                return None  # (a bind made but not read-only is unmounted at close)
+            if k == 0:
+                self.mounted.append(target)
         return target
 
     def close(self):
@@ -484,7 +499,10 @@ class Probes:
         (binfo / "entry_points.txt").write_text("[gripdb]\nbroken = broken_plugin\n")
 
         def nothing_ran():
-            return "planted code ran" if marker.exists() else ""
+            if marker.exists():
+                marker.unlink()  # (each case judged on its own)
+                return "planted code ran"
+            return ""
         cases = [
             Case("code", "python -m gripdb plugins beside a planted plugin", ["plugins"], 0, "", check=nothing_ran),
             Case("code", "python -m gripdb ingest beside a planted trimesh.py",
@@ -533,11 +551,10 @@ class Probes:
     # ------------------------------------------------------------------ running
 
     def run_case(self, case: Case) -> tuple[str, float]:
-        db = case.setup() if case.setup else (case.db or self.fresh())
-        args = list(case.args)
-        if not (args and args[0] == "--db"):
-            args = ["--db", str(db), *args]
-        before = snapshot(db) if db.exists() else None
+        own_db = bool(case.args) and case.args[0] == "--db"
+        db = case.setup() if case.setup else (case.db or (None if own_db else self.fresh()))
+        args = list(case.args) if own_db else ["--db", str(db), *case.args]
+        before = snapshot(db) if db is not None and db.exists() else None
         holder = None
         if case.holder:
             holder = sqlite3.connect(case.holder, isolation_level=None)
@@ -552,7 +569,10 @@ class Probes:
                 holder.rollback()
                 holder.close()
         took = time.perf_counter() - t
-        return judge(case, proc, before, db), took
+        try:
+            return judge(case, proc, before, db), took
+        except Exception as exc:  # a check that hangs or breaks is that case's failure, not the run's
+            return f"its check failed: {type(exc).__name__}: {exc}", took
 
     def _ingest_watched(self, args, kill_at: float | None) -> tuple[float | None, float, bool]:
         """Run ``python -m gripdb ARGS`` and watch its database's -wal file every 2 ms:
@@ -595,6 +615,7 @@ class Probes:
         wrote, whole, done = self._ingest_watched(["--db", str(timing), *common, "--distance", "2"], None)
         if not done or wrote is None:
             raise SystemExit("the timing ingest did not finish, or never wrote")
+        shutil.copy(timing, db)  # so --force replaces a stored run (distance 2) each time
         results, inside = [], 0
         for i in range(n):
             force = i % 3 == 2
@@ -603,6 +624,8 @@ class Probes:
             at = rng.uniform(wrote, whole) if i % 2 else rng.uniform(0.2, wrote)
             w, took, finished = self._ingest_watched(args, at)
             ok, why = runs_whole(db)
+            if ok and not distance_two_stored(db):
+                ok, why = False, "the stored run --force was replacing is gone"
             where = "finished first" if finished else ("after it began writing" if w is not None else "before it wrote")
             inside += where == "after it began writing"
             results.append((f"kill {i + 1} at {took:.2f} s ({where}; writing from {wrote:.2f} s of {whole:.2f})"
@@ -664,7 +687,9 @@ class Probes:
         shared = self.work / "writers.sqlite"
         env = {**os.environ, "GRIPDB_BUSY_TIMEOUT": "120000"}
         env.pop("PYTHONPATH", None)
-        gripdb(["--db", str(shared), "parts"], self.cwd)   # made and migrated first
+        made = gripdb(["--db", str(shared), "parts"], self.cwd)   # made and migrated first
+        if made.returncode:
+            return [("the shared file", f"cannot be made: {made.stderr.decode()[-200:]}")]
         procs = [subprocess.Popen([sys.executable, "-m", "gripdb", "--db", str(shared), "ingest", str(p), "-g", g],
                                   cwd=self.cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
                  for p, g in jobs]
@@ -714,26 +739,32 @@ def main(argv=None) -> int:
             if args.only in (None, "writers") and args.writers:
                 rows += [{"group": "writers", "case": c, "ok": not w or w.startswith("skipped"), "why": w}
                          for c, w in probes.writers(args.writers)]
+            rows += [{"group": "mounts", "case": f"{name}: skipped", "ok": None, "why": why}
+                     for name, why in probes.skipped]
         finally:
             probes.close()
     groups: dict[str, list[int]] = {}
     for r in rows:
+        if r["ok"] is None:  # skipped: counted apart, never as clean
+            continue
         g = groups.setdefault(r["group"], [0, 0])
         g[0] += r["ok"]
         g[1] += 1
+    skipped = [r for r in rows if r["ok"] is None]
     if args.format == "json":
-        print(json.dumps({"rows": rows, "groups": groups, "mounts": mounts}, indent=1))
+        print(json.dumps({"rows": rows, "groups": groups, "skipped": len(skipped)}, indent=1))
     else:
         for r in rows:
-            mark = "ok  " if r["ok"] else "FAIL"
+            mark = "skip" if r["ok"] is None else "ok  " if r["ok"] else "FAIL"
             secs = f" ({r['seconds']:.2f} s)" if "seconds" in r else ""
             print(f"{mark} {r['group']:8} {r['case']}{secs}{'  -- ' + r['why'] if r['why'] else ''}")
         print()
         for g, (ok, n) in groups.items():
             print(f"{g:8} {ok} of {n} clean")
-        if not mounts:
-            print("(disk full and read-only mounts skipped: they need root and mount)")
-    return 0 if all(r["ok"] for r in rows) else 1
+        if skipped:
+            print(f"{len(skipped)} mounts could not be made: the disk-full and read-only cases "
+                  "that need them were not run (root and mount on Linux)")
+    return 0 if all(r["ok"] is not False for r in rows) else 1
 
 
 if __name__ == "__main__":
