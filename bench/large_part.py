@@ -77,7 +77,9 @@ _STAGES = (
 
 
 def _vm(key: str) -> float:
-    """This process's ``VmHWM`` or ``VmRSS`` (MB), from /proc (Linux); NaN elsewhere."""
+    """This process's ``VmHWM`` or ``VmRSS`` (MB), from /proc (Linux); NaN elsewhere.
+    (Written here, not taken from gripdb.bench: the child may import another checkout's
+    gripdb, with ``--against``.)"""
     try:
         with open("/proc/self/status") as fh:
             for line in fh:

@@ -33,6 +33,7 @@ it works in a temporary folder only.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import math
@@ -55,12 +56,33 @@ BAD = ROOT / "tests" / "data" / "bad"
 GRIP = ["-g", "jaw-20x30"]
 
 
+def child_env(busy_ms: int = 2000, extra: dict | None = None) -> dict:
+    """A gripdb child's environment: this one without PYTHONPATH (no code from elsewhere
+    unless a case names it), SQLite's busy timeout, then ``extra``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update({"GRIPDB_BUSY_TIMEOUT": str(busy_ms), **(extra or {})})
+    return env
+
+
+def start(args, cwd, busy_ms: int = 30000, **popen) -> subprocess.Popen:
+    """``python -m gripdb ARGS`` started in ``cwd``, not waited for."""
+    return subprocess.Popen([sys.executable, "-m", "gripdb", *args], cwd=cwd, env=child_env(busy_ms), **popen)
+
+
 def gripdb(args, cwd, env=None, timeout=300) -> subprocess.CompletedProcess:
     """``python -m gripdb ARGS`` in ``cwd`` (bytes args allowed: undecodable names)."""
-    full = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    full.update({"GRIPDB_BUSY_TIMEOUT": "2000", **(env or {})})
-    return subprocess.run([sys.executable, "-m", "gripdb", *args], cwd=cwd, env=full,
+    return subprocess.run([sys.executable, "-m", "gripdb", *args], cwd=cwd, env=child_env(extra=env),
                           capture_output=True, timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+@contextlib.contextmanager
+def read_only(db: Path):
+    """A read-only connection to ``db`` (closed after: sqlite3's ``with`` only commits)."""
+    c = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    try:
+        yield c
+    finally:
+        c.close()
 
 
 def snapshot(db: Path) -> str:
@@ -75,7 +97,7 @@ def snapshot(db: Path) -> str:
 
 def runs_whole(db: Path) -> tuple[bool, str]:
     """quick_check ok, every run holds exactly its candidate_count grasps, no orphan grasp."""
-    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as c:
+    with read_only(db) as c:
         check = c.execute("PRAGMA quick_check").fetchone()[0]
         if check != "ok":
             return False, f"quick_check: {check}"
@@ -84,7 +106,6 @@ def runs_whole(db: Path) -> tuple[bool, str]:
         bad = [r for r in bad if r[1] != r[2]]
         orphans = c.execute("SELECT count(*) FROM grasps WHERE run_id NOT IN "
                             "(SELECT id FROM runs)").fetchone()[0]
-    c.close()
     if bad or orphans:
         return False, f"runs not whole {bad[:3]}, {orphans} orphan grasps"
     return True, ""
@@ -92,15 +113,14 @@ def runs_whole(db: Path) -> tuple[bool, str]:
 
 def distance_two_stored(db: Path) -> bool:
     """Whether object_1 × jaw-20x30 has a run at a 2 mm grid (what the --force kills replace)."""
-    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as c:
+    with read_only(db) as c:
         found = [json.loads(r[0]).get("distance") for r in c.execute("SELECT settings FROM runs")]
-    c.close()
     return 2 in found or 2.0 in found
 
 
 def grasp_rows(db: Path, part: str, gripper: str) -> list[tuple]:
     """The newest run's grasps of ``part`` × ``gripper``, without row ids, in a fixed order."""
-    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as c:
+    with read_only(db) as c:
         cols = [r[1] for r in c.execute("PRAGMA table_info(grasps)") if r[1] not in ("id", "run_id")]
         rid = c.execute("SELECT r.id FROM runs r JOIN analyses a ON a.id = r.analysis_id "
                         "JOIN parts p ON p.id = a.part_id JOIN grippers g ON g.id = r.gripper_id "
@@ -108,7 +128,6 @@ def grasp_rows(db: Path, part: str, gripper: str) -> list[tuple]:
                         (part, gripper)).fetchone()[0]
         rows = c.execute(f"SELECT {', '.join(cols)} FROM grasps WHERE run_id = ? "
                          f"ORDER BY {', '.join(cols)}", (rid,)).fetchall()
-    c.close()
     return rows
 
 
@@ -337,9 +356,8 @@ class Probes:
             db = {}
 
             def stored_good2(db=db):
-                with sqlite3.connect(f"file:{db['db']}?mode=ro", uri=True) as c:
+                with read_only(db["db"]) as c:
                     names = {r[0] for r in c.execute("SELECT name FROM parts")}
-                c.close()
                 return "" if "good2" in names else f"good2 not stored: {sorted(names)}"
 
             def setup(db=db):
@@ -582,12 +600,9 @@ class Probes:
 
         def sig():
             return (wal.stat().st_size, wal.stat().st_mtime_ns) if wal.exists() else None
-        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-        env["GRIPDB_BUSY_TIMEOUT"] = "30000"
         before = sig()
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-m", "gripdb", *args], cwd=self.cwd, env=env,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc = start(args, self.cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wrote = None
         while proc.poll() is None:
             now = time.perf_counter() - t0
@@ -643,10 +658,8 @@ class Probes:
         worker died is retried once; tests/test_batches.py proves the retry itself)."""
         db = self.fresh()
         parts = [str(SAMPLES / f"object_{k}.stl") for k in (1, 2, 3)]
-        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-        proc = subprocess.Popen([sys.executable, "-m", "gripdb", "--db", str(db), "ingest", "-j", "2", *parts,
-                                 *GRIP, "--distance", "1", "--force", "--format", "json"], cwd=self.cwd, env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        proc = start(["--db", str(db), "ingest", "-j", "2", *parts, *GRIP, "--distance", "1", "--force",
+                      "--format", "json"], self.cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         victim = None
         t0 = time.perf_counter()
         while victim is None and proc.poll() is None and time.perf_counter() - t0 < 60:
@@ -685,14 +698,11 @@ class Probes:
         grippers = ["jaw-20x30", "robotiq-2f-85", "franka-hand", "onrobot-rg2"]
         jobs = [(parts[i % len(parts)], grippers[(i // len(parts)) % len(grippers)]) for i in range(n)]
         shared = self.work / "writers.sqlite"
-        env = {**os.environ, "GRIPDB_BUSY_TIMEOUT": "120000"}
-        env.pop("PYTHONPATH", None)
         made = gripdb(["--db", str(shared), "parts"], self.cwd)   # made and migrated first
         if made.returncode:
             return [("the shared file", f"cannot be made: {made.stderr.decode()[-200:]}")]
-        procs = [subprocess.Popen([sys.executable, "-m", "gripdb", "--db", str(shared), "ingest", str(p), "-g", g],
-                                  cwd=self.cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-                 for p, g in jobs]
+        procs = [start(["--db", str(shared), "ingest", str(p), "-g", g], self.cwd, busy_ms=120000,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for p, g in jobs]
         errs = [pr.communicate(timeout=600)[1].decode() for pr in procs]
         results = []
         for (part, grip), pr, err in zip(jobs, procs, errs, strict=True):

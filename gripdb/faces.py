@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _meshkernel as _mk
-from .geometry import cross3
+from .geometry import cross3, id_runs
 from .mesh import Part
 from .tolerances import DEFAULT, Tolerances
 
@@ -236,18 +236,13 @@ def group_surfaces(
     s_area[len(groups):] = face_areas[alone]
     groups += [[k] for k in alone.tolist()]
     # each surface's offset: the mean height of its corners along its normal, all surfaces
-    # in one compiled pass (gathering each one's corners was most of this function's time)
-    flat = np.array([m for members in groups for m in members], dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum([len(members) for members in groups])]).astype(np.int64)
-    n_tri = np.array([len(f.triangles) for f in faces], dtype=np.int64)
-    sizes = np.add.reduceat(n_tri[flat], starts[:-1])
+    # in one compiled pass (gathering each one's corners was most of this function's time;
+    # the heights summed in the members' greedy order, as before)
     s_offset = _mk.mean_heights(np.ascontiguousarray(verts, dtype=np.float64),
                                 np.ascontiguousarray(tri_vs, dtype=np.int64),
-                                np.concatenate([faces[m].triangles for m in flat.tolist()]).astype(np.int64, copy=False),
-                                np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64), s_normal)
-    # (the heights summed in the members' greedy order, as before); largest first, ties by
-    # the smallest face number
-    rank = np.lexsort((np.minimum.reduceat(flat, starts[:-1]), -s_area))
+                                *id_runs([faces[m].triangles for m in members] for members in groups), s_normal)
+    # largest first, ties by the smallest face number
+    rank = np.lexsort((np.fromiter(map(min, groups), dtype=np.int64, count=len(groups)), -s_area))
     surfaces = []
     s_offset, s_area = s_offset.tolist(), s_area.tolist()
     for idx, g in enumerate(rank.tolist()):

@@ -209,6 +209,22 @@ def corner_sum(tris: np.ndarray) -> np.ndarray:
     return out
 
 
+def id_runs(groups) -> tuple[np.ndarray, np.ndarray]:
+    """The id arrays of each group (a sequence of sequences of integer arrays) concatenated
+    in order, and where each group's ids start: ``(ids, starts)``, both int64, group ``k``'s
+    ids ``ids[starts[k]:starts[k + 1]]`` (the layout the compiled kernels take)."""
+    arrays: list[np.ndarray] = []
+    per: list[int] = []
+    for g in groups:
+        per.append(len(g))
+        arrays.extend(g)
+    lengths = np.fromiter(map(len, arrays), dtype=np.int64, count=len(arrays))
+    ends = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    starts = ends[np.concatenate([[0], np.cumsum(per, dtype=np.int64)]).astype(np.int64)]
+    ids = np.concatenate(arrays).astype(np.int64, copy=False) if arrays else np.zeros(0, np.int64)
+    return ids, starts
+
+
 def unique_ids(ids) -> np.ndarray:
     """The sorted distinct values of an integer array (vertex or triangle ids), as
     ``np.unique(ids)`` gives them, by one sort: numpy 2.3+ finds plain ``np.unique``'s

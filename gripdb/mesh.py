@@ -612,17 +612,15 @@ def _clean(path, vertices, faces, units, tol, warns, content_hash=None) -> Part:
 MERGE_DIGITS = 8
 
 
-def tol_merge_digits() -> int:
-    """The decimal digits trimesh merges vertices at (``trimesh.tol.merge``: 1e-8 → 8)."""
-    from trimesh import tol, util
-
-    return int(util.decimal_to_digits(tol.merge))
+def _corners_in_order(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether every vertex is used once, in order (an STL's corners): then every row is
+    referenced and the faces need no renumbering gather."""
+    return len(vertices) == faces.size and _mk.is_range(np.ascontiguousarray(faces, dtype=np.int64).reshape(-1))
 
 
 def _reach(vertices: np.ndarray, faces: np.ndarray) -> float:
     """The largest absolute coordinate of the referenced vertices (in their own units)."""
-    if len(vertices) != faces.size or not _mk.is_range(faces.reshape(-1)):
-        # (an STL's corners are each referenced once, in order: no gather needed)
+    if not _corners_in_order(vertices, faces):
         vertices = vertices[unique_ids(faces)]
     return float(max(vertices.max(), -vertices.min()))
 
@@ -638,8 +636,7 @@ def merge_vertices(vertices: np.ndarray, faces: np.ndarray, digits: int = MERGE_
     if v.dtype != np.float32:
         v = np.ascontiguousarray(v, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
-    # an STL's corners are each used once, in order: every row used, no renumbering gather
-    corners = len(v) == faces.size and _mk.is_range(faces.reshape(-1))
+    corners = _corners_in_order(v, faces)
     if corners:
         used = np.ones(len(v), dtype=np.uint8)
     else:

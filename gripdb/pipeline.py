@@ -19,7 +19,7 @@ from .contours import Frame, projections_apart, regions_for, simplify_ring
 from .errors import GripdbError, InputError, WorkerLost
 from .faces import PlanarFace, Surface, group_surfaces
 from .frames import grasp_frames
-from .geometry import Region, signed_area
+from .geometry import Region, id_runs, signed_area
 from .grippers import Gripper
 from .limits import Limits
 from .limits import current as current_limits
@@ -61,12 +61,10 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     frames = Frame.many(np.array([s.normal for s in surfaces]).reshape(-1, 3),
                         np.array([s.offset for s in surfaces]))
     # each surface's corner centroid, all surfaces in one compiled pass
-    tris_in = [[faces[m].triangles for m in srf.faces] for srf in surfaces]
-    sizes = [sum(len(t) for t in ts) for ts in tris_in]
-    centroids = _mk.corner_means(
-        np.ascontiguousarray(part.vertices, dtype=np.float64), np.ascontiguousarray(part.faces, dtype=np.int64),
-        np.concatenate([t for ts in tris_in for t in ts] or [np.zeros(0, np.int64)]).astype(np.int64, copy=False),
-        np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64))
+    verts = np.ascontiguousarray(part.vertices, dtype=np.float64)
+    tri_vs = np.ascontiguousarray(part.faces, dtype=np.int64)
+    centroids = _mk.corner_means(verts, tri_vs, *id_runs([faces[m].triangles for m in srf.faces]
+                                                         for srf in surfaces))
     pairs = find_pairs(
         surfaces,
         centroids.reshape(-1, 3),
@@ -77,9 +75,7 @@ def analyse_part(part: Part, registry, settings: AnalysisSettings = AnalysisSett
     tris_of = {i: np.concatenate([faces[f].triangles for f in surfaces[i].faces]) for i in paired}
     if before_contours is not None:  # (every paired surface's box in one compiled pass)
         boxes = _mk.frame_bounds(
-            np.ascontiguousarray(part.vertices, dtype=np.float64), np.ascontiguousarray(part.faces, dtype=np.int64),
-            np.concatenate([tris_of[i] for i in paired] or [np.zeros(0, np.int64)]).astype(np.int64, copy=False),
-            np.concatenate([[0], np.cumsum([len(tris_of[i]) for i in paired], dtype=np.int64)]).astype(np.int64),
+            verts, tri_vs, *id_runs([tris_of[i]] for i in paired),
             *(np.array([getattr(frames[i], k) for i in paired]).reshape(-1, 3) for k in ("origin", "e1", "e2")))
         before_contours(pairs, {i: tuple(b) for i, b in zip(paired, boxes.tolist(), strict=True)}, frames)
     # contours only where a grasp can be: a surface in no pair never holds one (a curved

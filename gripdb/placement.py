@@ -33,8 +33,7 @@ def _project_triangles(region: Region, src: Frame, dst: Frame, same_facing: bool
     """:func:`project_region`'s triangles (each one's corners reversed, unless the planes
     face the same way)."""
     t = dst.to_2d(src.to_3d(region.triangles))
-    tris = t[:, ::-1].copy()
-    return tris[:, ::-1].copy() if same_facing else tris
+    return t if same_facing else t[:, ::-1].copy()
 
 
 def grid_shape(bounds, distance: float) -> tuple[int, int]:

@@ -86,7 +86,9 @@ def test_merging_a_large_soup_grows_the_table_and_keeps_every_vertex():
 
 
 def test_the_merge_digits_are_trimeshs():
-    assert mesh.MERGE_DIGITS == mesh.tol_merge_digits()
+    from trimesh import tol, util
+
+    assert mesh.MERGE_DIGITS == int(util.decimal_to_digits(tol.merge))
 
 
 def _edges_reference(faces, n_vertices):
@@ -214,13 +216,11 @@ def fans(draw):
 @SETTINGS
 @given(fans())
 def test_edge_runs_are_a_stable_sort_by_undirected_edge(faces):
-    from gripdb import _meshkernel
-
     n_v = int(faces.max()) + 1
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     key = directed.min(axis=1) * n_v + directed.max(axis=1)
     want = np.argsort(key, kind="stable")
-    order, bounds = _meshkernel.edge_runs(np.ascontiguousarray(faces), n_v)
+    order, bounds = _mk.edge_runs(np.ascontiguousarray(faces), n_v)
     assert np.array_equal(order, want)
     k = key[want]
     assert np.array_equal(bounds, np.flatnonzero(np.r_[True, k[1:] != k[:-1], True]))
@@ -238,25 +238,22 @@ def test_components_are_scipys(n, edges):
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from gripdb import _meshkernel
-
     e = np.array([(a % n, b % n) for a, b in edges], dtype=np.int64).reshape(-1, 2)
     graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     want_n, want = connected_components(graph, directed=False)
-    got_n, got = _meshkernel.components(n, e)
+    got_n, got = _mk.components(n, e)
     assert got_n == want_n and np.array_equal(got, want)
 
 
 @SETTINGS
 @given(meshes())
 def test_compiled_triangle_normals_and_volumes_are_numpys(m):
-    from gripdb import _meshkernel
     from gripdb.faces import triangle_normals
     from gripdb.geometry import cross3
 
     vertices, faces = m
     vertices = vertices * np.float64(1.37)  # (not integers: rounding in every product)
-    normals, areas = _meshkernel.triangle_normals(vertices, faces)
+    normals, areas = _mk.triangle_normals(vertices, faces)
     want_n, want_a = triangle_normals(vertices[faces])
     assert normals.tobytes() == want_n.tobytes() and areas.tobytes() == want_a.tobytes()
     body = np.arange(len(faces)) % 3
@@ -264,16 +261,14 @@ def test_compiled_triangle_normals_and_volumes_are_numpys(m):
     bc = cross3(b, c)
     det = a[:, 0] * bc[:, 0] + a[:, 1] * bc[:, 1] + a[:, 2] * bc[:, 2]
     want_v = np.bincount(body, weights=det, minlength=3)
-    assert _meshkernel.body_volumes(vertices, faces, body, 3).tobytes() == want_v.tobytes()
+    assert _mk.body_volumes(vertices, faces, body, 3).tobytes() == want_v.tobytes()
 
 
 @SETTINGS
 @given(meshes(), st.floats(0.9, 1.0), st.floats(0, 0.6))
 def test_coplanar_pairs_are_the_plane_test_written_out(m, cos_max, ptol):
-    from gripdb import _meshkernel
-
     vertices, faces = m
-    normals, _ = _meshkernel.triangle_normals(vertices, faces)
+    normals, _ = _mk.triangle_normals(vertices, faces)
     rng = np.random.default_rng(len(faces))
     pairs = rng.integers(0, len(faces), size=(3 * len(faces), 2))
 
@@ -286,34 +281,30 @@ def test_coplanar_pairs_are_the_plane_test_written_out(m, cos_max, ptol):
     for c in range(3):
         ok &= np.abs(dot(normals[i], vertices[faces[j, c]]) - d_i) <= ptol
         ok &= np.abs(dot(normals[j], vertices[faces[i, c]]) - d_j) <= ptol
-    got = _meshkernel.coplanar_pairs(vertices, faces, normals, pairs, cos_max, ptol)
+    got = _mk.coplanar_pairs(vertices, faces, normals, pairs, cos_max, ptol)
     assert np.array_equal(got, ok)
 
 
 @SETTINGS
 @given(fans())
 def test_first_triangles_are_the_first_of_each_vertex_set(faces):
-    from gripdb import _meshkernel
-
     _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
-    assert np.array_equal(_meshkernel.first_triangles(np.ascontiguousarray(faces)), np.sort(first))
+    assert np.array_equal(_mk.first_triangles(np.ascontiguousarray(faces)), np.sort(first))
 
 
 @SETTINGS
 @given(meshes(), st.integers(1, 6), st.floats(0, 0.5))
 def test_group_fits_are_numpys(m, n_groups, ptol):
-    from gripdb import _meshkernel
-
     vertices, faces = m
     vertices = vertices * np.float64(1.37)
-    normals, areas = _meshkernel.triangle_normals(vertices, faces)
+    normals, areas = _mk.triangle_normals(vertices, faces)
     labels = np.arange(len(faces)) % n_groups
-    order, bounds = _meshkernel.group_order(labels, n_groups)
+    order, bounds = _mk.group_order(labels, n_groups)
     assert np.array_equal(order, np.argsort(labels, kind="stable"))
     assert np.array_equal(bounds, np.r_[0, np.cumsum(np.bincount(labels, minlength=n_groups))])
-    n, d, a, flat = _meshkernel.plane_fits(vertices, faces, normals, areas, order, bounds, ptol)
-    heights = _meshkernel.mean_heights(vertices, faces, order, bounds, np.nan_to_num(n))
-    means = _meshkernel.corner_means(vertices, faces, order, bounds)
+    n, d, a, flat = _mk.plane_fits(vertices, faces, normals, areas, order, bounds, ptol)
+    heights = _mk.mean_heights(vertices, faces, order, bounds, np.nan_to_num(n))
+    means = _mk.corner_means(vertices, faces, order, bounds)
     for g in range(n_groups):
         grp = order[bounds[g]:bounds[g + 1]]
         if not len(grp):
@@ -369,16 +360,15 @@ def test_a_regions_triangles_are_projected_when_first_read(registry):
 @SETTINGS
 @given(meshes(), st.integers(1, 4))
 def test_frame_bounds_are_the_projected_corners_box(m, n_groups):
-    from gripdb import _meshkernel
     from gripdb.contours import Frame
 
     vertices, faces = m
     vertices = vertices * np.float64(1.37)
     labels = np.arange(len(faces)) % (n_groups + 1)  # (label n_groups: left out)
-    order, bounds = _meshkernel.group_order(labels, n_groups + 1)
+    order, bounds = _mk.group_order(labels, n_groups + 1)
     rng = np.random.default_rng(len(faces))
     frames = Frame.many(rng.normal(size=(n_groups, 3)), rng.normal(size=n_groups))
-    got = _meshkernel.frame_bounds(vertices, faces, order, bounds[:n_groups + 1].copy(),
+    got = _mk.frame_bounds(vertices, faces, order, bounds[:n_groups + 1].copy(),
                                    *(np.array([getattr(f, k) for f in frames]) for k in ("origin", "e1", "e2")))
     for g, f in enumerate(frames):
         grp = order[bounds[g]:bounds[g + 1]]
@@ -392,33 +382,29 @@ def test_frame_bounds_are_the_projected_corners_box(m, n_groups):
 def test_a_group_whose_normals_cancel_is_not_flat():
     """Two coplanar triangles wound opposite ways: their area-weighted normals sum to zero,
     so the group has no plane (the numpy fit gave NaN and went on to split it)."""
-    from gripdb import _meshkernel
-
     vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     faces = np.array([[0, 1, 2], [0, 2, 1]])
-    normals, areas = _meshkernel.triangle_normals(vertices, faces)
-    n, _, _, flat = _meshkernel.plane_fits(vertices, faces, normals, areas, np.arange(2), np.array([0, 2]), 1e-6)
+    normals, areas = _mk.triangle_normals(vertices, faces)
+    n, _, _, flat = _mk.plane_fits(vertices, faces, normals, areas, np.arange(2), np.array([0, 2]), 1e-6)
     assert np.isnan(n).all() and not flat[0]
 
 
 @pytest.mark.parametrize("call", ["mean_heights", "corner_means", "frame_bounds", "edge_runs", "components"])
 def test_an_id_out_of_bounds_is_an_index_error(call):
     """(the loops do not check bounds: the ids are checked before them)"""
-    from gripdb import _meshkernel
-
     vertices = np.zeros((4, 3))
     faces = np.array([[0, 1, 2], [1, 2, 3]])
     bad = np.array([0, 2])  # triangle 2 does not exist
     with pytest.raises(IndexError):
         if call == "edge_runs":
-            _meshkernel.edge_runs(np.array([[0, 1, 4]]), 4)
+            _mk.edge_runs(np.array([[0, 1, 4]]), 4)
         elif call == "components":
-            _meshkernel.components(3, np.array([[0, 3]]))
+            _mk.components(3, np.array([[0, 3]]))
         elif call == "frame_bounds":
-            _meshkernel.frame_bounds(vertices, faces, bad, np.array([0, 2]), np.zeros((1, 3)),
+            _mk.frame_bounds(vertices, faces, bad, np.array([0, 2]), np.zeros((1, 3)),
                                      np.zeros((1, 3)), np.zeros((1, 3)))
         else:
-            getattr(_meshkernel, call)(vertices, faces, bad, np.array([0, 2]), *([np.zeros((1, 3))] if call == "mean_heights" else []))
+            getattr(_mk, call)(vertices, faces, bad, np.array([0, 2]), *([np.zeros((1, 3))] if call == "mean_heights" else []))
 
 
 def test_a_region_pickled_before_lazy_triangles_keeps_them():
@@ -491,14 +477,15 @@ def _surfaces_reference(part, faces, tol=DEFAULT):
     return out
 
 
-def _same_surfaces(part):
-    faces = PlaneClusterer().cluster(part)
+def _same_surfaces(part, faces=None):
+    """group_surfaces of ``faces`` (default: the part's clustering) is the reference's,
+    bit for bit (== would take -0.0 for +0.0)."""
+    faces = PlaneClusterer().cluster(part) if faces is None else faces
     expected = _surfaces_reference(part, copy.deepcopy(faces))
     got = group_surfaces(part, faces)
     assert len(got) == len(expected)
     for k, (s, (members, nrm, off, area)) in enumerate(zip(got, expected, strict=True)):
         assert (s.index, s.faces, s.area) == (k, members, area)
-        # bit for bit (== would take -0.0 for +0.0)
         assert np.asarray(s.normal).tobytes() == nrm.tobytes()
         assert np.float64(s.offset).tobytes() == np.float64(off).tobytes()
         assert all(faces[m].surface == k for m in members)
@@ -545,13 +532,7 @@ def face_lists(draw):
 @settings(max_examples=300, deadline=None)
 @given(face_lists())
 def test_surfaces_of_shuffled_tied_signed_faces_are_the_greedy_loop(case):
-    part, faces = case
-    expected = _surfaces_reference(part, copy.deepcopy(faces))
-    got = group_surfaces(part, faces)
-    assert [(s.index, s.faces, s.area) for s in got] == [(k, m, a) for k, (m, _, _, a) in enumerate(expected)]
-    for s, (_, nrm, off, _) in zip(got, expected, strict=True):
-        assert np.asarray(s.normal).tobytes() == nrm.tobytes()
-        assert np.float64(s.offset).tobytes() == np.float64(off).tobytes()
+    _same_surfaces(*case)
 
 
 @st.composite
